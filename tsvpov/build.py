@@ -1,0 +1,119 @@
+"""The model, end to end: hairstyle → initial hair → comb passes → strands → shadow."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .comb import comb
+from .constants import STREAM_COMB, STREAM_INITIAL, STREAM_SHADOW
+from .particles import initial_strands
+from .reconstruct import along_strands, particle_knots, reconstruct
+from .shadow import attenuation, particle_shadow
+from .shell import Grid
+
+
+@dataclass(frozen=True)
+class Groom:
+    """Built hair, all patches together, strands in patch order.
+
+    Attributes
+    ----------
+    stu_initial, stu : (n_strands, M, 3) float64
+        Normalised particles before and after combing.
+    patch : (n_strands,) int32
+        Index of each strand's patch.
+    t : (K,) float64
+        Sample parameters shared by all strands.
+    points : (n_strands, K, 3) float64
+        World-space strand samples, root first.
+    shadow : (n_strands, K) float64
+        §4.2 attenuation per sample, 1 = fully lit.
+    radius : (K,) float64
+        Strand radius per sample, root to tip.
+    color : (n_strands, 3) float64
+        Base colour per strand.
+    resolution : (3,) int64
+        ``(L, M, N)``.
+    patch_names : tuple of str
+    combed : (n_strands,) int32
+        Number of comb passes that moved each strand.
+    """
+
+    stu_initial: np.ndarray
+    stu: np.ndarray
+    patch: np.ndarray
+    t: np.ndarray
+    points: np.ndarray
+    shadow: np.ndarray
+    radius: np.ndarray
+    color: np.ndarray
+    resolution: np.ndarray
+    patch_names: tuple
+    combed: np.ndarray
+
+    @property
+    def n_strands(self):
+        return self.points.shape[0]
+
+
+def _rng(seed, *key):
+    """The generator of one stage of one patch: independent of every other stage's draws."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
+
+
+def build_patch(patch, index, hairstyle, *, progress=None):
+    """Run the model for one patch; returns a dict of per-strand arrays."""
+    L, M, N = hairstyle.resolution
+    grid = Grid(L, M, N)
+    seed = hairstyle.seed
+    initial = initial_strands(patch.hairs, M, rng=_rng(seed, index, STREAM_INITIAL))
+    stu = initial
+    combed = np.zeros(patch.hairs, dtype=np.int32)
+    for c, pass_ in enumerate(patch.combs):
+        if progress:
+            progress(f"{patch.name}: comb pass {c + 1}/{len(patch.combs)} ({pass_.teeth} teeth)")
+        result = comb(stu, pass_, grid, rng=_rng(seed, index, STREAM_COMB, c))
+        stu = result.stu
+        combed += result.combed.any(axis=1)
+    if progress:
+        progress(f"{patch.name}: reconstruction and shadow")
+    t, points = reconstruct(stu, patch.shell, hairstyle.look.samples_per_segment)
+    phi = particle_shadow(
+        stu, grid, grid.density(stu), th=hairstyle.shadow_th, noise=hairstyle.shadow_noise,
+        rng=_rng(seed, index, STREAM_SHADOW),
+    )
+    lit = np.clip(along_strands(attenuation(phi), particle_knots(stu), t), 0.0, 1.0)
+    return dict(stu_initial=initial, stu=stu, t=t, points=points, shadow=lit, combed=combed)
+
+
+def build(hairstyle, *, progress=None):
+    """Build every patch of a hairstyle.
+
+    Parameters
+    ----------
+    hairstyle : Hairstyle
+    progress : callable(str) or None
+        Called with a short message as each stage starts.
+
+    Returns
+    -------
+    Groom
+    """
+    parts = [build_patch(p, i, hairstyle, progress=progress) for i, p in enumerate(hairstyle.patches)]
+    t = parts[0]["t"]
+    look = hairstyle.look
+    frac = (t - t[0]) / (t[-1] - t[0]) if t.size > 1 else np.zeros_like(t)
+    counts = [p.hairs for p in hairstyle.patches]
+    return Groom(
+        stu_initial=np.concatenate([p["stu_initial"] for p in parts]),
+        stu=np.concatenate([p["stu"] for p in parts]),
+        patch=np.repeat(np.arange(len(parts), dtype=np.int32), counts),
+        t=t,
+        points=np.concatenate([p["points"] for p in parts]),
+        shadow=np.concatenate([p["shadow"] for p in parts]),
+        radius=look.root_radius + frac * (look.tip_radius - look.root_radius),
+        color=np.repeat(np.array([p.color for p in hairstyle.patches]), counts, axis=0),
+        resolution=np.array(hairstyle.resolution, dtype=np.int64),
+        patch_names=tuple(p.name for p in hairstyle.patches),
+        combed=np.concatenate([p["combed"] for p in parts]),
+    )

@@ -1,0 +1,382 @@
+"""The hairstyle file: TOML in, frozen dataclasses out, every value checked.
+
+The format is documented key by key in the README ("Hairstyle files"). Every error names
+the file and the key path (``patch[2].comb[0].teeth``, indices from 0) and says what to do.
+"""
+
+import difflib
+import math
+import re
+import tomllib
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .coons import CoonsPatch, PatchError
+from .comb import Comb, repeated_paths, tooth_gaps
+from .errors import HairstyleError
+from .lagrange import Curve
+from .shell import Shell
+
+DEFAULT_RESOLUTION = (20, 20, 10)  # §6: "20x20x10 for all the TSVs in our tests"
+MAX_RESOLUTION = 1000
+MAX_HAIRS = 10_000_000
+MAX_SAMPLES_PER_SEGMENT = 64
+#: Patch names reach file formats and, later, POV-Ray identifiers: keep them plain.
+NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
+
+
+@dataclass(frozen=True)
+class StrandLook:
+    """How strands look and how finely they are rebuilt.
+
+    Attributes
+    ----------
+    root_radius, tip_radius : float
+        Strand radius at the root and at the tip, world units; linear in between.
+    color : (3,) tuple of float
+        Base colour, linear RGB in ``[0, 1]``.
+    samples_per_segment : int
+        Reconstruction samples per particle interval (§4.1).
+    """
+
+    root_radius: float
+    tip_radius: float
+    color: tuple
+    samples_per_segment: int
+
+
+@dataclass(frozen=True)
+class Patch:
+    """One reference surface with its shell, hair count and comb passes."""
+
+    name: str
+    shell: Shell
+    hairs: int
+    combs: tuple
+    color: tuple
+
+
+@dataclass(frozen=True)
+class Hairstyle:
+    """A whole hairstyle, as read from a file.
+
+    Attributes
+    ----------
+    source : str
+        Where it was read from, for messages.
+    seed : int
+    resolution : (int, int, int)
+        ``(L, M, N)``, shared by every patch's TSV.
+    shadow_th, shadow_noise : float
+        ``Th`` and the per-particle noise amplitude of §4.2.
+    look : StrandLook
+    patches : tuple of Patch
+    """
+
+    source: str
+    seed: int
+    resolution: tuple
+    shadow_th: float
+    shadow_noise: float
+    look: StrandLook
+    patches: tuple
+
+    @property
+    def hairs(self):
+        return sum(p.hairs for p in self.patches)
+
+    def with_overrides(self, *, seed=None, hairs=None):
+        """A copy with another seed and/or total hair count.
+
+        A new total is shared among the patches in proportion to their own counts
+        (largest remainders, at least one hair per patch).
+        """
+        out = self
+        if seed is not None:
+            out = replace(out, seed=seed)
+        if hairs is not None:
+            if hairs < len(self.patches):
+                raise HairstyleError(
+                    self.source, "", f"--hairs {hairs} is fewer than the {len(self.patches)} "
+                    "patches of this hairstyle; every patch needs at least one hair."
+                )
+            counts = _share(hairs, [p.hairs for p in self.patches])
+            out = replace(out, patches=tuple(replace(p, hairs=c) for p, c in zip(self.patches, counts)))
+        return out
+
+
+def _share(total, weights):
+    weights = np.asarray(weights, dtype=np.float64)
+    n = len(weights)
+    exact = (total - n) * weights / weights.sum()
+    base = np.floor(exact).astype(int)
+    rest = total - n - base.sum()
+    base[np.argsort(-(exact - base), kind="stable")[:rest]] += 1
+    return [int(b) + 1 for b in base]
+
+
+def load(path):
+    """Read and check a hairstyle file; raise :class:`HairstyleError` on any problem."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise HairstyleError(path, "", f"cannot read the file ({e.strerror}).") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise HairstyleError(path, "", f"is not UTF-8 text (byte {e.start}); save it as UTF-8.") from None
+    return loads(text, source=str(path))
+
+
+def loads(text, *, source="<hairstyle>"):
+    """Parse and check hairstyle TOML text."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise HairstyleError(source, "", f"is not valid TOML: {e}. Fix the syntax there.") from None
+    return _read_hairstyle(_Table(source, "", data))
+
+
+# --- reading ------------------------------------------------------------------------------
+
+_MISSING = object()
+
+
+class _Table:
+    """A TOML table being read: typed getters that name the key path in errors."""
+
+    def __init__(self, source, path, data):
+        self.source, self.path, self.data = source, path, data
+        self.used = set()
+
+    @classmethod
+    def of_list(cls, source, path, items):
+        """A list read item by item, its items keyed by index: ``path[i]``."""
+        return cls(source, path, dict(enumerate(items)))
+
+    def key(self, name):
+        if isinstance(name, int):
+            return f"{self.path}[{name}]"
+        return f"{self.path}.{name}" if self.path else name
+
+    def fail(self, name, message):
+        raise HairstyleError(self.source, self.key(name) if name else self.path, message)
+
+    def raw(self, name, default, expected):
+        self.used.add(name)
+        if name in self.data:
+            return self.data[name]
+        if default is _MISSING:
+            self.fail(name, f"is required: give {expected}.")
+        return default
+
+    def number(self, name, default=_MISSING, *, lo=None, hi=None, lo_open=False, integer=False):
+        kind = "an integer" if integer else "a number"
+        value = self.raw(name, default, kind)
+        if value is default:
+            return value
+        ok = isinstance(value, int) if integer else isinstance(value, (int, float))
+        if not ok or isinstance(value, bool):
+            self.fail(name, f"must be {kind}, not {_describe(value)}.")
+        if not integer and not math.isfinite(value):
+            self.fail(name, f"must be finite, not {value}.")
+        _check_range(self, name, value, lo, hi, lo_open)
+        return int(value) if integer else float(value)
+
+    def boolean(self, name, default):
+        value = self.raw(name, default, "true or false")
+        if not isinstance(value, bool):
+            self.fail(name, f"must be true or false, not {_describe(value)}.")
+        return value
+
+    def string(self, name, default, pattern, explain):
+        value = self.raw(name, default, "a string")
+        if not isinstance(value, str):
+            self.fail(name, f"must be a string, not {_describe(value)}.")
+        if not pattern.fullmatch(value):
+            self.fail(name, f"{value!r} is not allowed: {explain}.")
+        return value
+
+    def vector(self, name, default, size, *, lo=None, hi=None, integer=False):
+        value = self.raw(name, default, f"a list of {size} numbers")
+        if value is default:
+            return tuple(value)
+        if not isinstance(value, list) or len(value) != size:
+            self.fail(name, f"must be a list of {size} numbers, not {_describe(value)}.")
+        items = _Table.of_list(self.source, self.key(name), value)
+        return tuple(items.number(i, lo=lo, hi=hi, integer=integer) for i in range(size))
+
+    def points(self, name, dim, default=_MISSING, *, min_count=2):
+        what = f"a list of at least {min_count} points, each [{', '.join('xyz'[:dim] if dim == 3 else 'st')}]"
+        value = self.raw(name, default, what)
+        if value is default:
+            return np.asarray(value, dtype=np.float64)
+        if not isinstance(value, list) or len(value) < min_count:
+            self.fail(name, f"must be {what}, not {_describe(value)}.")
+        out = np.empty((len(value), dim))
+        for i, p in enumerate(value):
+            if not isinstance(p, list) or len(p) != dim or not all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in p
+            ):
+                raise HairstyleError(
+                    self.source, f"{self.key(name)}[{i}]",
+                    f"must be a point of {dim} finite numbers, not {_describe(p)}.",
+                )
+            out[i] = p
+        return out
+
+    def table(self, name):
+        value = self.raw(name, {}, "a table")
+        if not isinstance(value, dict):
+            self.fail(name, f"must be a table ([{self.key(name)}]), not {_describe(value)}.")
+        return _Table(self.source, self.key(name), value)
+
+    def tables(self, name, *, required=False):
+        value = self.raw(name, _MISSING if required else [], f"one or more [[{self.key(name)}]] tables")
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            self.fail(name, f"must be an array of tables ([[{self.key(name)}]]), not {_describe(value)}.")
+        if required and not value:
+            self.fail(name, f"needs at least one [[{self.key(name)}]] table.")
+        return [_Table(self.source, f"{self.key(name)}[{i}]", v) for i, v in enumerate(value)]
+
+    def done(self):
+        """Reject keys nobody asked for: they are almost always typos."""
+        for name in self.data:
+            if name not in self.used:
+                close = difflib.get_close_matches(name, sorted(self.used), n=1)
+                hint = f" Did you mean {close[0]!r}?" if close else ""
+                self.fail(name, f"is not a known key here.{hint} Known keys: {', '.join(sorted(self.used))}.")
+
+
+def _check_range(table, name, value, lo, hi, lo_open):
+    if lo is not None and (value <= lo if lo_open else value < lo):
+        table.fail(name, f"must be {'>' if lo_open else '>='} {lo}, got {value}.")
+    if hi is not None and value > hi:
+        table.fail(name, f"must be <= {hi}, got {value}.")
+
+
+def _describe(value):
+    kind = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+            list: "a list", dict: "a table"}.get(type(value), type(value).__name__)
+    text = repr(value)
+    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
+
+
+def _read_hairstyle(top):
+    seed = top.number("seed", 0, lo=0, hi=2**63 - 1, integer=True)
+    resolution = top.vector("resolution", DEFAULT_RESOLUTION, 3, lo=1, hi=MAX_RESOLUTION, integer=True)
+    if resolution[1] < 2:
+        top.fail("resolution", f"M = {resolution[1]} particles per strand cannot make a curve; use M >= 2.")
+
+    shadow = top.table("shadow")
+    th = shadow.number("th", 0.25, lo=0.0, hi=100.0)
+    noise = shadow.number("noise", 0.05, lo=0.0, hi=100.0)
+    shadow.done()
+
+    strands = top.table("strands")
+    look = StrandLook(
+        root_radius=strands.number("root_radius", 0.002, lo=0.0, lo_open=True),
+        tip_radius=strands.number("tip_radius", 0.0005, lo=0.0),
+        color=strands.vector("color", (0.32, 0.2, 0.11), 3, lo=0.0, hi=1.0),
+        samples_per_segment=strands.number(
+            "samples_per_segment", 4, lo=1, hi=MAX_SAMPLES_PER_SEGMENT, integer=True
+        ),
+    )
+    strands.done()
+
+    patches = tuple(_read_patch(t, i, look) for i, t in enumerate(top.tables("patch", required=True)))
+    names = [p.name for p in patches]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            top.fail(f"patch[{i}].name", f"{name!r} is already the name of patch[{names.index(name)}]; names must differ.")
+    top.done()
+    return Hairstyle(top.source, seed, resolution, th, noise, look, patches)
+
+
+def _read_patch(t, index, look):
+    name = t.string("name", f"patch{index}", NAME_PATTERN,
+                    "use a letter then up to 31 letters, digits or underscores")
+    hairs = t.number("hairs", 1000, lo=1, hi=MAX_HAIRS, integer=True)
+    thickness = t.number("thickness", lo=0.0, lo_open=True)
+    flip = t.boolean("flip_normal", False)
+    color = t.vector("color", look.color, 3, lo=0.0, hi=1.0)
+    curves = {k: t.points(k, 3) for k in ("u1", "u2", "v1", "v2")}
+    try:
+        surface = CoonsPatch.from_points(**curves)
+    except PatchError as e:
+        key = f"{t.path}." + e.key.replace("/", " and ") if e.key else t.path
+        raise HairstyleError(t.source, key, str(e)) from None
+    combs = tuple(_read_comb(c) for c in t.tables("comb"))
+    t.done()
+    return Patch(name, Shell(surface, thickness, flip), hairs, combs, color)
+
+
+def _read_comb(c):
+    z0 = c.number("z0", lo=0.0, hi=1.0, lo_open=True)
+    z1 = c.number("z1", lo=0.0, hi=1.0, lo_open=True)
+    depth = c.number("depth", 0.5, lo=0.0, hi=1.0, lo_open=True)
+    variation = c.number("variation", 0.0, lo=0.0, hi=1.0)
+
+    if "paths" in c.data and ("path" in c.data or "s_range" in c.data):
+        c.fail("paths", "give either 'paths' (one path per tooth) or 'path' with 's_range' "
+                        "(one path repeated across s), not both.")
+    if "paths" in c.data:
+        raw = c.raw("paths", _MISSING, "")
+        if not isinstance(raw, list) or not raw:
+            c.fail("paths", f"must be a list of tooth paths, each a list of [s, t] points, not {_describe(raw)}.")
+        items = _Table.of_list(c.source, c.key("paths"), raw)
+        paths = []
+        for i in range(len(raw)):
+            pts = items.points(i, 2)
+            if np.any((pts < 0.0) | (pts > 1.0)):
+                items.fail(i, "s and t of a tooth path must lie in [0, 1].")
+            paths.append(_tooth_path(items, i, pts))
+        paths.sort(key=lambda p: float(np.mean(p.points)))
+        teeth = c.number("teeth", len(paths), lo=1, integer=True)
+        if teeth != len(paths):
+            c.fail("teeth", f"is {teeth} but 'paths' lists {len(paths)} teeth; drop 'teeth' or make them agree.")
+    else:
+        teeth = c.number("teeth", lo=1, hi=10_000, integer=True)
+        template = c.points("path", 2, [[0.0, 0.0], [0.0, 1.0]])
+        offsets, knots = template[:, 0], template[:, 1]
+        if np.any(np.abs(offsets) > 1.0) or np.any((knots < 0.0) | (knots > 1.0)):
+            c.fail("path", "offsets in s must lie in [-1, 1] and t in [0, 1].")
+        _tooth_path(c, "path", template)
+        s_range = c.vector("s_range", (0.0, 1.0), 2, lo=0.0, hi=1.0)
+        if s_range[0] >= s_range[1]:
+            c.fail("s_range", f"must be [a, b] with a < b, got {list(s_range)}.")
+        paths = repeated_paths(knots, offsets, teeth, s_range)
+
+    span = (max(p.knots[0] for p in paths), min(p.knots[-1] for p in paths))
+    if span[0] >= span[1]:
+        c.fail("paths", "the tooth paths share no common range of t; make them overlap in t.")
+    t_range = c.vector("t_range", span, 2, lo=0.0, hi=1.0)
+    if t_range[0] >= t_range[1]:
+        c.fail("t_range", f"must be [t0, t1] with t0 < t1, got {list(t_range)}.")
+    if t_range[0] < span[0] or t_range[1] > span[1]:
+        c.fail("t_range", f"the stroke {list(t_range)} reaches beyond the tooth paths, which cover "
+                          f"t in [{span[0]:g}, {span[1]:g}]; extend the paths or shorten the stroke.")
+
+    # §6: "the width of each tooth was scaled accordingly so that neighbouring teeth do not
+    # interfere". Each tooth reaches max(Z0, Z1)/2 either side of its path, which the random
+    # variation may shift by up to `variation`.
+    gap, k = tooth_gaps(paths, t_range)
+    need = max(z0, z1) + 2.0 * variation
+    if gap < need:
+        c.fail("teeth", f"teeth {k} and {k + 1} overlap: their paths come within {gap:.4g} in s, but "
+                        f"each tooth is max(z0, z1) = {max(z0, z1):g} wide, plus twice the variation "
+                        f"({variation:g}), so they need {need:.4g}. Use fewer or narrower teeth, "
+                        "or less variation.")
+    c.done()
+    return Comb(paths, z0, z1, depth, t_range, variation)
+
+
+def _tooth_path(table, name, pts):
+    """A tooth path ``s = C(t)`` through ``[s, t]`` control points."""
+    if np.any(np.diff(pts[:, 1]) <= 0.0):
+        table.fail(name, "the t values of a tooth path must increase strictly from point to point "
+                         "(a tooth path is s as a function of t).")
+    return Curve(pts[:, 1].copy(), pts[:, :1].copy())

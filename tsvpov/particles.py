@@ -1,0 +1,50 @@
+"""§3: the initial hair — ``n`` straight strands of ``M`` particles each.
+
+"Initially, we generate n uniformly distributed straight hairs. … each hair is associated
+with M particles that lie along its path. There are roughly n/(L×N) particles in each cell."
+
+Strand roots are spread over the ``(s, u)`` cross-section by a randomly shifted rank-1
+(Fibonacci) lattice with each point jittered inside its own ``1/n`` stratum in s: even at
+every scale, not clumpy like independent uniform draws, and without a grid's visible rows.
+Particle ``j`` of every strand sits at ``t_j = (j + ½)/M``, the centre of cell layer ``j``,
+so each layer of cells holds exactly one particle per strand, as the paper counts them.
+"""
+
+import numpy as np
+
+#: 1/φ: successive multiples modulo 1 are as evenly spread as any sequence can be.
+_INV_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def particle_t(M):
+    """Parameters ``t_j`` of the ``M`` particles of every strand : (M,) float64."""
+    return (np.arange(M) + 0.5) / M
+
+
+def initial_strands(n, M, *, rng):
+    """Straight strands along t, spread evenly over s and u.
+
+    Parameters
+    ----------
+    n : int
+        Number of strands, >= 1.
+    M : int
+        Particles per strand (the grid's t resolution), >= 1.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    stu : (n, M, 3) float64
+        Normalised ``(s, t, u)`` of every particle; ``s`` and ``u`` are constant along
+        each strand.
+    """
+    if n < 1 or M < 1:
+        raise ValueError(f"need n >= 1 and M >= 1, got n={n}, M={M}")
+    i = np.arange(n)
+    s = (i + rng.random(n)) / n
+    u = (i * _INV_GOLDEN + rng.random()) % 1.0
+    stu = np.empty((n, M, 3))
+    stu[:, :, 0] = s[:, None]
+    stu[:, :, 1] = particle_t(M)[None, :]
+    stu[:, :, 2] = u[:, None]
+    return stu

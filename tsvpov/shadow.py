@@ -1,0 +1,45 @@
+"""§4.2: probabilistic shadow from the particle density.
+
+``Φ`` is 0 in the outermost layer and grows inward, ``Φ_k = Φ_{k+1} + Th · ρ_{k+1}``. The
+paper prints the base case as ``k = L``; L is the s resolution and the outermost layer in
+depth is ``k = N`` (READING-NOTES 7). Each particle takes its cell's ``Φ`` plus a uniform
+noise in ``[-noise, noise]`` (clipped at 0), and the shading multiplier is the attenuation
+``exp(-Φ)`` in ``(0, 1]``: 1 is fully lit, and a layer of average density (ρ = 1, see
+:meth:`Grid.density`) above a particle dims it by ``exp(-Th)``.
+"""
+
+import numpy as np
+
+
+def cell_shadow(density, th):
+    """``Φ`` per cell.
+
+    Parameters
+    ----------
+    density : (L, M, N) float64
+        ρ per cell.
+    th : float
+        ``Th``, the optical thickness of an average cell, >= 0.
+
+    Returns
+    -------
+    (L, M, N) float64
+        Non-decreasing with depth (decreasing k).
+    """
+    above = np.zeros_like(density)
+    # Φ_k = Th · Σ_{k' > k} ρ_k': a reversed cumulative sum over the layers above k.
+    above[..., :-1] = np.cumsum(density[..., :0:-1], axis=-1)[..., ::-1]
+    return th * above
+
+
+def particle_shadow(stu, grid, density, *, th, noise, rng):
+    """``Φ`` per particle: its cell's value plus noise : (n, M) float64, >= 0."""
+    i, j, k = np.moveaxis(grid.cells(stu), -1, 0)
+    phi = cell_shadow(density, th)[i, j, k]
+    phi += noise * rng.uniform(-1.0, 1.0, phi.shape)
+    return np.maximum(phi, 0.0)
+
+
+def attenuation(phi):
+    """The shadow value multiplied into shading, ``exp(-Φ)`` in ``(0, 1]``."""
+    return np.exp(-np.asarray(phi, dtype=np.float64))

@@ -1,0 +1,131 @@
+"""§2.1–2.2: the thin shell volume over a reference surface, and its grid of cells.
+
+A point ``(s, t, u)`` of the normalised TSV maps to world space as
+``p = S(s, t) + T · u · n(s, t)`` with ``n`` the *unit* normal (READING-NOTES 9), so the
+shell is ``T`` thick everywhere whatever the surface's parameterisation. ``u = 0`` is the
+innermost hair, on the reference surface; ``u = 1`` the outermost.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .coons import CoonsPatch
+
+
+@dataclass(frozen=True)
+class Shell:
+    """A thin shell volume.
+
+    Attributes
+    ----------
+    surface : CoonsPatch
+        The reference surface ``S(s, t)``.
+    thickness : float
+        ``T``, in world units, > 0.
+    flip : bool
+        Offset along ``-n`` instead of ``n`` (for a patch whose natural normal points
+        into the head).
+    """
+
+    surface: CoonsPatch
+    thickness: float
+    flip: bool = False
+
+    def normal(self, s, t):
+        """Oriented unit normals; ``s`` : (..., k), ``t`` : (k,) → (..., k, 3)."""
+        _, ds, dt = self.surface.evaluate(s, t)
+        return self._unit_normal(ds, dt)
+
+    def to_world(self, s, t, u):
+        """World positions of shell points.
+
+        Parameters
+        ----------
+        s, u : (..., k) float64
+        t : (k,) float64
+            Shared along the last axis (see :meth:`CoonsPatch.evaluate`).
+
+        Returns
+        -------
+        (..., k, 3) float64
+        """
+        p, ds, dt = self.surface.evaluate(s, t)
+        n = self._unit_normal(ds, dt)
+        n *= (self.thickness * np.asarray(u, dtype=np.float64))[..., None]
+        p += n
+        return p
+
+    def _unit_normal(self, ds, dt):
+        n = np.cross(ds, dt)
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+        if self.flip:
+            n *= -1.0
+        return n
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The ``L × M × N`` cells of a normalised TSV (§2.1).
+
+    Cell ``(i, j, k)`` (0-based here; 1-based in the paper) holds the particles whose
+    ``(s, t, u)`` quantise to it. ``k = N - 1`` is the outermost layer.
+    """
+
+    L: int
+    M: int
+    N: int
+
+    @property
+    def shape(self):
+        return (self.L, self.M, self.N)
+
+    def cells(self, stu):
+        """Cell indices of particles: ``stu`` (..., 3) → (..., 3) intp.
+
+        Coordinates are in ``[0, 1]``; the closed upper face belongs to the last cell.
+        """
+        stu = np.asarray(stu, dtype=np.float64)
+        dims = np.array(self.shape)
+        return np.minimum((stu * dims).astype(np.intp), dims - 1)
+
+    def flat(self, stu):
+        """Flat cell numbers ``(i·M + j)·N + k`` of particles : (...,) intp."""
+        ijk = self.cells(stu)
+        return (ijk[..., 0] * self.M + ijk[..., 1]) * self.N + ijk[..., 2]
+
+    def counts(self, stu):
+        """Particles per cell : (L, M, N) int64."""
+        flat = self.flat(stu).ravel()
+        return np.bincount(flat, minlength=self.L * self.M * self.N).reshape(self.shape)
+
+    def density(self, stu):
+        """The density ρ of §2.1: particles per cell relative to the mean.
+
+        §4.2 only asks for ρ proportional to the particle count. Dividing by the mean
+        count per cell, ``n_particles / (L·M·N)``, makes ``ρ = 1`` an average cell, so the
+        shadow constant ``Th`` means the same at any hair count or resolution.
+
+        Returns
+        -------
+        (L, M, N) float64
+        """
+        counts = self.counts(stu)
+        total = counts.sum()
+        if total == 0:
+            return np.zeros(self.shape)
+        return counts * (counts.size / total)
+
+
+def outward_fraction(shell, centre, samples=9):
+    """Share of the shell's normals that point away from ``centre`` : float in [0, 1].
+
+    READING-NOTES 9: the normal's orientation must be checkable. For hair around a head,
+    ``centre`` is the head's (or the hairstyle's) centre and the answer should be 1;
+    0 means the patch wants ``flip_normal``.
+    """
+    g = (np.arange(samples) + 0.5) / samples
+    s, t = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
+    p, ds, dt = shell.surface.evaluate(s, t)
+    n = shell._unit_normal(ds, dt)
+    return float(np.mean(np.einsum("ij,ij->i", n, p - np.asarray(centre)) > 0.0))
