@@ -37,6 +37,8 @@ class Groom:
     patch_names : tuple of str
     combed : (n_strands,) int32
         Number of comb passes that moved each strand.
+    seed : int
+        The seed it was built with.
     """
 
     stu_initial: np.ndarray
@@ -50,6 +52,7 @@ class Groom:
     resolution: np.ndarray
     patch_names: tuple
     combed: np.ndarray
+    seed: int
 
     @property
     def n_strands(self):
@@ -116,4 +119,5 @@ def build(hairstyle, *, progress=None):
         resolution=np.array(hairstyle.resolution, dtype=np.int64),
         patch_names=tuple(p.name for p in hairstyle.patches),
         combed=np.concatenate([p["combed"] for p in parts]),
+        seed=hairstyle.seed,
     )

@@ -67,6 +67,8 @@ class Hairstyle:
     source : str
         Where it was read from, for messages.
     seed : int
+    center : (3,) tuple of float
+        Centre of the head the hair grows on; normals should point away from it.
     resolution : (int, int, int)
         ``(L, M, N)``, shared by every patch's TSV.
     shadow_th, shadow_noise : float
@@ -77,6 +79,7 @@ class Hairstyle:
 
     source: str
     seed: int
+    center: tuple
     resolution: tuple
     shadow_th: float
     shadow_noise: float
@@ -267,6 +270,7 @@ def _describe(value):
 
 def _read_hairstyle(top):
     seed = top.number("seed", 0, lo=0, hi=2**63 - 1, integer=True)
+    center = top.vector("center", (0.0, 0.0, 0.0), 3)
     resolution = top.vector("resolution", DEFAULT_RESOLUTION, 3, lo=1, hi=MAX_RESOLUTION, integer=True)
     if resolution[1] < 2:
         top.fail("resolution", f"M = {resolution[1]} particles per strand cannot make a curve; use M >= 2.")
@@ -293,7 +297,7 @@ def _read_hairstyle(top):
         if name in names[:i]:
             top.fail(f"patch[{i}].name", f"{name!r} is already the name of patch[{names.index(name)}]; names must differ.")
     top.done()
-    return Hairstyle(top.source, seed, resolution, th, noise, look, patches)
+    return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches)
 
 
 def _read_patch(t, index, look):

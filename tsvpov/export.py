@@ -1,0 +1,201 @@
+"""Writing built hair: ``.npz`` (all arrays), ``.hair`` (Cem Yuksel's format), ``.obj``.
+
+Every writer goes through :func:`atomic_output`: the data lands in a temporary file beside
+the target, which is renamed into place only once complete, so a failed run never leaves a
+partial file. Writers are deterministic: the same groom gives the same bytes.
+"""
+
+import contextlib
+import os
+import struct
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .constants import HAIR_MAX_SEGMENTS
+from .errors import TsvpovError
+
+FORMATS = (".npz", ".hair", ".obj")
+
+
+@contextlib.contextmanager
+def atomic_output(path, mode="wb"):
+    """Open a temporary file beside ``path``; rename it to ``path`` if the block succeeds."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    try:
+        with os.fdopen(fd, mode) as f:
+            yield f
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write(groom, path):
+    """Write ``groom`` in the format named by ``path``'s extension."""
+    path = Path(path)
+    writer = {".npz": write_npz, ".hair": write_hair, ".obj": write_obj}.get(path.suffix.lower())
+    if writer is None:
+        raise TsvpovError(f"{path}: unknown output format {path.suffix!r}; use one of {', '.join(FORMATS)}.")
+    if not path.parent.is_dir():
+        raise TsvpovError(f"{path}: the folder {path.parent} does not exist; create it first.")
+    writer(groom, path)
+
+
+# --- .npz ---------------------------------------------------------------------------------
+
+def npz_arrays(groom):
+    """The arrays of the ``.npz`` output, by name (documented in the README)."""
+    return {
+        "stu_initial": groom.stu_initial,
+        "stu": groom.stu,
+        "patch": groom.patch,
+        "points": groom.points,
+        "shadow": groom.shadow,
+        "resolution": groom.resolution,
+        "t": groom.t,
+        "radius": groom.radius,
+        "color": groom.color,
+        "combed": groom.combed,
+        "patch_names": np.array(groom.patch_names, dtype="U32"),
+        "seed": np.array(groom.seed, dtype=np.uint64),
+    }
+
+
+def write_npz(groom, path):
+    """A NumPy ``.npz`` archive, readable by ``numpy.load``.
+
+    Written by hand rather than with ``numpy.savez``, which stamps each member with the
+    current time: a fixed timestamp keeps the bytes identical for identical hair.
+    """
+    with atomic_output(path) as f, zipfile.ZipFile(f, "w", zipfile.ZIP_STORED) as zf:
+        for name, array in npz_arrays(groom).items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_STORED
+            info.external_attr = 0o644 << 16
+            with zf.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asarray(array), allow_pickle=False)
+
+
+# --- .hair (Cem Yuksel) ---------------------------------------------------------------------
+# 128-byte little-endian header: "HAIR", strand count, point count, flags, default segment
+# count, default thickness, default transparency, default colour (3 floats), 88 bytes of
+# free text; then, in this order and as the flags say, the segments (uint16 per strand),
+# points (3 float32 per point), thickness, transparency (float32 per point) and colours
+# (3 float32 per point).
+
+_HAIR_HEADER = struct.Struct("<4sIIIIff3f88s")
+HAIR_SEGMENTS, HAIR_POINTS, HAIR_THICKNESS, HAIR_TRANSPARENCY, HAIR_COLOR = (1 << i for i in range(5))
+
+
+@dataclass(frozen=True)
+class HairFile:
+    """Contents of a ``.hair`` file; arrays are ``None`` where the file uses defaults.
+
+    Attributes
+    ----------
+    segments : (n_strands,) uint16
+    points : (n_points, 3) float32
+    thickness, transparency : (n_points,) float32 or None
+    color : (n_points, 3) float32 or None
+    defaults : dict
+        ``segments``, ``thickness``, ``transparency``, ``color`` from the header.
+    info : str
+    """
+
+    segments: np.ndarray
+    points: np.ndarray
+    thickness: np.ndarray
+    transparency: np.ndarray
+    color: np.ndarray
+    defaults: dict
+    info: str
+
+    def strands(self):
+        """Points split per strand: a list of (segments + 1, 3) arrays."""
+        ends = np.cumsum(self.segments.astype(np.int64) + 1)
+        return np.split(self.points, ends[:-1])
+
+
+def write_hair(groom, path):
+    """Cem Yuksel's binary HAIR format.
+
+    Thickness is the strand diameter (twice the radius); the colour is the base colour
+    darkened by the TSV shadow, so viewers that show it see the §4.2 shadow.
+    """
+    n, K, _ = groom.points.shape
+    if K - 1 > HAIR_MAX_SEGMENTS:
+        raise TsvpovError(
+            f"{path}: strands of {K - 1} segments do not fit the .hair format's limit of "
+            f"{HAIR_MAX_SEGMENTS}; lower strands.samples_per_segment."
+        )
+    flags = HAIR_POINTS | HAIR_THICKNESS | HAIR_COLOR
+    info = f"tsvpov {__version__}: thin shell volume hair".encode()
+    header = _HAIR_HEADER.pack(
+        b"HAIR", n, n * K, flags, K - 1, float(2 * groom.radius[0]), 0.0,
+        *(float(c) for c in groom.color[0]) if n else (0.0, 0.0, 0.0), info,
+    )
+    thickness = np.broadcast_to(2.0 * groom.radius, (n, K))
+    color = groom.color[:, None, :] * groom.shadow[..., None]
+    with atomic_output(path) as f:
+        f.write(header)
+        for array in (groom.points, thickness, color):
+            f.write(np.ascontiguousarray(array, dtype="<f4").tobytes())
+
+
+def read_hair(path):
+    """Read a ``.hair`` file written by tsvpov or any other tool."""
+    data = Path(path).read_bytes()
+    if len(data) < _HAIR_HEADER.size or data[:4] != b"HAIR":
+        raise TsvpovError(f"{path}: not a HAIR file (no 'HAIR' header).")
+    magic, n, n_points, flags, d_seg, d_thick, d_transp, r, g, b, info = _HAIR_HEADER.unpack_from(data)
+    offset = _HAIR_HEADER.size
+
+    def take(dtype, count):
+        nonlocal offset
+        size = np.dtype(dtype).itemsize * count
+        if offset + size > len(data):
+            raise TsvpovError(f"{path}: the file is truncated.")
+        out = np.frombuffer(data, dtype=dtype, count=count, offset=offset)
+        offset += size
+        return out
+
+    segments = take("<u2", n) if flags & HAIR_SEGMENTS else np.full(n, d_seg, dtype=np.uint16)
+    points = take("<f4", 3 * n_points).reshape(-1, 3) if flags & HAIR_POINTS else None
+    thickness = take("<f4", n_points) if flags & HAIR_THICKNESS else None
+    transparency = take("<f4", n_points) if flags & HAIR_TRANSPARENCY else None
+    color = take("<f4", 3 * n_points).reshape(-1, 3) if flags & HAIR_COLOR else None
+    if int(segments.astype(np.int64).sum()) + n != n_points:
+        raise TsvpovError(f"{path}: segment counts do not add up to the {n_points} points.")
+    defaults = dict(segments=d_seg, thickness=d_thick, transparency=d_transp, color=(r, g, b))
+    return HairFile(segments, points, thickness, transparency, color, defaults,
+                    info.rstrip(b"\0").decode("utf-8", "replace"))
+
+
+# --- .obj -----------------------------------------------------------------------------------
+
+def write_obj(groom, path):
+    """Wavefront OBJ polylines: ``v`` per sample, one ``l i j`` per segment.
+
+    One line element per segment, because many readers drop longer ``l`` lines; each
+    patch is a group named after it.
+    """
+    n, K, _ = groom.points.shape
+    first = np.arange(n)[:, None] * K + np.arange(K - 1)[None, :] + 1  # OBJ counts from 1
+    with atomic_output(path, "w") as f:
+        f.write(f"# tsvpov {__version__}: {n} strands of {K} points, seed {groom.seed}\n")
+        np.savetxt(f, groom.points.reshape(-1, 3), fmt="v %.6f %.6f %.6f")
+        for p, name in enumerate(groom.patch_names):
+            rows = np.flatnonzero(groom.patch == p)
+            if rows.size == 0:
+                continue
+            f.write(f"g {name}\n")
+            seg = first[rows].ravel()
+            np.savetxt(f, np.stack([seg, seg + 1], axis=1), fmt="l %d %d")
