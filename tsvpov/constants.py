@@ -25,3 +25,7 @@ STREAM_SHADOW = 2
 
 #: The largest number of segments one strand may have in a .hair file (uint16 count).
 HAIR_MAX_SEGMENTS = 65535
+
+#: Strand samples mapped to world space per chunk: large enough to amortise numpy's
+#: per-call cost, small enough that temporaries are reused rather than page-faulted in.
+WORLD_CHUNK = 1 << 15

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .constants import CORNER_TOLERANCE, DEGENERACY_SAMPLES, DEGENERATE_NORMAL
-from .lagrange import Curve
+from .lagrange import Curve, weights
 
 
 class PatchError(ValueError):
@@ -118,8 +118,12 @@ class CoonsPatch:
         shape = np.broadcast_shapes(s.shape, t.shape) + (3,)
         left, dleft = self._edge_term(self.v1, t)
         right, dright = self._edge_term(self.v2, t)
-        u1, du1 = self.u1.evaluate(s.ravel())
-        u2, du2 = self.u2.evaluate(s.ravel())
+        flat = s.ravel()
+        basis = weights(self.u1.knots, flat)
+        u1, du1 = self.u1.evaluate(flat, basis)
+        if not np.array_equal(self.u2.knots, self.u1.knots):
+            basis = None  # U2 has another number of control points
+        u2, du2 = self.u2.evaluate(flat, basis)
         u1, du1, u2, du2 = (a.reshape(shape) for a in (u1, du1, u2, du2))
         s_, t_ = s[..., None], t[:, None]
         # S = U1 + t (U2 - U1) + L + s (R - L), written in place: one row per strand sample.

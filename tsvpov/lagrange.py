@@ -30,15 +30,15 @@ def weights(knots, x, *, order=CUBIC):
 
     Returns
     -------
-    index : (k, p) intp
+    index : (p, k) intp
         Knot indices of each window, ``p = min(order, m)``.
-    w : (k, p) float64
-        Basis weights; ``sum(values[index] * w)`` interpolates.
-    dw : (k, p) float64
+    w : (p, k) float64
+        Basis weights: ``sum_a values[index[a]] * w[a]`` interpolates.
+    dw : (p, k) float64
         Derivatives of the weights with respect to ``x``.
     """
     knots = np.asarray(knots, dtype=np.float64)
-    x = np.asarray(x, dtype=np.float64)
+    x = np.ravel(np.asarray(x, dtype=np.float64))
     if knots.ndim != 1 or knots.size < 2:
         raise ValueError("knots must be a 1-D array of at least two values")
     if np.any(np.diff(knots) <= 0):
@@ -47,43 +47,61 @@ def weights(knots, x, *, order=CUBIC):
     p = min(order, m)
     interval = np.clip(np.searchsorted(knots, x, side="right") - 1, 0, m - 2)
     start = np.clip(interval - (p - 1) // 2, 0, m - p)
-    index = start[:, None] + np.arange(p)
-    nodes = knots[index]
-    diff = x[:, None] - nodes
-    w = np.ones((x.size, p))
-    dw = np.zeros((x.size, p))
+    # Rows (one per window knot) are contiguous: these arrays have one column per sample.
+    index = start[None, :] + np.arange(p)[:, None]
+    diff = x[None, :] - knots[index]
+    # 1 / prod_{b != a} (x_a - x_b) depends only on the window: a table of m - p + 1 rows.
+    window = knots[np.arange(m - p + 1)[:, None] + np.arange(p)]
+    gaps = window[:, :, None] - window[:, None, :]
+    gaps[:, np.arange(p), np.arange(p)] = 1.0
+    inv = (1.0 / gaps.prod(axis=2)).T[:, start]
+    w = np.empty((p, x.size))
+    dw = np.empty((p, x.size))
     for a in range(p):
-        denom = np.ones(x.size)
+        prod, dprod = np.ones(x.size), np.zeros(x.size)
         for b in range(p):
-            if b == a:
-                continue
-            denom *= nodes[:, a] - nodes[:, b]
-            # d/dx of the product: the running product times the new factor's derivative
-            # plus the old product's derivative times the new factor.
-            dw[:, a] = dw[:, a] * diff[:, b] + w[:, a]
-            w[:, a] *= diff[:, b]
-        w[:, a] /= denom
-        dw[:, a] /= denom
+            if b != a:
+                dprod = dprod * diff[b] + prod  # product rule, one factor at a time
+                prod = prod * diff[b]
+        w[a] = prod * inv[a]
+        dw[a] = dprod * inv[a]
     return index, w, dw
 
 
 def combine(values, index, w):
-    """Interpolate ``values`` along their knot axis with precomputed weights.
+    """Interpolate a small table of control values with precomputed weights.
 
     Parameters
     ----------
-    values : (..., m, d) float64
-        Values at the knots; the knot axis is second to last.
-    index, w : (k, p)
+    values : (m, d) float64
+    index, w : (p, k)
         From :func:`weights`.
 
     Returns
     -------
-    (..., k, d) float64
+    (k, d) float64
     """
-    out = values[..., index[:, 0], :] * w[:, 0, None]
-    for a in range(1, index.shape[1]):
-        out += values[..., index[:, a], :] * w[:, a, None]
+    out = np.empty((index.shape[1], values.shape[1]))
+    for c in range(values.shape[1]):
+        column = values[:, c]
+        acc = column[index[0]] * w[0]
+        for a in range(1, index.shape[0]):
+            acc += column[index[a]] * w[a]
+        out[:, c] = acc
+    return out
+
+
+def matrix(knots, x, *, order=CUBIC):
+    """Dense interpolation matrix ``W`` : (k, m), so that ``W @ values`` interpolates.
+
+    For many curves that share their knots — every strand has its particles at the same
+    t — one matrix product rebuilds them all.
+    """
+    index, w, _ = weights(knots, x, order=order)
+    out = np.zeros((index.shape[1], len(knots)))
+    rows = np.arange(index.shape[1])
+    for a in range(index.shape[0]):
+        out[rows, index[a]] += w[a]
     return out
 
 
@@ -110,15 +128,13 @@ class Curve:
 
     def __call__(self, x):
         """Points at parameters ``x`` : (k,) → (k, d)."""
-        index, w, _ = weights(self.knots, np.ravel(x))
+        index, w, _ = weights(self.knots, x)
         return combine(self.points, index, w)
 
-    def derivative(self, x):
-        """First derivatives at parameters ``x`` : (k,) → (k, d)."""
-        index, _, dw = weights(self.knots, np.ravel(x))
-        return combine(self.points, index, dw)
+    def evaluate(self, x, basis=None):
+        """Points and first derivatives at ``x``: two (k, d) arrays.
 
-    def evaluate(self, x):
-        """Points and first derivatives at ``x`` in one pass: two (k, d) arrays."""
-        index, w, dw = weights(self.knots, np.ravel(x))
+        ``basis`` may pass :func:`weights` already computed for these knots and ``x``.
+        """
+        index, w, dw = basis if basis is not None else weights(self.knots, x)
         return combine(self.points, index, w), combine(self.points, index, dw)

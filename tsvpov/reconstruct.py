@@ -52,8 +52,7 @@ def strand_samples(stu, samples_per_segment):
     """
     knots = particle_knots(stu)
     t = sample_t(knots, samples_per_segment)
-    index, w, _ = lagrange.weights(knots, t)
-    out = lagrange.combine(stu, index, w)
+    out = np.matmul(lagrange.matrix(knots, t), stu)
     np.clip(out, 0.0, 1.0, out=out)
     out[..., 1] = t
     return t, out
@@ -77,8 +76,7 @@ def along_strands(values, knots, t):
     """
     if knots.size == 1:
         return np.repeat(values, t.size, axis=1)
-    index, w, _ = lagrange.weights(knots, t, order=lagrange.LINEAR)
-    return lagrange.combine(values[..., None], index, w)[..., 0]
+    return values @ lagrange.matrix(knots, t, order=lagrange.LINEAR).T
 
 
 def reconstruct(stu, shell, samples_per_segment):

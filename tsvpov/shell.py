@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .coons import CoonsPatch
+from .constants import WORLD_CHUNK
 
 
 @dataclass(frozen=True)
@@ -50,9 +51,25 @@ class Shell:
         -------
         (..., k, 3) float64
         """
+        s = np.asarray(s, dtype=np.float64)
+        u = np.asarray(u, dtype=np.float64)
+        t = np.ravel(np.asarray(t, dtype=np.float64))
+        if s.ndim < 2:
+            return self._to_world(s, t, u)
+        # Strands in chunks: the temporaries stay small enough to be reused from cache
+        # instead of being allocated (and page-faulted) afresh at full size.
+        out = np.empty(s.shape + (3,))
+        k = t.size
+        flat_s, flat_u, flat_out = s.reshape(-1, k), u.reshape(-1, k), out.reshape(-1, k, 3)
+        step = max(1, WORLD_CHUNK // k)
+        for i in range(0, flat_s.shape[0], step):
+            flat_out[i:i + step] = self._to_world(flat_s[i:i + step], t, flat_u[i:i + step])
+        return out
+
+    def _to_world(self, s, t, u):
         p, ds, dt = self.surface.evaluate(s, t)
         n = self._unit_normal(ds, dt)
-        n *= (self.thickness * np.asarray(u, dtype=np.float64))[..., None]
+        n *= (self.thickness * u)[..., None]
         p += n
         return p
 
