@@ -1,0 +1,70 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from tsvpov.lagrange import Curve, combine, matrix, weights
+
+
+def knots_strategy(min_size=2, max_size=12):
+    return st.lists(st.floats(0.05, 1.0), min_size=min_size, max_size=max_size).map(
+        lambda gaps: np.cumsum(gaps)
+    )
+
+
+@given(knots_strategy(), st.integers(0, 2**32 - 1))
+@settings(max_examples=50, deadline=None)
+def test_passes_through_every_control_point(knots, seed):
+    pts = np.random.default_rng(seed).normal(size=(knots.size, 3))
+    curve = Curve(knots, pts)
+    np.testing.assert_allclose(curve(knots), pts, atol=1e-9)
+
+
+@given(knots_strategy(min_size=4), st.integers(0, 2**32 - 1))
+@settings(max_examples=50, deadline=None)
+def test_reproduces_cubics_exactly(knots, seed):
+    coef = np.random.default_rng(seed).normal(size=4)
+    f = np.polynomial.Polynomial(coef)
+    x = np.linspace(knots[0], knots[-1], 101)
+    curve = Curve(knots, f(knots)[:, None])
+    np.testing.assert_allclose(curve(x)[:, 0], f(x), atol=1e-7 * (1 + np.abs(f(x)).max()))
+    _, d = curve.evaluate(x)
+    np.testing.assert_allclose(d[:, 0], f.deriv()(x), atol=1e-6 * (1 + np.abs(f.deriv()(x)).max()))
+
+
+def test_two_points_make_a_straight_line():
+    curve = Curve.uniform([[0, 0, 0], [2, 4, 6]])
+    np.testing.assert_allclose(curve([0.25, 0.5]), [[0.5, 1, 1.5], [1, 2, 3]])
+    _, d = curve.evaluate([0.3])
+    np.testing.assert_allclose(d, [[2, 4, 6]])
+
+
+def test_is_local_and_does_not_ring_like_a_global_polynomial():
+    # Runge's example: one polynomial through 21 points of 1/(1+25x²) swings to about 60;
+    # the local cubic stays close to the function (READING-NOTES 8).
+    x = np.linspace(-1, 1, 21)
+    curve = Curve(x, (1 / (1 + 25 * x**2))[:, None])
+    fine = np.linspace(-1, 1, 2001)
+    assert np.abs(curve(fine)[:, 0] - 1 / (1 + 25 * fine**2)).max() < 0.05
+
+
+def test_derivative_matches_finite_differences():
+    curve = Curve.uniform(np.random.default_rng(3).normal(size=(7, 2)))
+    x = np.array([0.05, 0.31, 0.45, 0.77, 0.93])  # off the knots: the curve is only C0 there
+    h = 1e-6
+    _, d = curve.evaluate(x)
+    np.testing.assert_allclose(d, (curve(x + h) - curve(x - h)) / (2 * h), rtol=1e-5, atol=1e-6)
+
+
+def test_matrix_agrees_with_weights():
+    knots = np.array([0.0, 0.1, 0.35, 0.5, 0.9, 1.0])
+    x = np.linspace(0, 1, 23)
+    values = np.random.default_rng(1).normal(size=(knots.size, 2))
+    index, w, _ = weights(knots, x)
+    np.testing.assert_allclose(matrix(knots, x) @ values, combine(values, index, w))
+    np.testing.assert_allclose(matrix(knots, x).sum(axis=1), 1.0)
+
+
+@pytest.mark.parametrize("knots", [[0.0], [0.0, 0.0, 1.0], [1.0, 0.5]])
+def test_rejects_bad_knots(knots):
+    with pytest.raises(ValueError):
+        weights(np.array(knots), np.array([0.5]))
