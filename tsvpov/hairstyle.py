@@ -166,7 +166,7 @@ class _Table:
         return f"{self.path}.{name}" if self.path else name
 
     def fail(self, name, message):
-        raise HairstyleError(self.source, self.key(name) if name else self.path, message)
+        raise HairstyleError(self.source, self.path if name in (None, "") else self.key(name), message)
 
     def raw(self, name, default, expected):
         self.used.add(name)

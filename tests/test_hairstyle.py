@@ -1,0 +1,129 @@
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tsvpov.errors import HairstyleError
+from tsvpov.hairstyle import DEFAULT_RESOLUTION, load, loads
+
+SCENES = Path(__file__).parent.parent / "scenes"
+
+
+def test_bundled_scenes_load():
+    plate2 = load(SCENES / "plate2.toml")
+    assert len(plate2.patches) == 1 and plate2.hairs == 4000
+    assert plate2.patches[0].combs[0].teeth == 20
+    assert plate2.resolution == (20, 20, 10)
+    plate1 = load(SCENES / "plate1.toml")
+    assert len(plate1.patches) == 4
+
+
+def test_defaults(small_text):
+    text = small_text.replace("resolution = [10, 8, 5]\n", "")
+    style = loads(text)
+    assert style.resolution == DEFAULT_RESOLUTION
+    comb = style.patches[0].combs[0]
+    assert comb.t_range == (0.0, 1.0)
+    assert style.patches[0].color == style.look.color
+
+
+def test_explicit_tooth_paths_are_sorted_by_s(small_text):
+    text = small_text.split("[[patch.comb]]")[0] + """
+[[patch.comb]]
+z0 = 0.05
+z1 = 0.1
+paths = [[[0.7, 0.0], [0.8, 1.0]], [[0.2, 0.1], [0.25, 0.5], [0.2, 0.9]]]
+"""
+    comb = loads(text).patches[0].combs[0]
+    assert comb.teeth == 2
+    assert comb.paths[0].points[0, 0] == 0.2
+    assert comb.t_range == (0.1, 0.9)  # the t range all paths cover
+
+
+def test_hair_override_is_shared_in_proportion(small_text):
+    two = small_text + small_text[small_text.index("[[patch]]"):].replace('"sheet"', '"other"').replace(
+        "hairs = 300", "hairs = 100")
+    style = loads(two).with_overrides(hairs=1000, seed=3)
+    assert [p.hairs for p in style.patches] == [750, 250] and style.seed == 3
+
+
+BAD = [
+    # (what to change: old -> new, expected key path, words of the message)
+    (("seed = 7", "seed = 7 ="), "", "not valid TOML"),
+    (("seed = 7", "seed = 7\ncolour = 1"), "colour", "not a known key"),
+    (("teeth = 5", "teeth = 5\ntooth = 3"), "patch[0].comb[0].tooth", "Did you mean 'teeth'"),
+    (("teeth = 5", 'teeth = "five"'), "patch[0].comb[0].teeth", "must be an integer"),
+    (("teeth = 5", "teeth = true"), "patch[0].comb[0].teeth", "must be an integer"),
+    (("teeth = 5", "teeth = 0"), "patch[0].comb[0].teeth", ">= 1"),
+    (("teeth = 5", "teeth = 9"), "patch[0].comb[0].teeth", "overlap"),
+    (("variation = 0.005", "variation = 0.03"), "patch[0].comb[0].teeth", "overlap"),
+    (("resolution = [10, 8, 5]", "resolution = [10, 0, 5]"), "resolution[1]", ">= 1"),
+    (("resolution = [10, 8, 5]", "resolution = [10, 8]"), "resolution", "list of 3"),
+    (("resolution = [10, 8, 5]", "resolution = [10, 1, 5]"), "resolution", "M >= 2"),
+    (("thickness = 0.1", "thickness = 0"), "patch[0].thickness", "> 0"),
+    (("thickness = 0.1", "thickness = -1.0"), "patch[0].thickness", "> 0"),
+    (("thickness = 0.1\n", ""), "patch[0].thickness", "is required"),
+    (("th = 0.3", "th = -0.1"), "shadow.th", ">= 0"),
+    (("th = 0.3", "th = nan"), "shadow.th", "finite"),
+    (("samples_per_segment = 3", "samples_per_segment = 3.5"), "strands.samples_per_segment", "integer"),
+    (("hairs = 300", "hairs = 0"), "patch[0].hairs", ">= 1"),
+    (('name = "sheet"', 'name = "a b; #declare"'), "patch[0].name", "not allowed"),
+    (("u2 = [[0.0, -1.0, 0.2]", "u2 = [[0.0, -1.1, 0.2]"), "patch[0].u2 and v1", "do not meet"),
+    (("v2 = [[1.0, 0.0, 0.0]", "v2 = [[1.0, 0.0, 0.5]"), "patch[0].u1 and v2", "U1(1) = V2(0)"),
+    (("u1 = [[0.0, 0.0, 0.0], [0.5, 0.1, 0.0], [1.0, 0.0, 0.0]]", "u1 = [[0.0, 0.0, 0.0], [0.5, 0.1]]"),
+     "patch[0].u1[1]", "3 finite numbers"),
+    (("u1 = [[0.0, 0.0, 0.0], [0.5, 0.1, 0.0], [1.0, 0.0, 0.0]]", "u1 = [[0.0, 0.0, 0.0]]"),
+     "patch[0].u1", "at least 2 points"),
+    (("path = [[0.0, 0.0], [0.03, 0.5], [0.0, 1.0]]", "path = [[0.0, 0.0], [0.03, 1.5]]"),
+     "patch[0].comb[0].path", "t in [0, 1]"),
+    (("path = [[0.0, 0.0], [0.03, 0.5], [0.0, 1.0]]", "path = [[0.0, 0.0], [0.03, 0.6], [0.0, 0.5]]"),
+     "patch[0].comb[0].path", "increase strictly"),
+    (("path = [[0.0, 0.0], [0.03, 0.5], [0.0, 1.0]]", "paths = [[[0.2, 0.0], [1.2, 1.0]]]"),
+     "patch[0].comb[0].paths[0]", "lie in [0, 1]"),
+    (("variation = 0.005", "variation = 0.005\nt_range = [0.5, 0.2]"), "patch[0].comb[0].t_range", "t0 < t1"),
+    (("path = [[0.0, 0.0], [0.03, 0.5], [0.0, 1.0]]", "path = [[0.0, 0.3], [0.0, 1.0]]\nt_range = [0.0, 1.0]"),
+     "patch[0].comb[0].t_range", "beyond the tooth paths"),
+    (("[[patch.comb]]", "[patch.comb]"), "patch[0].comb", "array of tables"),
+]
+
+
+@pytest.mark.parametrize("change, key, words", BAD, ids=[b[1] or "file" for b in BAD])
+def test_bad_input_names_the_file_and_key(small_text, change, key, words):
+    old, new = change
+    assert old in small_text
+    with pytest.raises(HairstyleError) as info:
+        loads(small_text.replace(old, new, 1), source="my.toml")
+    e = info.value
+    assert e.source == "my.toml" and e.key == key
+    assert words in str(e)
+    assert str(e).startswith(f"my.toml: {key}" if key else "my.toml")
+
+
+def test_degenerate_patch(small_text):
+    flat = small_text
+    for k in ("u1", "u2", "v1", "v2"):
+        start = flat.index(f"{k} = ")
+        end = flat.index("\n", start)
+        flat = flat[:start] + f"{k} = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]" + flat[end:]
+    with pytest.raises(HairstyleError, match="zero area|do not meet"):
+        loads(flat)
+
+
+def test_missing_and_non_utf8_files(tmp_path):
+    with pytest.raises(HairstyleError, match="cannot read"):
+        load(tmp_path / "nope.toml")
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes(b"# caf\xe9\nseed = 1\n")
+    with pytest.raises(HairstyleError, match="UTF-8"):
+        load(bad)
+
+
+def test_patches_need_at_least_one(small_text):
+    with pytest.raises(HairstyleError, match=r"patch: is required"):
+        loads("seed = 1\n")
+
+
+def test_comb_values_reach_the_model(small_text):
+    c = loads(small_text).patches[0].combs[0]
+    assert (c.teeth, c.z0, c.z1, c.depth, c.variation) == (5, 0.08, 0.16, 0.6, 0.005)
+    np.testing.assert_allclose([p(np.array([0.5]))[0, 0] for p in c.paths], np.arange(5) * 0.2 + 0.1 + 0.03)
