@@ -1,0 +1,111 @@
+import numpy as np
+import pytest
+
+from tsvpov import export
+from tsvpov.build import build
+from tsvpov.errors import TsvpovError
+from tsvpov.hairstyle import loads
+
+
+@pytest.fixture(scope="module")
+def groom():
+    from tests.conftest import SMALL
+    return build(loads(SMALL))
+
+
+def test_npz_holds_the_documented_arrays(groom, tmp_path):
+    path = tmp_path / "hair.npz"
+    export.write(groom, path)
+    with np.load(path) as d:
+        n, M, K = 300, 8, 7 * 3 + 1
+        assert d["stu_initial"].shape == d["stu"].shape == (n, M, 3)
+        assert d["stu"].dtype == np.float64
+        assert d["patch"].shape == (n,) and d["patch"].dtype.kind == "i"
+        assert d["points"].shape == (n, K, 3)
+        assert d["shadow"].shape == (n, K) and d["shadow"].min() > 0 and d["shadow"].max() <= 1
+        np.testing.assert_array_equal(d["resolution"], [10, 8, 5])
+        assert d["patch_names"].tolist() == ["sheet"] and int(d["seed"]) == 7
+        np.testing.assert_array_equal(d["points"], groom.points)
+
+
+@pytest.mark.parametrize("ext", export.FORMATS)
+def test_same_seed_same_bytes(ext, tmp_path, small_text):
+    paths = []
+    for i, seed in enumerate((7, 7, 8)):
+        g = build(loads(small_text).with_overrides(seed=seed))
+        paths.append(tmp_path / f"{i}{ext}")
+        export.write(g, paths[-1])
+    a, b, c = (p.read_bytes() for p in paths)
+    assert a == b
+    assert a != c
+
+
+def test_hair_file_round_trip(groom, tmp_path):
+    path = tmp_path / "hair.hair"
+    export.write(groom, path)
+    data = path.read_bytes()
+    n, K, _ = groom.points.shape
+    assert data[:4] == b"HAIR" and len(data) == 128 + n * K * 4 * (3 + 1 + 3)  # points, thickness, colour
+    back = export.read_hair(path)
+    n, K, _ = groom.points.shape
+    np.testing.assert_array_equal(back.segments, K - 1)
+    strands = back.strands()
+    assert len(strands) == n
+    np.testing.assert_array_equal(np.stack(strands), groom.points.astype(np.float32))
+    np.testing.assert_array_equal(back.thickness.reshape(n, K), np.broadcast_to(2 * groom.radius, (n, K)).astype(np.float32))
+    np.testing.assert_allclose(back.color.reshape(n, K, 3), groom.color[:, None] * groom.shadow[..., None], rtol=1e-6)
+    assert back.transparency is None and back.info.startswith("tsvpov")
+
+
+def test_hair_reader_handles_a_segments_array(tmp_path):
+    # Files from other tools carry per-strand segment counts; read them as such.
+    header = export._HAIR_HEADER.pack(b"HAIR", 2, 5, export.HAIR_SEGMENTS | export.HAIR_POINTS,
+                                      0, 1.0, 0.0, 1.0, 1.0, 1.0, b"other tool")
+    pts = np.arange(15, dtype="<f4")
+    (tmp_path / "x.hair").write_bytes(header + np.array([1, 2], "<u2").tobytes() + pts.tobytes())
+    back = export.read_hair(tmp_path / "x.hair")
+    assert [len(s) for s in back.strands()] == [2, 3]
+    (tmp_path / "y.hair").write_bytes(header + np.array([1, 2], "<u2").tobytes())
+    with pytest.raises(TsvpovError, match="truncated"):
+        export.read_hair(tmp_path / "y.hair")
+
+
+def test_obj_has_one_line_element_per_segment(groom, tmp_path):
+    path = tmp_path / "hair.obj"
+    export.write(groom, path)
+    lines = path.read_text().splitlines()
+    n, K, _ = groom.points.shape
+    v = [l for l in lines if l.startswith("v ")]
+    l = [tuple(map(int, x.split()[1:])) for x in lines if x.startswith("l ")]
+    assert len(v) == n * K and len(l) == n * (K - 1)
+    assert all(len(e) == 2 and 1 <= e[0] < e[1] <= n * K for e in l)
+    assert "g sheet" in lines
+    np.testing.assert_allclose(np.array([x.split()[1:] for x in v], float), groom.points.reshape(-1, 3), atol=1e-6)
+
+
+def test_a_failed_write_leaves_nothing(groom, tmp_path, monkeypatch):
+    path = tmp_path / "hair.npz"
+
+    def explode(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np.lib.format, "write_array", explode)
+    with pytest.raises(OSError):
+        export.write(groom, path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_existing_file_survives_a_failed_write(groom, tmp_path, monkeypatch):
+    path = tmp_path / "hair.obj"
+    path.write_text("old")
+    monkeypatch.setattr(np, "savetxt", lambda *a, **k: (_ for _ in ()).throw(OSError("disk full")))
+    with pytest.raises(OSError):
+        export.write(groom, path)
+    assert path.read_text() == "old" and len(list(tmp_path.iterdir())) == 1
+
+
+def test_unknown_format_and_missing_folder(groom, tmp_path):
+    with pytest.raises(TsvpovError, match="unknown output format"):
+        export.write(groom, tmp_path / "hair.ply")
+    with pytest.raises(TsvpovError, match="does not exist"):
+        export.write(groom, tmp_path / "no" / "hair.npz")
