@@ -40,6 +40,11 @@ paths = [[[0.7, 0.0], [0.8, 1.0]], [[0.2, 0.1], [0.25, 0.5], [0.2, 0.9]]]
     assert comb.t_range == (0.1, 0.9)  # the t range all paths cover
 
 
+def test_hair_override_within_budget(small_text):
+    with pytest.raises(HairstyleError, match=r"patch\[0\]: .* strand samples"):
+        loads(small_text).with_overrides(hairs=5_000_000)
+
+
 def test_hair_override_is_shared_in_proportion(small_text):
     two = small_text + small_text[small_text.index("[[patch]]"):].replace('"sheet"', '"other"').replace(
         "hairs = 300", "hairs = 100")
@@ -60,6 +65,8 @@ BAD = [
     (("resolution = [10, 8, 5]", "resolution = [10, 0, 5]"), "resolution[1]", ">= 1"),
     (("resolution = [10, 8, 5]", "resolution = [10, 8]"), "resolution", "list of 3"),
     (("resolution = [10, 8, 5]", "resolution = [10, 1, 5]"), "resolution", "M >= 2"),
+    (("resolution = [10, 8, 5]", "resolution = [1000, 1000, 20]"), "resolution", "cells"),
+    (("hairs = 300", "hairs = 9000000"), "patch[0].hairs", "strand samples"),
     (("thickness = 0.1", "thickness = 0"), "patch[0].thickness", "> 0"),
     (("thickness = 0.1", "thickness = -1.0"), "patch[0].thickness", "> 0"),
     (("thickness = 0.1\n", ""), "patch[0].thickness", "is required"),

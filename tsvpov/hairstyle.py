@@ -23,6 +23,10 @@ DEFAULT_RESOLUTION = (20, 20, 10)  # §6: "20x20x10 for all the TSVs in our test
 MAX_RESOLUTION = 1000
 MAX_HAIRS = 10_000_000
 MAX_SAMPLES_PER_SEGMENT = 64
+#: Budgets that keep a hostile or mistaken file from exhausting memory: cells of one TSV,
+#: and strand samples of one patch (8 bytes × 3 coordinates each, several arrays of them).
+MAX_CELLS = 10_000_000
+MAX_SAMPLES_PER_PATCH = 50_000_000
 #: Patch names reach file formats and, later, POV-Ray identifiers: keep them plain.
 NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
 
@@ -107,7 +111,19 @@ class Hairstyle:
                 )
             counts = _share(hairs, [p.hairs for p in self.patches])
             out = replace(out, patches=tuple(replace(p, hairs=c) for p, c in zip(self.patches, counts)))
+            for i, p in enumerate(out.patches):
+                _check_budget(out.source, f"patch[{i}]", p.hairs, out.resolution, out.look)
         return out
+
+
+def _check_budget(source, key, hairs, resolution, look):
+    samples = hairs * ((resolution[1] - 1) * look.samples_per_segment + 1)
+    if samples > MAX_SAMPLES_PER_PATCH:
+        raise HairstyleError(
+            source, key, f"{hairs} hairs of {samples // hairs} samples each make {samples:,} strand "
+            f"samples, more than the {MAX_SAMPLES_PER_PATCH:,} one patch may have; use fewer hairs, "
+            "a smaller t resolution or fewer strands.samples_per_segment."
+        )
 
 
 def _share(total, weights):
@@ -274,6 +290,9 @@ def _read_hairstyle(top):
     resolution = top.vector("resolution", DEFAULT_RESOLUTION, 3, lo=1, hi=MAX_RESOLUTION, integer=True)
     if resolution[1] < 2:
         top.fail("resolution", f"M = {resolution[1]} particles per strand cannot make a curve; use M >= 2.")
+    if math.prod(resolution) > MAX_CELLS:
+        top.fail("resolution", f"{'x'.join(map(str, resolution))} is {math.prod(resolution):,} cells, more "
+                               f"than the {MAX_CELLS:,} a TSV may have; use a coarser grid.")
 
     shadow = top.table("shadow")
     th = shadow.number("th", 0.25, lo=0.0, hi=100.0)
@@ -291,7 +310,7 @@ def _read_hairstyle(top):
     )
     strands.done()
 
-    patches = tuple(_read_patch(t, i, look) for i, t in enumerate(top.tables("patch", required=True)))
+    patches = tuple(_read_patch(t, i, resolution, look) for i, t in enumerate(top.tables("patch", required=True)))
     names = [p.name for p in patches]
     for i, name in enumerate(names):
         if name in names[:i]:
@@ -300,7 +319,7 @@ def _read_hairstyle(top):
     return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches)
 
 
-def _read_patch(t, index, look):
+def _read_patch(t, index, resolution, look):
     name = t.string("name", f"patch{index}", NAME_PATTERN,
                     "use a letter then up to 31 letters, digits or underscores")
     hairs = t.number("hairs", 1000, lo=1, hi=MAX_HAIRS, integer=True)
@@ -313,6 +332,7 @@ def _read_patch(t, index, look):
     except PatchError as e:
         key = f"{t.path}." + e.key.replace("/", " and ") if e.key else t.path
         raise HairstyleError(t.source, key, str(e)) from None
+    _check_budget(t.source, t.key("hairs"), hairs, resolution, look)
     combs = tuple(_read_comb(c) for c in t.tables("comb"))
     t.done()
     return Patch(name, Shell(surface, thickness, flip), hairs, combs, color)
