@@ -134,3 +134,13 @@ def test_comb_values_reach_the_model(small_text):
     c = loads(small_text).patches[0].combs[0]
     assert (c.teeth, c.z0, c.z1, c.depth, c.variation) == (5, 0.08, 0.16, 0.6, 0.005)
     np.testing.assert_allclose([p(np.array([0.5]))[0, 0] for p in c.paths], np.arange(5) * 0.2 + 0.1 + 0.03)
+
+
+def test_readme_example_is_the_plate2_scene():
+    from tsvpov.build import build
+
+    readme = (SCENES.parent / "README.md").read_text()
+    example = loads(readme.split("```toml\n", 1)[1].split("```", 1)[0])
+    scene = load(SCENES / "plate2.toml")
+    a, b = build(example.with_overrides(hairs=50)), build(scene.with_overrides(hairs=50))
+    assert np.array_equal(a.points, b.points) and np.array_equal(a.shadow, b.shadow)
