@@ -43,6 +43,15 @@ def small_text():
     return SMALL
 
 
+@pytest.fixture(scope="module")
+def small_groom():
+    """SMALL, built: 300 strands."""
+    from tsvpov.build import build
+    from tsvpov.hairstyle import loads
+
+    return build(loads(SMALL))
+
+
 @pytest.fixture
 def write_style(tmp_path):
     """Write hairstyle text to a file and return its path."""

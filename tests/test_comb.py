@@ -172,6 +172,21 @@ def test_vertical_motion_swaps_with_uncombed_particles_of_the_cell_above():
     assert new[4] == pytest.approx(1.15)  # reflected by comb() into [0, 1]
 
 
+def test_repeated_passes_do_not_crowd_the_outer_layer():
+    # §3.4: "simply moving all the particles upward may generate a crowding problem after
+    # repeated iterations". Five passes keep the outer layer near its 1/N share.
+    stu = hair(4000, 1)
+    rng = np.random.default_rng(1)
+    for teeth in (20, 12, 40, 20, 12):
+        spacing = 1.0 / teeth
+        c = make_comb(teeth, 0.4 * spacing, 0.8 * spacing, 0.5, ((0.0, 0.0), (0.02, 0.5), (0.0, 1.0)))
+        out = comb(stu, c, GRID, rng=rng)
+        assert out.stu[..., 2][out.combed].mean() > stu[..., 2][out.combed].mean()
+        stu = out.stu
+    top = np.mean(GRID.cells(stu)[..., 2] == GRID.N - 1)
+    assert top < 1.0 / GRID.N + 0.02
+
+
 def test_swaps_conserve_the_depth_distribution():
     # With partners everywhere, vertical motion permutes u: no crowding at the top (§3.4).
     grid = Grid(5, 4, 5)

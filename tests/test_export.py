@@ -7,10 +7,9 @@ from tsvpov.errors import TsvpovError
 from tsvpov.hairstyle import loads
 
 
-@pytest.fixture(scope="module")
-def groom():
-    from tests.conftest import SMALL
-    return build(loads(SMALL))
+@pytest.fixture
+def groom(small_groom):
+    return small_groom
 
 
 def test_npz_holds_the_documented_arrays(groom, tmp_path):

@@ -13,10 +13,11 @@ One comb pass, vectorised over all particles:
    ``r = s'_j - C_k(t_j)`` (READING-NOTES 5); every later particle of the strand within the
    stroke is placed at ``C_k(t_l) + r``, so the strand bends along tooth ``k``'s path.
 4. *Vertical motion* (§3.4). Each combed particle (first pick and swept ones) swaps ``u``
-   with a not-combed particle of the cell above (READING-NOTES 6). Partners are drawn at
-   random and used once; a combed particle with no partner left, or in the outermost
-   layer, is lifted by one cell height instead. The swap pushes uncombed hair down, so
-   repeated passes do not crowd the outer layer.
+   with a particle of the cell above, not-combed ones first (READING-NOTES 6: "some (not
+   combed) particles should be pushed down too"). Partners are drawn at random and used
+   once; where the cell above has no particle left to swap with, or there is no cell
+   above, the particle is lifted by one cell height instead. Swaps keep every cell's
+   count, so repeated passes do not crowd the outer layer.
 5. Anything that leaves ``[0, 1]`` is reflected back inside (§3.4).
 """
 
@@ -186,7 +187,8 @@ def comb(stu, comb, grid, *, rng):
     z = tooth_halfwidth(u, comb.z0, comb.z1, comb.depth)
     t0, t1 = comb.t_range
     in_stroke = (t >= t0) & (t <= t1)
-    picked = in_stroke & (rng.random((n, M)) < np.abs(influence(r, z)))
+    reach = u >= 1.0 - comb.depth  # u' >= 0: below the tip nothing is picked, even at R = 0
+    picked = in_stroke & reach & (rng.random((n, M)) < np.abs(influence(r, z)))
 
     # §3.2: away from the centre, on the side of the sign, within the zone.
     away = np.abs(r) + rng.random((n, M)) * np.maximum(z - np.abs(r), 0.0)
@@ -214,31 +216,42 @@ def comb(stu, comb, grid, *, rng):
 
 
 def _vertical(stu, combed, grid, rng):
-    """New u after §3.4's vertical motion (READING-NOTES 6); see the module docstring."""
-    flat = grid.flat(stu).ravel()
+    """New u after §3.4's vertical motion (READING-NOTES 6); see the module docstring.
+
+    Layers are visited from the top down. At layer k, every combed particle that has not
+    moved yet swaps u with a distinct particle of the cell above that has not moved up:
+    not-combed particles first, in random order, then combed ones. Partners pushed down to
+    k can be pushed further by the layer below, so uncombed hair sinks through combed hair
+    instead of running out. Only where the cell above has no partner left (or there is no
+    cell above) is a particle lifted by a cell height. Swaps leave every cell's count as
+    it was, which is what keeps repeated passes from crowding the outer layer.
+    """
+    ijk = grid.cells(stu).reshape(-1, 3)
+    column = ijk[:, 0] * grid.M + ijk[:, 1]  # s and t do not change here
+    layer = ijk[:, 2].copy()
     u = stu[..., 2].ravel().copy()
     combed = combed.ravel()
-    layer = grid.cells(stu)[..., 2].ravel()
-
-    # Partners: not-combed particles, grouped by cell, in random order within a cell.
-    pool = np.flatnonzero(~combed)
-    pool = pool[np.lexsort((rng.random(pool.size), flat[pool]))]
-    pool_cells = flat[pool]
-
-    # Seekers: combed particles below the outermost layer, ranked at random per target.
-    seekers = np.flatnonzero(combed & (layer < grid.N - 1))
-    target = flat[seekers] + 1  # the cell above: k + 1 in the flat numbering
-    order = np.lexsort((rng.random(seekers.size), target))
-    seekers, target = seekers[order], target[order]
-    group_start = np.searchsorted(target, target, side="left")
-    rank = np.arange(seekers.size) - group_start
-    lo = np.searchsorted(pool_cells, target, side="left")
-    hi = np.searchsorted(pool_cells, target, side="right")
-    swap = rank < hi - lo
-    a, b = seekers[swap], pool[lo[swap] + rank[swap]]
-    u[a], u[b] = u[b], u[a].copy()
-
-    lift = combed.copy()
-    lift[a] = False
-    u[lift] += 1.0 / grid.N
+    moved = np.zeros(u.size, dtype=bool)  # moved up by a swap or a lift
+    lift = 1.0 / grid.N
+    for k in range(grid.N - 2, -1, -1):
+        seekers = np.flatnonzero(combed & (layer == k) & ~moved)
+        if seekers.size == 0:
+            continue
+        pool = np.flatnonzero((layer == k + 1) & ~moved)
+        pool = pool[np.lexsort((rng.random(pool.size), combed[pool], column[pool]))]
+        seekers = seekers[np.lexsort((rng.random(seekers.size), column[seekers]))]
+        target = column[seekers]
+        rank = np.arange(seekers.size) - np.searchsorted(target, target, side="left")
+        lo = np.searchsorted(column[pool], target, side="left")
+        hi = np.searchsorted(column[pool], target, side="right")
+        swap = rank < hi - lo
+        a, b = seekers[swap], pool[lo[swap] + rank[swap]]
+        u[a], u[b] = u[b], u[a].copy()
+        layer[a], layer[b] = k + 1, k
+        lonely = seekers[~swap]
+        u[lonely] += lift
+        layer[lonely] = np.minimum((u[lonely] * grid.N).astype(np.intp), grid.N - 1)
+        moved[seekers] = True
+    top = combed & ~moved & (layer == grid.N - 1)
+    u[top] += lift  # no cell above: lift, and comb() reflects it back inside
     return u.reshape(stu.shape[:2])
