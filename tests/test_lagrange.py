@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from tsvpov.lagrange import Curve, combine, matrix, weights
+from tsvpov.lagrange import Curve, combine, lebesgue_constant, matrix, weights
 
 
 def knots_strategy(min_size=2, max_size=12):
@@ -68,3 +68,21 @@ def test_matrix_agrees_with_weights():
 def test_rejects_bad_knots(knots):
     with pytest.raises(ValueError):
         weights(np.array(knots), np.array([0.5]))
+
+
+@given(knots_strategy(min_size=2, max_size=8), st.integers(0, 2**32 - 1))
+@settings(max_examples=40, deadline=None)
+def test_lebesgue_constant_bounds_how_far_a_perturbed_curve_moves(knots, seed):
+    rng = np.random.default_rng(seed)
+    lam = lebesgue_constant(knots)
+    assert lam >= 1.0 - 1e-12
+    x = np.linspace(knots[0], knots[-1], 257)
+    worst = np.sign(rng.normal(size=(64, knots.size)))  # extreme perturbations of size 1
+    moved = np.abs(matrix(knots, x) @ worst.T).max()
+    assert moved <= lam + 1e-9
+
+
+def test_lebesgue_constant_of_even_knots():
+    assert lebesgue_constant(np.linspace(0, 1, 2)) == pytest.approx(1.0)
+    assert 1.2 < lebesgue_constant(np.linspace(0, 1, 3)) < 1.3
+    assert 1.5 < lebesgue_constant(np.linspace(0, 1, 8)) < 1.7

@@ -1,6 +1,7 @@
 """The command line: parse, call, report. Nothing of the model lives here."""
 
 import functools
+import os
 import sys
 import time
 from pathlib import Path
@@ -30,6 +31,11 @@ def _reports_errors(command):
             return command(*args, **kwargs)
         except (click.ClickException, click.Abort):
             raise
+        except BrokenPipeError:
+            # The reader of our output went away (`tsvpov check x.toml | head -1`): stop
+            # quietly, as command-line tools do, instead of reporting a failure.
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            sys.exit(1)
         except TsvpovError as e:
             raise _Failure(e) from None
         except MemoryError:

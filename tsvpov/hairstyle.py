@@ -16,7 +16,7 @@ import numpy as np
 from .coons import CoonsPatch, PatchError
 from .comb import Comb, repeated_paths, tooth_gaps
 from .errors import HairstyleError
-from .lagrange import Curve
+from .lagrange import Curve, lebesgue_constant
 from .shell import Shell
 
 DEFAULT_RESOLUTION = (20, 20, 10)  # §6: "20x20x10 for all the TSVs in our tests"
@@ -385,15 +385,17 @@ def _read_comb(c):
                           f"t in [{span[0]:g}, {span[1]:g}]; extend the paths or shorten the stroke.")
 
     # §6: "the width of each tooth was scaled accordingly so that neighbouring teeth do not
-    # interfere". Each tooth reaches max(Z0, Z1)/2 either side of its path, which the random
-    # variation may shift by up to `variation`.
+    # interfere". Each tooth reaches max(Z0, Z1)/2 either side of its path. The random
+    # variation moves each control point by up to `variation`, which moves the path by up
+    # to `variation` times the interpolant's Lebesgue constant.
     gap, k = tooth_gaps(paths, t_range)
-    need = max(z0, z1) + 2.0 * variation
+    shift = variation * max(lebesgue_constant(p.knots) for p in paths)
+    need = max(z0, z1) + 2.0 * shift
     if gap < need:
         c.fail("teeth", f"teeth {k} and {k + 1} overlap: their paths come within {gap:.4g} in s, but "
-                        f"each tooth is max(z0, z1) = {max(z0, z1):g} wide, plus twice the variation "
-                        f"({variation:g}), so they need {need:.4g}. Use fewer or narrower teeth, "
-                        "or less variation.")
+                        f"each tooth is max(z0, z1) = {max(z0, z1):g} wide and the variation can move "
+                        f"each path by up to {shift:.4g}, so they need {need:.4g}. Use fewer or "
+                        "narrower teeth, or less variation.")
     c.done()
     return Comb(paths, z0, z1, depth, t_range, variation)
 

@@ -105,6 +105,15 @@ def matrix(knots, x, *, order=CUBIC):
     return out
 
 
+def lebesgue_constant(knots, *, order=CUBIC, samples=257):
+    """``max_x Σ |w_a(x)|`` over the knot span: how far the curve can move when each
+    control value moves by at most 1. At least 1; about 1.63 for local cubics on even knots.
+    """
+    knots = np.asarray(knots, dtype=np.float64)
+    _, w, _ = weights(knots, np.linspace(knots[0], knots[-1], samples), order=order)
+    return float(np.abs(w).sum(axis=0).max())
+
+
 @dataclass(frozen=True)
 class Curve:
     """A curve through control points by local Lagrange interpolation.
