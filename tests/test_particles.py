@@ -10,7 +10,9 @@ from tsvpov.shell import Grid
 def test_straight_strands_inside_the_unit_cube(n, M, seed):
     stu = initial_strands(n, M, rng=np.random.default_rng(seed))
     assert stu.shape == (n, M, 3)
-    assert np.all((stu >= 0) & (stu < 1))
+    assert np.all((stu >= 0) & (stu <= 1)) and np.all(stu[..., [0, 2]] < 1)
+    if M > 1:  # roots on the root edge, tips on the tip edge
+        assert np.all(stu[:, 0, 1] == 0) and np.all(stu[:, -1, 1] == 1)
     # straight along t: s and u constant per strand, t the shared particle parameters
     assert np.all(stu[:, :, [0, 2]] == stu[:, :1, [0, 2]])
     np.testing.assert_array_equal(stu[:, :, 1], np.broadcast_to(particle_t(M), (n, M)))

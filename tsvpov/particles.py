@@ -6,8 +6,10 @@ with M particles that lie along its path. There are roughly n/(L×N) particles i
 Strand roots are spread over the ``(s, u)`` cross-section by a randomly shifted rank-1
 (Fibonacci) lattice with each point jittered inside its own ``1/n`` stratum in s: even at
 every scale, not clumpy like independent uniform draws, and without a grid's visible rows.
-Particle ``j`` of every strand sits at ``t_j = (j + ½)/M``, the centre of cell layer ``j``,
-so each layer of cells holds exactly one particle per strand, as the paper counts them.
+Particle ``j`` of every strand sits at ``t_j = j/(M-1)``: the root on the patch's root edge
+``U1`` (t = 0), the tip on ``U2`` (t = 1). Since ``⌊M·j/(M-1)⌋ = j`` for ``j < M-1`` and the
+last particle falls in the last layer, each layer of cells holds exactly one particle per
+strand, as the paper counts them.
 """
 
 import numpy as np
@@ -18,7 +20,9 @@ _INV_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 
 def particle_t(M):
     """Parameters ``t_j`` of the ``M`` particles of every strand : (M,) float64."""
-    return (np.arange(M) + 0.5) / M
+    if M == 1:
+        return np.array([0.5])
+    return np.arange(M) / (M - 1)
 
 
 def initial_strands(n, M, *, rng):

@@ -33,7 +33,11 @@ def cell_shadow(density, th):
 
 
 def particle_shadow(stu, grid, density, *, th, noise, rng):
-    """``Φ`` per particle: its cell's value plus noise : (n, M) float64, >= 0."""
+    """``Φ`` per particle: its cell's value plus noise : (n, M) float64, >= 0.
+
+    The clip at 0 darkens the outermost layer very slightly: its mean ``Φ`` is
+    ``noise / 4`` rather than 0, an attenuation of about ``1 - noise/4``.
+    """
     i, j, k = np.moveaxis(grid.cells(stu), -1, 0)
     phi = cell_shadow(density, th)[i, j, k]
     phi += noise * rng.uniform(-1.0, 1.0, phi.shape)
