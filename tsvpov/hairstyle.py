@@ -195,8 +195,8 @@ class _Table:
     def number(self, name, default=_MISSING, *, lo=None, hi=None, lo_open=False, integer=False):
         kind = "an integer" if integer else "a number"
         value = self.raw(name, default, kind)
-        if value is default:
-            return value
+        if name not in self.data:
+            return default
         ok = isinstance(value, int) if integer else isinstance(value, (int, float))
         if not ok or isinstance(value, bool):
             self.fail(name, f"must be {kind}, not {_describe(value)}.")
@@ -221,8 +221,8 @@ class _Table:
 
     def vector(self, name, default, size, *, lo=None, hi=None, integer=False):
         value = self.raw(name, default, f"a list of {size} numbers")
-        if value is default:
-            return tuple(value)
+        if name not in self.data:
+            return tuple(default)
         if not isinstance(value, list) or len(value) != size:
             self.fail(name, f"must be a list of {size} numbers, not {_describe(value)}.")
         items = _Table.of_list(self.source, self.key(name), value)
@@ -231,8 +231,8 @@ class _Table:
     def points(self, name, dim, default=_MISSING, *, min_count=2):
         what = f"a list of at least {min_count} points, each [{', '.join('xyz'[:dim] if dim == 3 else 'st')}]"
         value = self.raw(name, default, what)
-        if value is default:
-            return np.asarray(value, dtype=np.float64)
+        if name not in self.data:
+            return np.asarray(default, dtype=np.float64)
         if not isinstance(value, list) or len(value) < min_count:
             self.fail(name, f"must be {what}, not {_describe(value)}.")
         out = np.empty((len(value), dim))
@@ -339,6 +339,7 @@ def _read_patch(t, index, resolution, look):
 
 
 def _read_comb(c):
+    c.used.update({"teeth", "path", "paths", "s_range"})  # list them all as known keys
     z0 = c.number("z0", lo=0.0, hi=1.0, lo_open=True)
     z1 = c.number("z1", lo=0.0, hi=1.0, lo_open=True)
     depth = c.number("depth", 0.5, lo=0.0, hi=1.0, lo_open=True)
