@@ -17,6 +17,7 @@ from .coons import CoonsPatch, PatchError
 from .comb import Comb, repeated_paths, tooth_gaps
 from .errors import HairstyleError
 from .lagrange import Curve, lebesgue_constant
+from .shading import Light, ShadingConstants
 from .shell import Shell
 
 DEFAULT_RESOLUTION = (20, 20, 10)  # §6: "20x20x10 for all the TSVs in our tests"
@@ -29,6 +30,10 @@ MAX_CELLS = 10_000_000
 MAX_SAMPLES_PER_PATCH = 50_000_000
 #: Patch names reach file formats and, later, POV-Ray identifiers: keep them plain.
 NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
+#: A head mesh named by a hairstyle file: a plain relative path beside the file.
+HEAD_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_./-]{0,200}")
+HEAD_FORMATS = (".obj", ".ply", ".stl", ".glb")
+MAX_LIGHTS = 8
 
 
 @dataclass(frozen=True)
@@ -63,6 +68,44 @@ class Patch:
 
 
 @dataclass(frozen=True)
+class Camera:
+    """A pinhole camera: ``location``, ``look_at`` (3,) and the horizontal ``angle`` (degrees)."""
+
+    location: tuple
+    look_at: tuple
+    angle: float
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """How a hairstyle is rendered (the ``[render]`` table).
+
+    Attributes
+    ----------
+    camera : Camera
+    lights : tuple of Light
+    shading : ShadingConstants
+    background : (3,) tuple of float
+    head : Path, "default" or None
+        A mesh file, the bundled head, or no head.
+    head_color : (3,) tuple of float
+    """
+
+    camera: Camera
+    lights: tuple
+    shading: ShadingConstants
+    background: tuple
+    head: object
+    head_color: tuple
+
+
+DEFAULT_LIGHTS = (
+    Light((3.0, 4.0, 5.0), (1.0, 0.97, 0.92)),  # key light, front right, above
+    Light((-4.0, 1.5, 2.0), (0.35, 0.38, 0.45)),  # cool fill from the left
+)
+
+
+@dataclass(frozen=True)
 class Hairstyle:
     """A whole hairstyle, as read from a file.
 
@@ -79,6 +122,7 @@ class Hairstyle:
         ``Th`` and the per-particle noise amplitude of §4.2.
     look : StrandLook
     patches : tuple of Patch
+    render : RenderSettings
     """
 
     source: str
@@ -89,6 +133,7 @@ class Hairstyle:
     shadow_noise: float
     look: StrandLook
     patches: tuple
+    render: RenderSettings
 
     @property
     def hairs(self):
@@ -315,8 +360,65 @@ def _read_hairstyle(top):
     for i, name in enumerate(names):
         if name in names[:i]:
             top.fail(f"patch[{i}].name", f"{name!r} is already the name of patch[{names.index(name)}]; names must differ.")
+    render = _read_render(top.table("render"), center)
     top.done()
-    return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches)
+    return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches, render)
+
+
+def _read_render(r, center):
+    location = r.vector("camera_location", (0.0, 0.3, 4.6), 3)
+    look_at = r.vector("camera_look_at", center, 3)
+    if np.allclose(location, look_at):
+        r.fail("camera_look_at", "is where the camera is; look at a point away from camera_location.")
+    camera = Camera(location, look_at, r.number("camera_angle", 40.0, lo=0.0, hi=170.0, lo_open=True))
+    lights = []
+    for light in r.tables("light"):
+        lights.append(Light(light.vector("position", _MISSING, 3),
+                            light.vector("color", (1.0, 1.0, 1.0), 3, lo=0.0, hi=100.0)))
+        light.done()
+    if len(lights) > MAX_LIGHTS:
+        r.fail("light", f"has {len(lights)} lights; at most {MAX_LIGHTS} are allowed.")
+    s = r.table("shading")
+    d = ShadingConstants()
+    shading = ShadingConstants(
+        ambient=s.number("ambient", d.ambient, lo=0.0, hi=10.0),
+        diffuse=s.number("diffuse", d.diffuse, lo=0.0, hi=10.0),
+        specular=s.number("specular", d.specular, lo=0.0, hi=10.0),
+        exponent=s.number("exponent", d.exponent, lo=1.0, hi=10_000.0),
+    )
+    s.done()
+    settings = RenderSettings(
+        camera=camera,
+        lights=tuple(lights) or DEFAULT_LIGHTS,
+        shading=shading,
+        background=r.vector("background", (0.93, 0.93, 0.95), 3, lo=0.0, hi=1.0),
+        head=_read_head(r),
+        head_color=r.vector("head_color", (0.80, 0.60, 0.50), 3, lo=0.0, hi=1.0),
+    )
+    r.done()
+    return settings
+
+
+def _read_head(r):
+    """``head``: "default", "none", or a mesh file beside the hairstyle file.
+
+    The file may come from a stranger, so the path must stay inside the hairstyle's
+    folder: relative, plain characters, no ``..``.
+    """
+    value = r.string("head", "default", HEAD_PATTERN,
+                     "use \"default\", \"none\" or a relative path of letters, digits, '_', '-', '.' and '/'")
+    if value in ("default", "none"):
+        return None if value == "none" else "default"
+    rel = Path(value)
+    if ".." in rel.parts:
+        r.fail("head", f"{value!r} leaves the hairstyle's folder; put the mesh beside the hairstyle file.")
+    if rel.suffix.lower() not in HEAD_FORMATS:
+        r.fail("head", f"{value!r} is not a mesh file this reads; use one of {', '.join(HEAD_FORMATS)}.")
+    base = Path(r.source).parent if r.source != "<hairstyle>" else Path.cwd()
+    path = base / rel
+    if not path.is_file():
+        r.fail("head", f"{path} does not exist.")
+    return path
 
 
 def _read_patch(t, index, resolution, look):

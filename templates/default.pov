@@ -1,0 +1,36 @@
+// tsvpov template "default": the head and its hair against a plain background.
+//
+// An ordinary POV-Ray scene: edit it like any other. tsvpov copies it into the render
+// folder as scene.pov beside three generated includes and renders it there:
+//   tsv_setup.inc  TSV_Camera, TSV_CameraLocation, TSV_Background, TSV_LightCount,
+//                  TSV_LightPosition[i], TSV_LightColor[i], TSV_KajiyaKay, TSV_HasHead,
+//                  TSV_HeadColor, TSV_HairColor
+//   tsv_head.inc   TSV_HeadMesh (a mesh2), when TSV_HasHead
+//   tsv_hair.inc   the strands, placed where it is included
+// With Kajiya-Kay shading (the default) the hair's colours are computed by tsvpov from
+// TSV_LightPosition / TSV_LightColor and the camera; keep using those for the lights here
+// so that the head is lit like the hair.
+#version 3.7;
+global_settings { assumed_gamma 1.0 max_trace_level 5 }
+
+#include "tsv_setup.inc"
+
+camera { TSV_Camera }
+background { color TSV_Background }
+
+#for (I, 0, TSV_LightCount - 1)
+  light_source { TSV_LightPosition[I] color TSV_LightColor[I] }
+#end
+
+#if (TSV_HasHead)
+  #include "tsv_head.inc"
+  object {
+    TSV_HeadMesh
+    texture {
+      pigment { color TSV_HeadColor }
+      finish { ambient 0.12 diffuse 0.75 specular 0.1 roughness 0.06 }
+    }
+  }
+#end
+
+#include "tsv_hair.inc"

@@ -1,0 +1,14 @@
+// tsvpov template "hair-only": the strands alone, no head: for looking at the combing.
+// See templates/default.pov for the names tsvpov declares.
+#version 3.7;
+global_settings { assumed_gamma 1.0 }
+
+#include "tsv_setup.inc"
+
+camera { TSV_Camera }
+background { color TSV_Background }
+#for (I, 0, TSV_LightCount - 1)
+  light_source { TSV_LightPosition[I] color TSV_LightColor[I] }
+#end
+
+#include "tsv_hair.inc"

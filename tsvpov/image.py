@@ -1,0 +1,71 @@
+"""Images in and out, with OpenImageIO: linear float pixels inside, files by extension.
+
+POV-Ray writes linear 16-bit PNGs (``File_Gamma=1.0``); averaging (accumulation
+antialiasing) happens on those linear values; PNG and TIFF outputs are then encoded sRGB,
+EXR stays linear half float.
+"""
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import TsvpovError
+
+FORMATS = {".png": "uint8", ".tif": "uint16", ".tiff": "uint16", ".exr": "half"}
+
+
+def _oiio():
+    try:
+        import OpenImageIO as oiio
+    except ImportError:
+        raise TsvpovError("images need OpenImageIO: pip install openimageio (make setup does it).") from None
+    return oiio
+
+
+def read_linear(path):
+    """A linear image file as float32 pixels : (h, w, c)."""
+    oiio = _oiio()
+    buf = oiio.ImageBuf(str(path))
+    if buf.has_error:
+        raise TsvpovError(f"{path}: cannot read the image ({buf.geterror()}).")
+    return np.asarray(buf.get_pixels(oiio.FLOAT), dtype=np.float32)
+
+
+def srgb_encode(linear):
+    """IEC 61966-2-1 transfer function, for values in [0, 1]."""
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def write_image(path, linear):
+    """Write linear pixels (h, w, c) to ``path`` in the format its extension names.
+
+    Written to a temporary file beside ``path`` and renamed: never a partial image.
+    """
+    oiio = _oiio()
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in FORMATS:
+        raise TsvpovError(f"{path}: unknown image format {path.suffix!r}; use .png, .exr or .tif.")
+    pixels = np.ascontiguousarray(linear if ext == ".exr" else srgb_encode(linear), dtype=np.float32)
+    h, w, c = pixels.shape
+    spec = oiio.ImageSpec(w, h, c, FORMATS[ext])
+    if ext != ".exr":
+        spec.attribute("oiio:ColorSpace", "sRGB")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=ext)
+    os.close(fd)
+    try:
+        out = oiio.ImageOutput.create(tmp)
+        if out is None or not out.open(tmp, spec):
+            raise TsvpovError(f"{path}: cannot write the image ({oiio.geterror()}).")
+        ok = out.write_image(pixels)
+        out.close()
+        if not ok:
+            raise TsvpovError(f"{path}: writing the image failed ({oiio.geterror()}).")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,1 @@
+"""What speaks POV-Ray: scene emission (:mod:`.scene`) and running POV-Ray (:mod:`.povray`)."""
