@@ -6,9 +6,25 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench setup clean
+.PHONY: demo test bench setup system clean
 
-setup: $(STAMP)
+setup: system $(STAMP)
+
+# POV-Ray renders; bubblewrap confines it to each render's folder (see the README).
+# Debian's packages, installed when missing: as root directly, otherwise through sudo.
+system:
+	@missing=""; \
+	command -v povray >/dev/null 2>&1 || missing="$$missing povray povray-includes"; \
+	command -v bwrap >/dev/null 2>&1 || missing="$$missing bubblewrap"; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then sudo=""; \
+	  elif command -v sudo >/dev/null 2>&1; then sudo="sudo"; \
+	  else echo "error: tsvpov needs the Debian packages$$missing; install them as root (apt-get install$$missing) and run make again." >&2; exit 1; fi; \
+	  if ! command -v apt-get >/dev/null 2>&1; then \
+	    echo "error: no apt-get here; install$$missing with this system's package manager and run make again." >&2; exit 1; fi; \
+	  echo "installing$$missing (Debian packages)"; \
+	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq --no-install-recommends$$missing >/dev/null; \
+	fi
 
 # Re-installed only when pyproject.toml changes.
 $(STAMP): pyproject.toml
@@ -19,7 +35,8 @@ $(STAMP): pyproject.toml
 
 demo: setup
 	@mkdir -p out
-	$(BIN)/tsvpov build scenes/plate2.toml -o out/plate2.npz
+	$(BIN)/tsvpov render scenes/plate2.toml -o out/plate2.png
+	@echo "open out/plate2.png"
 
 test: setup
 	$(BIN)/python -m pytest

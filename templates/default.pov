@@ -1,19 +1,19 @@
 // tsvpov template "default": the head and its hair against a plain background.
 //
-// An ordinary POV-Ray scene: edit it like any other. tsvpov copies it into the render
-// folder as scene.pov beside three generated includes and renders it there:
-//   tsv_setup.inc  TSV_Camera, TSV_CameraLocation, TSV_Background, TSV_LightCount,
+// An ordinary POV-Ray scene: edit it like any other. tsvpov writes it into the render
+// folder as scene.pov, after a header that names three generated includes:
+//   TSV_SetupFile  declares TSV_Camera, TSV_CameraLocation, TSV_Background, TSV_LightCount,
 //                  TSV_LightPosition[i], TSV_LightColor[i], TSV_KajiyaKay, TSV_HasHead,
 //                  TSV_HeadColor, TSV_HairColor
-//   tsv_head.inc   TSV_HeadMesh (a mesh2), when TSV_HasHead
-//   tsv_hair.inc   the strands, placed where it is included
+//   TSV_HeadFile   declares TSV_HeadMesh (a mesh2), when TSV_HasHead
+//   TSV_HairFile   the strands, placed where it is included
 // With Kajiya-Kay shading (the default) the hair's colours are computed by tsvpov from
 // TSV_LightPosition / TSV_LightColor and the camera; keep using those for the lights here
 // so that the head is lit like the hair.
 #version 3.7;
 global_settings { assumed_gamma 1.0 max_trace_level 5 }
 
-#include "tsv_setup.inc"
+#include TSV_SetupFile
 
 camera { TSV_Camera }
 background { color TSV_Background }
@@ -23,7 +23,7 @@ background { color TSV_Background }
 #end
 
 #if (TSV_HasHead)
-  #include "tsv_head.inc"
+  #include TSV_HeadFile
   object {
     TSV_HeadMesh
     texture {
@@ -33,4 +33,4 @@ background { color TSV_Background }
   }
 #end
 
-#include "tsv_hair.inc"
+#include TSV_HairFile

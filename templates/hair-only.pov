@@ -3,7 +3,7 @@
 #version 3.7;
 global_settings { assumed_gamma 1.0 }
 
-#include "tsv_setup.inc"
+#include TSV_SetupFile
 
 camera { TSV_Camera }
 background { color TSV_Background }
@@ -11,4 +11,4 @@ background { color TSV_Background }
   light_source { TSV_LightPosition[I] color TSV_LightColor[I] }
 #end
 
-#include "tsv_hair.inc"
+#include TSV_HairFile

@@ -3,7 +3,7 @@
 #version 3.7;
 global_settings { assumed_gamma 1.0 max_trace_level 5 }
 
-#include "tsv_setup.inc"
+#include TSV_SetupFile
 
 camera { TSV_Camera }
 sky_sphere {
@@ -23,7 +23,7 @@ plane {
 }
 
 #if (TSV_HasHead)
-  #include "tsv_head.inc"
+  #include TSV_HeadFile
   object {
     TSV_HeadMesh
     texture {
@@ -35,4 +35,4 @@ plane {
 
 // In "povray" shading mode this finish lights the hair; Kajiya-Kay mode replaces it.
 #declare TSV_HairFinish = finish { ambient 0.1 diffuse 0.6 specular 0.3 roughness 0.015 }
-#include "tsv_hair.inc"
+#include TSV_HairFile

@@ -148,6 +148,145 @@ def check(hairstyle, seed, hairs):
         click.echo(_orientation_warning(p.name, out), nl=False)
 
 
+def _scene_options(command):
+    """Options shared by `render` and `scene`: how the scene is made."""
+    options = [
+        click.option("--width", type=click.IntRange(1, 16384), default=512, show_default=True,
+                     help="Image width in pixels."),
+        click.option("--height", type=click.IntRange(1, 16384), default=512, show_default=True,
+                     help="Image height in pixels."),
+        click.option("--shading", type=click.Choice(["kajiya-kay", "povray"]), default="kajiya-kay",
+                     show_default=True,
+                     help="kajiya-kay: the paper's per-vertex Kajiya-Kay shading times the TSV shadow, "
+                          "baked into the pigments. povray: POV-Ray's own lights, shadows and finish, "
+                          "with the TSV shadow darkening the pigment."),
+        click.option("--strands", type=click.Choice(["segments", "smooth"]), default="segments",
+                     show_default=True,
+                     help="segments: one short sphere_sweep per segment (fast, shadow varies along the "
+                          "strand). smooth: one b_spline sweep per strand, for close-ups (much slower).")
+        ,
+        click.option("--template", default="default", show_default=True, metavar="NAME|FILE",
+                     help="A bundled template (see `tsvpov templates`) or your own POV-Ray scene file."),
+        _seed_opt,
+        _hairs_opt,
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
+@main.command()
+@_hairstyle_arg
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
+              help="The image: .png (8-bit sRGB), .exr (linear half float) or .tif (16-bit sRGB).")
+@_scene_options
+@click.option("--aa", type=click.Choice(["adaptive", "accumulate", "off"]), default="adaptive",
+              show_default=True,
+              help="adaptive: POV-Ray's adaptive supersampling, jitter off (deterministic). "
+                   "accumulate: the paper's accumulation buffer, --samples renders with sub-pixel "
+                   "shifts of the image plane averaged in floating point. off: one ray per pixel.")
+@click.option("--samples", type=click.IntRange(1, 256), default=8, show_default=True,
+              help="Renders averaged by --aa accumulate.")
+@click.option("--threads", type=click.IntRange(0, 1024), default=0,
+              help="POV-Ray render threads (default: one per core).")
+@click.option("--preview", is_flag=True, help="Fast and rough: no antialiasing, lower POV-Ray quality.")
+@_quiet_opt
+@_reports_errors
+def render(hairstyle, output, width, height, shading, strands, template, seed, hairs, aa, samples, threads,
+           preview, quiet):
+    """Render HAIRSTYLE to the image OUTPUT with POV-Ray.
+
+    Runs the model, writes the POV-Ray scene into a temporary folder of its own, renders it
+    there (POV-Ray confined to that folder, see the README) and renames the image into
+    place when it is complete. POV-Ray's errors are reported with its own message, file and
+    line; exit status 1, and no image is left behind.
+    """
+    from .image import FORMATS
+    from .render import RenderOptions, render as run
+
+    if output.suffix.lower() not in FORMATS:
+        raise click.BadParameter(f"{output.suffix or 'no extension'} is not one of .png, .exr, .tif",
+                                 param_hint="'-o' / '--output'")
+    style = _load(hairstyle, seed, hairs)
+    options = RenderOptions(width=width, height=height, threads=threads, preview=preview, aa=aa,
+                            samples=samples, shading=shading, strands=strands, template=template)
+    times = run(style, output, options, progress=_progress(quiet))
+    if not quiet:
+        click.echo(f"wrote {output} ({width}x{height}) in {times['total']:.1f} s: model {times['build']:.2f} s, "
+                   f"scene {times['emit']:.2f} s, POV-Ray {times['povray']:.1f} s")
+
+
+@main.command()
+@_hairstyle_arg
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for scene.pov and its includes; created if missing, files in it replaced.")
+@_scene_options
+@_quiet_opt
+@_reports_errors
+def scene(hairstyle, output, width, height, shading, strands, template, seed, hairs, quiet):
+    """Write the POV-Ray scene of HAIRSTYLE into the folder OUTPUT, without rendering.
+
+    The folder gets scene.pov (the template) and the generated tsv_setup.inc,
+    tsv_head.inc and tsv_hair.inc; render it by hand with
+    `povray +W512 +H512 +A0.3 OUTPUT/scene.pov`.
+    """
+    import shutil
+    import tempfile
+
+    from .build import build
+    from .render import RenderOptions, write_scene_files
+
+    style = _load(hairstyle, seed, hairs)
+    options = RenderOptions(width=width, height=height, shading=shading, strands=strands, template=template)
+    groom = build(style, progress=_progress(quiet))
+    parent = output.resolve().parent
+    if not parent.is_dir():
+        raise click.ClickException(f"{output}: the folder {parent} does not exist; create it first.")
+    with tempfile.TemporaryDirectory(dir=parent, prefix=f".{output.name}.") as tmp:
+        write_scene_files(style, groom, tmp, options, folder=output.resolve())
+        output.mkdir(exist_ok=True)
+        for f in sorted(Path(tmp).iterdir()):
+            os.replace(f, output / f.name)
+    if not quiet:
+        click.echo(f"wrote {output}/scene.pov and its includes; render with: "
+                   f"povray +W{width} +H{height} +A0.3 {output}/scene.pov")
+
+
+@main.command()
+@click.argument("name", required=False)
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+              help="Copy the template NAME to this file, to edit it.")
+@_reports_errors
+def templates(name, output):
+    """List the bundled POV-Ray templates, or copy one out for editing.
+
+    `tsvpov templates` lists them; `tsvpov templates studio -o mine.pov` copies one;
+    then `tsvpov render ... --template mine.pov` renders with your copy.
+    """
+    from .render import bundled_templates
+
+    bundled = bundled_templates()
+    if name is None:
+        if output is not None:
+            raise click.UsageError("give the NAME of the template to copy.")
+        for n, path in bundled.items():
+            first = path.read_text().splitlines()[0].lstrip("/ ").strip()
+            click.echo(f"{n:12s} {first}")
+        return
+    if name not in bundled:
+        raise click.BadParameter(f"{name!r} is not one of {', '.join(bundled)}", param_hint="NAME")
+    if output is None:
+        click.echo(bundled[name].read_text(), nl=False)
+        return
+    if output.exists():
+        raise click.ClickException(f"{output} exists already; choose another name or remove it.")
+    from .export import atomic_output
+
+    with atomic_output(output, "w") as f:
+        f.write(bundled[name].read_text())
+    click.echo(f"copied template {name} to {output}")
+
+
 def _orientation_warning(name, outward):
     if outward >= 0.5:
         return ""

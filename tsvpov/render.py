@@ -25,7 +25,7 @@ import numpy as np
 from .errors import TsvpovError
 from .image import read_linear, write_image
 from .pov import povray as pov
-from .pov.scene import View, write_scene
+from .pov.scene import HEADER_LINES, View, write_scene
 
 AA_MODES = ("adaptive", "accumulate", "off")
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
@@ -78,11 +78,11 @@ def head_mesh(settings):
     return default_head() if settings.head == "default" else load_head(settings.head)
 
 
-def write_scene_files(style, groom, directory, options):
-    """The render folder's files: template as ``scene.pov`` and the generated includes."""
+def write_scene_files(style, groom, directory, options, *, folder=None):
+    """The render folder's files: ``scene.pov`` (the template) and the generated includes."""
     return write_scene(directory, groom, style.render, template=template_path(options.template),
                        view=View(options.width, options.height), shading=options.shading,
-                       strands=options.strands, head=head_mesh(style.render))
+                       strands=options.strands, head=head_mesh(style.render), folder=folder)
 
 
 def render(style, output, options=RenderOptions(), *, progress=None):
@@ -123,7 +123,7 @@ def render(style, output, options=RenderOptions(), *, progress=None):
             name = f"pass{k:03d}.png"
             pov.render(povray, work, scene="scene.pov", output=name, width=options.width, height=options.height,
                        threads=threads, antialias=options.aa == "adaptive" and not options.preview,
-                       quality=4 if options.preview else 9, source=str(template),
+                       quality=4 if options.preview else 9, source=str(template), line_offset=HEADER_LINES,
                        declares={"TSV_ShiftX": float(dx), "TSV_ShiftY": float(dy)} if accumulate else None)
             pixels = read_linear(Path(work) / name).astype(np.float64)
             total = pixels if total is None else total + pixels

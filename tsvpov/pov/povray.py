@@ -123,7 +123,7 @@ def _check_sandbox(prefix):
 
 
 def render(povray, directory, *, scene, output, width, height, threads, antialias, quality=9, declares=None,
-           source=None):
+           source=None, line_offset=0):
     """Render ``directory/scene`` to ``directory/output``, a linear 16-bit PNG.
 
     Parameters
@@ -134,7 +134,9 @@ def render(povray, directory, *, scene, output, width, height, threads, antialia
     declares : dict of str to float
         ``Declare=`` values for the scene.
     source : str or None
-        What to call ``scene`` in error messages (the template it was copied from).
+        What to call ``scene`` in error messages (the template it was made from).
+    line_offset : int
+        Lines of ``scene`` before the template's first, subtracted from POV-Ray's line numbers.
 
     Raises
     ------
@@ -156,20 +158,23 @@ def render(povray, directory, *, scene, output, width, height, threads, antialia
         raise PovRayError(f"{povray.binary} could not be started ({e}).") from None
     image = directory / output
     if out.returncode != 0 or not image.is_file():
-        raise PovRayError(_failure(out.stdout + out.stderr, scene, source))
+        raise PovRayError(_failure(out.stdout + out.stderr, scene, source, line_offset))
 
 
-def _failure(log, scene, source):
+def _failure(log, scene, source, line_offset=0):
     """One paragraph from POV-Ray's output: its error lines, the template named."""
-    lines = [l for l in log.splitlines() if l.strip()]
-    errors = []
-    for i, line in enumerate(lines):
-        if re.match(r"File '.*' line \d+:", line) or "Parse Error" in line or "Fatal error" in line \
-                or line.startswith("Possible Parse Error"):
-            errors.append(line.strip())
+    # POV-Ray wraps its messages at 80 columns, continuing them on lines indented by a space.
+    lines = []
+    for line in log.splitlines():
+        if line.startswith(" ") and lines and line.strip():
+            lines[-1] += " " + line.strip()
+        elif line.strip():
+            lines.append(line.strip())
+    errors = [l for l in lines if ("Error" in l or "error" in l) and "Possible Parse Error" not in l]
     if not errors:
         errors = [l.strip() for l in lines[-6:]]
     text = " ".join(dict.fromkeys(errors))  # keep order, drop repeats
     if source:
-        text = text.replace(f"'{scene}'", f"'{source}'")
+        text = re.sub(rf"File '(?:[^']*/)?{re.escape(scene)}' line (\d+)",
+                      lambda m: f"File '{source}' line {int(m.group(1)) - line_offset}", text)
     return f"POV-Ray failed: {text}"
