@@ -1,4 +1,7 @@
+import os
+import shutil
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -92,3 +95,47 @@ def grid():
 
 def rng(seed=0):
     return np.random.default_rng(seed)
+
+
+# --- image comparison --------------------------------------------------------------------
+# Thresholds in one place, from Blender's render tests: a pixel fails when it differs by
+# more than FAIL_THRESHOLD in any channel; an image fails when more than FAIL_FRACTION of
+# its pixels fail.
+FAIL_THRESHOLD = 0.016
+FAIL_FRACTION = 0.01
+REFERENCES = Path(__file__).parent / "references"
+OUTPUT = Path(__file__).parent / "output"
+
+
+@pytest.fixture
+def compare_image():
+    """Compare an image with ``tests/references/NAME.png``.
+
+    ``TSVPOV_UPDATE_REFS=1`` writes the reference instead. On failure the actual image and
+    a diff (absolute difference, brightened 4×) are written to ``tests/output/``.
+    """
+    import OpenImageIO as oiio
+
+    def compare(actual, name):
+        ref = REFERENCES / f"{name}.png"
+        if os.environ.get("TSVPOV_UPDATE_REFS") == "1":
+            REFERENCES.mkdir(exist_ok=True)
+            shutil.copyfile(actual, ref)
+            return
+        assert ref.exists(), f"no reference {ref}; run the tests with TSVPOV_UPDATE_REFS=1 to make it"
+        a, b = oiio.ImageBuf(str(actual)), oiio.ImageBuf(str(ref))
+        assert (a.spec().width, a.spec().height) == (b.spec().width, b.spec().height), "image size differs"
+        result = oiio.ImageBufAlgo.compare(a, b, FAIL_THRESHOLD, FAIL_THRESHOLD)
+        fraction = result.nfail / (a.spec().width * a.spec().height)
+        if fraction > FAIL_FRACTION:
+            OUTPUT.mkdir(exist_ok=True)
+            shutil.copyfile(actual, OUTPUT / f"{name}-actual.png")
+            diff = oiio.ImageBufAlgo.absdiff(a, b)
+            diff = oiio.ImageBufAlgo.mul(diff, 4.0)
+            diff.write(str(OUTPUT / f"{name}-diff.png"), "uint8")
+            pytest.fail(f"{name}: {fraction:.2%} of pixels differ by more than {FAIL_THRESHOLD} "
+                        f"(allowed {FAIL_FRACTION:.0%}; max error {result.maxerror:.3f}); see "
+                        f"{OUTPUT}/{name}-actual.png and -diff.png")
+
+    return compare
+
