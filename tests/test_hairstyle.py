@@ -144,3 +144,4 @@ def test_readme_example_is_the_plate2_scene():
     scene = load(SCENES / "plate2.toml")
     a, b = build(example.with_overrides(hairs=50)), build(scene.with_overrides(hairs=50))
     assert np.array_equal(a.points, b.points) and np.array_equal(a.shadow, b.shadow)
+    assert example.render == scene.render
