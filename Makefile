@@ -43,6 +43,7 @@ test: setup
 
 bench: setup
 	$(BIN)/python bench/bench_build.py
+	$(BIN)/python bench/bench_render.py
 
 clean:
 	rm -rf $(VENV) out tests/output .pytest_cache .hypothesis

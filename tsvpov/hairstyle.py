@@ -31,7 +31,7 @@ MAX_SAMPLES_PER_PATCH = 50_000_000
 #: Patch names reach file formats and, later, POV-Ray identifiers: keep them plain.
 NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
 #: A head mesh named by a hairstyle file: a plain relative path beside the file.
-HEAD_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_./-]{0,200}")
+HEAD_PATTERN = re.compile(r"[A-Za-z0-9_.][A-Za-z0-9_./-]{0,200}")
 HEAD_FORMATS = (".obj", ".ply", ".stl", ".glb")
 MAX_LIGHTS = 8
 

@@ -138,6 +138,11 @@ def render(povray, directory, *, scene, output, width, height, threads, antialia
     line_offset : int
         Lines of ``scene`` before the template's first, subtracted from POV-Ray's line numbers.
 
+    Returns
+    -------
+    str
+        POV-Ray's output (its statistics: parse and trace times).
+
     Raises
     ------
     PovRayError
@@ -159,6 +164,7 @@ def render(povray, directory, *, scene, output, width, height, threads, antialia
     image = directory / output
     if out.returncode != 0 or not image.is_file():
         raise PovRayError(_failure(out.stdout + out.stderr, scene, source, line_offset))
+    return out.stdout + out.stderr
 
 
 def _failure(log, scene, source, line_offset=0):

@@ -1,0 +1,82 @@
+import numpy as np
+import pytest
+
+from tsvpov.errors import HairstyleError, TsvpovError
+from tsvpov.hairstyle import loads
+from tsvpov.head import default_head, load_head, vertex_normals
+from tsvpov.pov.scene import write_head
+
+
+def test_default_head_fits_under_the_bundled_hairstyles():
+    head = default_head()
+    assert head.faces.max() < len(head.vertices)
+    np.testing.assert_allclose(np.linalg.norm(head.normals, axis=1), 1.0)
+    skull = head.vertices[head.vertices[:, 1] > 0.0]
+    # the scenes' hair surfaces stay at least 1.017 from the centre (scenes/plate1.toml)
+    assert np.linalg.norm(skull, axis=1).max() <= 1.0
+
+
+def test_vertex_normals_of_a_tetrahedron_point_outward():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
+    f = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    n = vertex_normals(v, f)
+    centre = v.mean(axis=0)
+    assert np.all(np.einsum("ij,ij->i", n, v - centre) > 0)
+
+
+@pytest.mark.parametrize("ext", [".obj", ".ply", ".stl", ".glb"])
+def test_head_meshes_load_from_files(tmp_path, ext):
+    import trimesh
+
+    path = tmp_path / f"head{ext}"
+    trimesh.creation.box(extents=(1, 2, 1)).export(path)
+    head = load_head(path)
+    assert len(head.faces) == 12
+    write_head(tmp_path / "head.inc", head)
+    text = (tmp_path / "head.inc").read_text()
+    assert "mesh2" in text and f"face_indices {{ {len(head.faces)}," in text
+
+
+def test_unreadable_head_is_a_clear_error(tmp_path):
+    bad = tmp_path / "head.obj"
+    bad.write_text("this is not a mesh\n")
+    with pytest.raises(TsvpovError, match="head.obj"):
+        load_head(bad)
+
+
+def test_hairstyle_names_a_head_beside_it(tmp_path, small_text):
+    import trimesh
+
+    trimesh.creation.icosphere().export(tmp_path / "bust.obj")
+    style = tmp_path / "style.toml"
+    style.write_text(small_text + '\n[render]\nhead = "bust.obj"\n')
+    from tsvpov.hairstyle import load
+
+    assert load(style).render.head == tmp_path / "bust.obj"
+
+
+@pytest.mark.parametrize("head, words", [
+    ('"../outside.obj"', "leaves the hairstyle's folder"),
+    ('"/etc/passwd"', "not allowed"),
+    ('"head.txt"', "not a mesh file"),
+    ('"missing.obj"', "does not exist"),
+    ('"a\\"b.obj"', "not allowed"),
+])
+def test_head_paths_stay_beside_the_hairstyle(small_text, head, words):
+    with pytest.raises(HairstyleError, match=words) as info:
+        loads(small_text + f"\n[render]\nhead = {head}\n")
+    assert info.value.key == "render.head"
+
+
+@pytest.mark.parametrize("text, key, words", [
+    ("camera_angle = 0", "render.camera_angle", "> 0"),
+    ("camera_location = [0, 0, 0]\ncamera_look_at = [0, 0, 0]", "render.camera_look_at", "where the camera is"),
+    ("[[render.light]]\ncolor = [1, 1, 1]", "render.light[0].position", "is required"),
+    ("[[render.light]]\nposition = [1, 1, 1]\nintensity = 2", "render.light[0].intensity", "not a known key"),
+    ("[render.shading]\nexponent = 0.5", "render.shading.exponent", ">= 1.0"),
+    ("background = [2, 0, 0]", "render.background[0]", "<= 1.0"),
+])
+def test_bad_render_settings(small_text, text, key, words):
+    with pytest.raises(HairstyleError, match=words) as info:
+        loads(small_text + "\n[render]\n" + text + "\n")
+    assert info.value.key == key
