@@ -66,9 +66,10 @@ def main(ctx, debug):
     """tsvpov: thin shell volume hair (Kim & Neumann 2000).
 
     A hairstyle file (TOML, see the README) describes reference surfaces as Coons
-    patches, the shell over each, its hair count and the comb passes. tsvpov runs the
-    model (initial hair, virtual combing, strand reconstruction, shadow) and writes the
-    strands.
+    patches, the shell over each, its hair count, the comb passes and how to render it.
+    tsvpov runs the model (initial hair, virtual combing, strand reconstruction, shadow)
+    and writes the strands (build), renders them with POV-Ray (render), or writes the
+    POV-Ray scene for you to render (scene, templates).
 
     Exit status: 0 on success, 1 when a run fails, 2 for bad input (a bad hairstyle file
     or command line).
@@ -163,8 +164,7 @@ def _scene_options(command):
         click.option("--strands", type=click.Choice(["segments", "smooth"]), default="segments",
                      show_default=True,
                      help="segments: one short sphere_sweep per segment (fast, shadow varies along the "
-                          "strand). smooth: one b_spline sweep per strand, for close-ups (much slower).")
-        ,
+                          "strand). smooth: one b_spline sweep per strand, for close-ups (much slower)."),
         click.option("--template", default="default", show_default=True, metavar="NAME|FILE",
                      help="A bundled template (see `tsvpov templates`) or your own POV-Ray scene file."),
         _seed_opt,

@@ -75,7 +75,7 @@ def write_scene(directory, groom, settings, *, template, view, shading="kajiya-k
     groom : Groom
     settings : RenderSettings
     template : Path
-        The POV-Ray scene file to copy as ``scene.pov``.
+        The POV-Ray scene file, written as ``scene.pov`` behind a header naming the includes.
     view : View
     shading : "kajiya-kay" or "povray"
     strands : "segments" or "smooth"
