@@ -230,23 +230,11 @@ def scene(hairstyle, output, width, height, shading, strands, template, seed, ha
     tsv_head.inc and tsv_hair.inc; render it by hand with
     `povray +W512 +H512 +A0.3 OUTPUT/scene.pov`.
     """
-    import shutil
-    import tempfile
-
-    from .build import build
-    from .render import RenderOptions, write_scene_files
+    from .render import RenderOptions, write_scene_folder
 
     style = _load(hairstyle, seed, hairs)
     options = RenderOptions(width=width, height=height, shading=shading, strands=strands, template=template)
-    groom = build(style, progress=_progress(quiet))
-    parent = output.resolve().parent
-    if not parent.is_dir():
-        raise click.ClickException(f"{output}: the folder {parent} does not exist; create it first.")
-    with tempfile.TemporaryDirectory(dir=parent, prefix=f".{output.name}.") as tmp:
-        write_scene_files(style, groom, tmp, options, folder=output.resolve())
-        output.mkdir(exist_ok=True)
-        for f in sorted(Path(tmp).iterdir()):
-            os.replace(f, output / f.name)
+    write_scene_folder(style, output, options, progress=_progress(quiet))
     if not quiet:
         click.echo(f"wrote {output}/scene.pov and its includes; render with: "
                    f"povray +W{width} +H{height} +A0.3 {output}/scene.pov")
@@ -280,7 +268,7 @@ def templates(name, output):
         return
     if output.exists():
         raise click.ClickException(f"{output} exists already; choose another name or remove it.")
-    from .export import atomic_output
+    from .files import atomic_output
 
     with atomic_output(output, "w") as f:
         f.write(bundled[name].read_text())

@@ -1,14 +1,11 @@
 """Writing built hair: ``.npz`` (all arrays), ``.hair`` (Cem Yuksel's format), ``.obj``.
 
-Every writer goes through :func:`atomic_output`: the data lands in a temporary file beside
+Every writer goes through :func:`.files.atomic_output`: the data lands in a temporary file beside
 the target, which is renamed into place only once complete, so a failed run never leaves a
 partial file. Writers are deterministic: the same groom gives the same bytes.
 """
 
-import contextlib
-import os
 import struct
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,24 +15,9 @@ import numpy as np
 from . import __version__
 from .constants import HAIR_MAX_SEGMENTS
 from .errors import TsvpovError
+from .files import atomic_output
 
 FORMATS = (".npz", ".hair", ".obj")
-
-
-@contextlib.contextmanager
-def atomic_output(path, mode="wb"):
-    """Open a temporary file beside ``path``; rename it to ``path`` if the block succeeds."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
-    try:
-        with os.fdopen(fd, mode) as f:
-            yield f
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def write(groom, path):

@@ -5,13 +5,12 @@ antialiasing) happens on those linear values; PNG and TIFF outputs are then enco
 EXR stays linear half float.
 """
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .errors import TsvpovError
+from .files import atomic_path
 
 FORMATS = {".png": "uint8", ".tif": "uint16", ".tiff": "uint16", ".exr": "half"}
 
@@ -54,18 +53,11 @@ def write_image(path, linear):
     spec = oiio.ImageSpec(w, h, c, FORMATS[ext])
     if ext != ".exr":
         spec.attribute("oiio:ColorSpace", "sRGB")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=ext)
-    os.close(fd)
-    try:
-        out = oiio.ImageOutput.create(tmp)
-        if out is None or not out.open(tmp, spec):
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None or not out.open(str(tmp), spec):
             raise TsvpovError(f"{path}: cannot write the image ({oiio.geterror()}).")
         ok = out.write_image(pixels)
         out.close()
         if not ok:
             raise TsvpovError(f"{path}: writing the image failed ({oiio.geterror()}).")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

@@ -85,6 +85,24 @@ def write_scene_files(style, groom, directory, options, *, folder=None):
                        strands=options.strands, head=head_mesh(style.render), folder=folder)
 
 
+def write_scene_folder(style, folder, options=RenderOptions(), *, progress=None):
+    """``tsvpov scene``: the scene files in ``folder`` (created if missing, files replaced).
+
+    They are written to a staging folder beside it and moved in once all are written.
+    """
+    from .build import build
+
+    folder = Path(folder).resolve()
+    if not folder.parent.is_dir():
+        raise TsvpovError(f"{folder}: the folder {folder.parent} does not exist; create it first.")
+    groom = build(style, progress=progress)
+    with tempfile.TemporaryDirectory(dir=folder.parent, prefix=f".{folder.name}.") as staging:
+        write_scene_files(style, groom, staging, options, folder=folder)
+        folder.mkdir(exist_ok=True)
+        for f in sorted(Path(staging).iterdir()):
+            os.replace(f, folder / f.name)
+
+
 def render(style, output, options=RenderOptions(), *, progress=None):
     """Build, emit and render ``style`` into the image ``output``.
 
