@@ -64,12 +64,20 @@ def _rng(seed, *key):
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
 
 
-def build_patch(patch, index, hairstyle, *, progress=None):
-    """Run the model for one patch; returns a dict of per-strand arrays."""
-    L, M, N = hairstyle.resolution
-    grid = Grid(L, M, N)
+@dataclass(frozen=True)
+class Combed:
+    """One patch's particles: ``initial`` and ``stu`` (n, M, 3), ``combed`` (n,) passes per strand."""
+
+    initial: np.ndarray
+    stu: np.ndarray
+    combed: np.ndarray
+
+
+def comb_patch(patch, index, hairstyle, *, progress=None):
+    """§3 for one patch: the initial hair and every comb pass, in order : Combed."""
+    grid = Grid(*hairstyle.resolution)
     seed = hairstyle.seed
-    initial = initial_strands(patch.hairs, M, rng=_rng(seed, index, STREAM_INITIAL))
+    initial = initial_strands(patch.hairs, grid.M, rng=_rng(seed, index, STREAM_INITIAL))
     stu = initial
     combed = np.zeros(patch.hairs, dtype=np.int32)
     for c, pass_ in enumerate(patch.combs):
@@ -78,18 +86,29 @@ def build_patch(patch, index, hairstyle, *, progress=None):
         result = comb(stu, pass_, grid, rng=_rng(seed, index, STREAM_COMB, c))
         stu = result.stu
         combed += result.combed.any(axis=1)
-    if progress:
-        progress(f"{patch.name}: reconstruction and shadow")
+    return Combed(initial, stu, combed)
+
+
+def patch_strands(patch, index, hairstyle, stu):
+    """§4.1–4.2 for one patch: strands through the particles and their shadow.
+
+    Returns
+    -------
+    t : (K,) float64
+    points : (n, K, 3) float64
+    shadow : (n, K) float64
+    """
+    grid = Grid(*hairstyle.resolution)
     t, points = reconstruct(stu, patch.shell, hairstyle.look.samples_per_segment)
     phi = particle_shadow(
         stu, grid, grid.density(stu), th=hairstyle.shadow_th, noise=hairstyle.shadow_noise,
-        rng=_rng(seed, index, STREAM_SHADOW),
+        rng=_rng(hairstyle.seed, index, STREAM_SHADOW),
     )
     lit = np.clip(along_strands(attenuation(phi), particle_knots(stu), t), 0.0, 1.0)
-    return dict(stu_initial=initial, stu=stu, t=t, points=points, shadow=lit, combed=combed)
+    return t, points, lit
 
 
-def build(hairstyle, *, progress=None):
+def build(hairstyle, *, progress=None, particles=None):
     """Build every patch of a hairstyle.
 
     Parameters
@@ -97,27 +116,36 @@ def build(hairstyle, *, progress=None):
     hairstyle : Hairstyle
     progress : callable(str) or None
         Called with a short message as each stage starts.
+    particles : list of Combed or None
+        Particles per patch to rebuild strands through instead of combing anew (a frame
+        of an animation interpolates them).
 
     Returns
     -------
     Groom
     """
-    parts = [build_patch(p, i, hairstyle, progress=progress) for i, p in enumerate(hairstyle.patches)]
-    t = parts[0]["t"]
+    if particles is None:
+        particles = [comb_patch(p, i, hairstyle, progress=progress) for i, p in enumerate(hairstyle.patches)]
+    parts = []
+    for i, (patch, c) in enumerate(zip(hairstyle.patches, particles)):
+        if progress:
+            progress(f"{patch.name}: reconstruction and shadow")
+        parts.append(patch_strands(patch, i, hairstyle, c.stu))
+    t = parts[0][0]
     look = hairstyle.look
     frac = (t - t[0]) / (t[-1] - t[0]) if t.size > 1 else np.zeros_like(t)
     counts = [p.hairs for p in hairstyle.patches]
     return Groom(
-        stu_initial=np.concatenate([p["stu_initial"] for p in parts]),
-        stu=np.concatenate([p["stu"] for p in parts]),
+        stu_initial=np.concatenate([c.initial for c in particles]),
+        stu=np.concatenate([c.stu for c in particles]),
         patch=np.repeat(np.arange(len(parts), dtype=np.int32), counts),
         t=t,
-        points=np.concatenate([p["points"] for p in parts]),
-        shadow=np.concatenate([p["shadow"] for p in parts]),
+        points=np.concatenate([p[1] for p in parts]),
+        shadow=np.concatenate([p[2] for p in parts]),
         radius=look.root_radius + frac * (look.tip_radius - look.root_radius),
         color=np.repeat(np.array([p.color for p in hairstyle.patches]), counts, axis=0),
         resolution=np.array(hairstyle.resolution, dtype=np.int64),
         patch_names=tuple(p.name for p in hairstyle.patches),
-        combed=np.concatenate([p["combed"] for p in parts]),
+        combed=np.concatenate([c.combed for c in particles]),
         seed=hairstyle.seed,
     )
