@@ -197,11 +197,16 @@ def load(path):
 
 def loads(text, *, source="<hairstyle>"):
     """Parse and check hairstyle TOML text."""
+    return _read_hairstyle(loads_table(text, source=source))
+
+
+def loads_table(text, *, source):
+    """TOML text as a checked table reader (for hairstyle and animation files alike)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise HairstyleError(source, "", f"is not valid TOML: {e}. Fix the syntax there.") from None
-    return _read_hairstyle(_Table(source, "", data))
+    return _Table(source, "", data)
 
 
 # --- reading ------------------------------------------------------------------------------

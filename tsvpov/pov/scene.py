@@ -17,7 +17,8 @@ three generated includes by absolute path, ``TSV_SetupFile``, ``TSV_HeadFile`` a
     ``sphere_sweep`` per segment, each with its own pigment, so that the shadow varies along
     the strand as it does per particle in the paper. POV-Ray bounds each object by one box,
     so short objects are what keep tracing fast. ``smooth`` emits one ``b_spline`` sweep per
-    strand instead (one colour per strand), for close-ups.
+    strand instead, through the strand's particles (one colour per strand), for close-ups:
+    smooth at any magnification, and far slower to trace.
 
 Only numbers that tsvpov computed reach these files; nothing of a hairstyle file is copied
 into the scene language.
@@ -96,7 +97,9 @@ def write_scene(directory, groom, settings, *, template, view, shading="kajiya-k
     else:
         (directory / HEAD).write_text("// no head in this scene\n")
     colors = strand_colors(groom, settings, shading)
-    write_hair(directory / HAIR, groom.points, groom.radius, colors, shading=shading, strands=strands)
+    every = (groom.points.shape[1] - 1) // max(1, groom.stu.shape[1] - 1)  # samples per particle interval
+    write_hair(directory / HAIR, groom.points, groom.radius, colors, shading=shading, strands=strands,
+               every=max(1, every))
     return directory / SCENE
 
 
@@ -176,7 +179,7 @@ def write_head(path, mesh):
         f.write("}\n}\n")
 
 
-def write_hair(path, points, radius, colors, *, shading, strands):
+def write_hair(path, points, radius, colors, *, shading, strands, every=1):
     """The strands, streamed chunk by chunk.
 
     Parameters
@@ -184,6 +187,9 @@ def write_hair(path, points, radius, colors, *, shading, strands):
     points : (n, K, 3) float64
     radius : (K,) float64
     colors : (n, K, 3) float64
+    every : int
+        For ``smooth``: take every ``every``-th sample as a b_spline control point (the
+        samples that fall on particles, given ``samples_per_segment``).
     """
     n, K, _ = points.shape
     with open(path, "w") as f:
@@ -198,7 +204,7 @@ def write_hair(path, points, radius, colors, *, shading, strands):
         if strands == "segments":
             _segments(f, points, radius, colors)
         else:
-            _smooth(f, points, radius, colors)
+            _smooth(f, points[:, ::every], radius[::every], colors)
 
 
 def _segments(f, points, radius, colors):

@@ -1,0 +1,322 @@
+"""§5 and Plate 3: animations — morphs between hairstyles and keyframed reference surfaces.
+
+"A global animation for each thin shell volume can be generated with simply deforming the
+reference surface"; "we prepared two sets of hairstyles and performed linear interpolation
+(morphing) between them". An animation file names hairstyles at key frames and, optionally,
+poses: rotations, translations and control-point offsets of the boundary curves keyframed
+over time (a head turn, a sway). For every frame:
+
+* the boundary curves' control points, thicknesses, look and render settings are
+  interpolated between the two keys around the frame, then posed;
+* the combed particles, matched by strand index, are interpolated in normalised
+  ``(s, t, u)`` — so the hair stays inside the shell — and the strands are rebuilt through
+  that frame's shell, with the shadow recomputed from the interpolated density.
+
+The shadow noise is drawn from the animation's seed, the same for every frame, so that it
+does not flicker.
+"""
+
+import hashlib
+import math
+import re
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .build import Combed, comb_patch
+from .coons import CoonsPatch, PatchError
+from .errors import HairstyleError
+from .hairstyle import Camera, RenderSettings, _Table, _MISSING, load, loads_table
+from .shading import Light, ShadingConstants
+from .shell import Shell
+
+EASINGS = {
+    "linear": lambda x: x,
+    "smooth": lambda x: x * x * (3.0 - 2.0 * x),
+    "ease-in": lambda x: x * x,
+    "ease-out": lambda x: 1.0 - (1.0 - x) ** 2,
+}
+CURVES = ("u1", "u2", "v1", "v2")
+MAX_FRAME = 100_000
+
+
+@dataclass(frozen=True)
+class Key:
+    frame: int
+    hairstyle: object  # Hairstyle
+    easing: str
+    text: str  # the hairstyle file's text, for the manifest
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A keyframed deformation of every patch: rotation (degrees about x, y, z, around the
+    hairstyle's ``center``), translation, and per-patch offsets of boundary-curve control points."""
+
+    frame: int
+    rotate: tuple
+    translate: tuple
+    offsets: dict  # {patch name: {curve: (m, 3) array}}
+    easing: str
+
+
+@dataclass(frozen=True)
+class Animation:
+    source: str
+    text: str
+    seed: int
+    fps: float
+    keys: tuple
+    poses: tuple
+
+    @property
+    def first(self):
+        """The first frame: the earliest key or pose."""
+        return min([self.keys[0].frame] + [p.frame for p in self.poses])
+
+    @property
+    def last(self):
+        """The last frame: the latest key or pose."""
+        return max([self.keys[-1].frame] + [p.frame for p in self.poses])
+
+    def digest(self):
+        """A hash of everything in the animation's files."""
+        h = hashlib.sha256(self.text.encode())
+        for k in self.keys:
+            h.update(k.text.encode())
+        return h.hexdigest()
+
+
+def load_animation(path):
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise HairstyleError(path, "", f"cannot read the animation file ({e}).") from None
+    table = loads_table(text, source=str(path))
+    return _read_animation(table, path.parent, text)
+
+
+def _read_animation(top, folder, text):
+    seed = top.number("seed", 0, lo=0, hi=2**63 - 1, integer=True)
+    fps = top.number("fps", 24.0, lo=0.0, hi=1000.0, lo_open=True)
+    keys = []
+    for k in top.tables("key", required=True):
+        frame = k.number("frame", lo=1, hi=MAX_FRAME, integer=True)
+        easing = _easing(k)
+        rel = k.string("hairstyle", _MISSING, _PATH_PATTERN, "use a relative path of letters, digits, "
+                       "'_', '-', '.' and '/'")
+        path = _beside(k, "hairstyle", folder, rel)
+        style = load(path)
+        keys.append(Key(frame, style, easing, path.read_text(encoding="utf-8")))
+        k.done()
+    _increasing(top, "key", [k.frame for k in keys])
+    first = keys[0].hairstyle
+    for k in keys[1:]:
+        _compatible(first, k.hairstyle)
+    poses = []
+    for p in top.tables("pose"):
+        frame = p.number("frame", lo=1, hi=MAX_FRAME, integer=True)
+        rotate = p.vector("rotate", (0.0, 0.0, 0.0), 3, lo=-3600.0, hi=3600.0)
+        translate = p.vector("translate", (0.0, 0.0, 0.0), 3)
+        offsets = {}
+        curves = p.table("curves")
+        names = {q.name: q for q in first.patches}
+        for name in curves.data:
+            patch = names.get(name)
+            if patch is None:
+                curves.fail(name, f"is not a patch of {first.source}; its patches are {', '.join(names)}.")
+            t = curves.table(name)
+            offsets[name] = {}
+            for c in CURVES:
+                if c in t.data:
+                    count = len(getattr(patch.shell.surface, c).points)
+                    pts = t.points(c, 3, min_count=count)
+                    if len(pts) != count:
+                        t.fail(c, f"has {len(pts)} offsets; curve {c} of patch {name} has {count} control points.")
+                    offsets[name][c] = pts
+            t.done()
+        curves.used.update(curves.data)
+        curves.done()
+        poses.append(Pose(frame, rotate, translate, offsets, _easing(p)))
+        p.done()
+    _increasing(top, "pose", [p.frame for p in poses])
+    top.done()
+    return Animation(top.source, text, seed, fps, tuple(keys), tuple(poses))
+
+
+_PATH_PATTERN = re.compile(r"[A-Za-z0-9_.][A-Za-z0-9_./-]{0,200}")
+
+
+def _beside(table, key, folder, rel):
+    rel_path = Path(rel)
+    if ".." in rel_path.parts:
+        table.fail(key, f"{rel!r} leaves the animation's folder; put the file beside the animation file.")
+    path = folder / rel_path
+    if not path.is_file():
+        table.fail(key, f"{path} does not exist.")
+    return path
+
+
+def _easing(table):
+    easing = table.raw("easing", "linear", "a string")
+    if not isinstance(easing, str) or easing not in EASINGS:
+        table.fail("easing", f"{easing!r} is not one of {', '.join(EASINGS)}.")
+    return easing
+
+
+def _increasing(top, name, frames):
+    for i in range(1, len(frames)):
+        if frames[i] <= frames[i - 1]:
+            top.fail(f"{name}[{i}].frame", f"is {frames[i]}, not after the previous {name}'s frame "
+                                           f"{frames[i - 1]}; list them in increasing frame order.")
+
+
+def _compatible(a, b):
+    """A morph matches patches by order and strands by index: refuse what does not match."""
+    def fail(message):
+        raise HairstyleError(b.source, "", f"cannot be morphed with {a.source}: {message}")
+
+    if len(a.patches) != len(b.patches):
+        fail(f"it has {len(b.patches)} patches and {a.source} has {len(a.patches)}.")
+    if a.resolution != b.resolution:
+        fail(f"its resolution {list(b.resolution)} differs from {list(a.resolution)}.")
+    if a.look.samples_per_segment != b.look.samples_per_segment:
+        fail("strands.samples_per_segment differs.")
+    if len(a.render.lights) != len(b.render.lights):
+        fail(f"it has {len(b.render.lights)} lights and {a.source} has {len(a.render.lights)}.")
+    for i, (p, q) in enumerate(zip(a.patches, b.patches)):
+        if p.name != q.name:
+            fail(f"patch[{i}] is {q.name!r} here and {p.name!r} there; list the same patches in the same order.")
+        if p.hairs != q.hairs:
+            fail(f"patch {q.name!r} has {q.hairs} hairs here and {p.hairs} there; strands are matched by "
+                 "index, so the counts must be equal.")
+        if p.shell.flip != q.shell.flip:
+            fail(f"patch {q.name!r} flips its normal in one file only.")
+        for c in CURVES:
+            m, n = len(getattr(p.shell.surface, c).points), len(getattr(q.shell.surface, c).points)
+            if m != n:
+                fail(f"curve {c} of patch {q.name!r} has {n} control points here and {m} there.")
+
+
+# --- frames -----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Frame:
+    """Everything one frame needs: picklable, so that it can travel to a render worker."""
+
+    number: int
+    style: object  # Hairstyle
+    particles: tuple  # Combed per patch
+    rotation: np.ndarray  # (3, 3)
+    center: np.ndarray  # (3,)
+    translate: np.ndarray  # (3,)
+
+
+class Interpolator:
+    """Frames of an animation; combs each key's hairstyle once."""
+
+    def __init__(self, animation):
+        self.animation = animation
+        self._combed = {}
+
+    def combed(self, i):
+        if i not in self._combed:
+            style = self.animation.keys[i].hairstyle
+            self._combed[i] = [comb_patch(p, j, style) for j, p in enumerate(style.patches)]
+        return self._combed[i]
+
+    def frame(self, number):
+        anim = self.animation
+        keys = anim.keys
+        i, w = _span([k.frame for k in keys], [k.easing for k in keys], number)
+        a, b = keys[i].hairstyle, keys[min(i + 1, len(keys) - 1)].hairstyle
+        ca, cb = self.combed(i), self.combed(min(i + 1, len(keys) - 1))
+        rotation, translate, offsets = self.pose(number)
+        center = np.asarray(a.center, dtype=np.float64)
+        patches = tuple(_patch(p, q, w, offsets.get(p.name, {}), rotation, center, translate, k)
+                        for k, (p, q) in enumerate(zip(a.patches, b.patches)))
+        style = replace(
+            a, source=f"{anim.source} frame {number}", seed=anim.seed, patches=patches,
+            shadow_th=_mix(a.shadow_th, b.shadow_th, w), shadow_noise=_mix(a.shadow_noise, b.shadow_noise, w),
+            look=replace(a.look, root_radius=_mix(a.look.root_radius, b.look.root_radius, w),
+                         tip_radius=_mix(a.look.tip_radius, b.look.tip_radius, w),
+                         color=_mixv(a.look.color, b.look.color, w)),
+            render=_render(a.render, b.render, w),
+        )
+        particles = tuple(Combed(_mixv(x.initial, y.initial, w), _mixv(x.stu, y.stu, w),
+                                 np.maximum(x.combed, y.combed)) for x, y in zip(ca, cb))
+        return Frame(number, style, particles, rotation, center, translate)
+
+    def pose(self, number):
+        """Rotation matrix, translation and curve offsets at a frame (identity without poses)."""
+        poses = self.animation.poses
+        if not poses:
+            return np.eye(3), np.zeros(3), {}
+        i, w = _span([p.frame for p in poses], [p.easing for p in poses], number)
+        p, q = poses[i], poses[min(i + 1, len(poses) - 1)]
+        angles = np.radians(_mixv(p.rotate, q.rotate, w))
+        translate = _mixv(p.translate, q.translate, w)
+        offsets = {}
+        for name in set(p.offsets) | set(q.offsets):
+            offsets[name] = {}
+            for c in set(p.offsets.get(name, {})) | set(q.offsets.get(name, {})):
+                zero = np.zeros_like(p.offsets.get(name, {}).get(c, q.offsets.get(name, {}).get(c)))
+                offsets[name][c] = _mixv(p.offsets.get(name, {}).get(c, zero),
+                                         q.offsets.get(name, {}).get(c, zero), w)
+        return _rotation(angles), translate, offsets
+
+
+def _span(frames, easings, number):
+    """The key span around ``number`` and the eased weight of its second key (held outside)."""
+    if number <= frames[0] or len(frames) == 1:
+        return 0, 0.0
+    if number >= frames[-1]:
+        return len(frames) - 2, 1.0
+    i = int(np.searchsorted(frames, number, side="right")) - 1
+    x = (number - frames[i]) / (frames[i + 1] - frames[i])
+    return i, float(EASINGS[easings[i + 1]](x))
+
+
+def _mix(a, b, w):
+    return a + (b - a) * w if w else a
+
+
+def _mixv(a, b, w):
+    a = np.asarray(a, dtype=np.float64)
+    return a + (np.asarray(b, dtype=np.float64) - a) * w if w else a.copy()
+
+
+def _rotation(angles):
+    x, y, z = angles
+    rx = np.array([[1, 0, 0], [0, math.cos(x), -math.sin(x)], [0, math.sin(x), math.cos(x)]])
+    ry = np.array([[math.cos(y), 0, math.sin(y)], [0, 1, 0], [-math.sin(y), 0, math.cos(y)]])
+    rz = np.array([[math.cos(z), -math.sin(z), 0], [math.sin(z), math.cos(z), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def _patch(p, q, w, offsets, rotation, center, translate, index):
+    curves = {}
+    for c in CURVES:
+        pts = _mixv(getattr(p.shell.surface, c).points, getattr(q.shell.surface, c).points, w)
+        if c in offsets:
+            pts = pts + offsets[c]
+        curves[c] = (pts - center) @ rotation.T + center + translate
+    try:
+        surface = CoonsPatch.from_points(**curves)
+    except PatchError as e:
+        raise HairstyleError(p.name, "", f"the posed patch is not valid: {e}") from None
+    shell = Shell(surface, _mix(p.shell.thickness, q.shell.thickness, w), p.shell.flip)
+    return replace(p, shell=shell, color=tuple(_mixv(p.color, q.color, w)))
+
+
+def _render(a, b, w):
+    cam = Camera(tuple(_mixv(a.camera.location, b.camera.location, w)),
+                 tuple(_mixv(a.camera.look_at, b.camera.look_at, w)), _mix(a.camera.angle, b.camera.angle, w))
+    lights = tuple(Light(tuple(_mixv(x.position, y.position, w)), tuple(_mixv(x.color, y.color, w)))
+                   for x, y in zip(a.lights, b.lights))
+    shading = ShadingConstants(*(_mix(getattr(a.shading, f), getattr(b.shading, f), w)
+                                 for f in ("ambient", "diffuse", "specular", "exponent")))
+    return RenderSettings(cam, lights, shading, tuple(_mixv(a.background, b.background, w)), a.head,
+                          tuple(_mixv(a.head_color, b.head_color, w)))
