@@ -275,6 +275,105 @@ def templates(name, output):
     click.echo(f"copied template {name} to {output}")
 
 
+@main.command()
+@click.argument("animation", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for frame_0001.png, frame_0002.png, … and manifest.json.")
+@click.option("--frames", "frame_spec", metavar="RANGES",
+              help="Which frames: 1-48, or 1,5,10-20 (default: all).")
+@click.option("--jobs", type=click.IntRange(1, 256), default=1, show_default=True,
+              help="Frames rendered at once; POV-Ray's threads are split so the total matches the cores.")
+@click.option("--scheduler", metavar="local|tcp://HOST:PORT",
+              help="Render on Dask: 'local' starts a LocalCluster of --jobs workers; an address uses a "
+                   "running cluster (pip install 'tsvpov[dask]').")
+@click.option("--width", type=click.IntRange(1, 16384), default=512, show_default=True, help="Frame width.")
+@click.option("--height", type=click.IntRange(1, 16384), default=512, show_default=True, help="Frame height.")
+@click.option("--aa", type=click.Choice(["adaptive", "accumulate", "off"]), default="adaptive",
+              show_default=True, help="Antialiasing, as for render.")
+@click.option("--samples", type=click.IntRange(1, 256), default=8, show_default=True,
+              help="Renders averaged by --aa accumulate.")
+@click.option("--shading", type=click.Choice(["kajiya-kay", "povray"]), default="kajiya-kay", show_default=True,
+              help="As for render.")
+@click.option("--strands", type=click.Choice(["segments", "smooth"]), default="segments", show_default=True,
+              help="As for render.")
+@click.option("--template", default="default", show_default=True, metavar="NAME|FILE", help="As for render.")
+@click.option("--preview", is_flag=True, help="Fast and rough frames: no antialiasing, lower quality.")
+@click.option("--overwrite", is_flag=True, help="Render every frame again, even those already done.")
+@click.option("--video", type=click.Path(dir_okay=False, path_type=Path),
+              help="Also assemble the frames into this .mp4 or .gif.")
+@click.option("--fps", type=click.FloatRange(0.1, 1000), help="Video frame rate (default: the animation's fps).")
+@_quiet_opt
+@_reports_errors
+def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, samples, shading, strands,
+            template, preview, overwrite, video, fps, quiet):
+    """Render the frames of ANIMATION into the folder OUTPUT.
+
+    Re-running renders only frames that are missing or whose inputs changed (see
+    OUTPUT/manifest.json); an interrupted run loses nothing but the frames in flight.
+    A frame that fails is reported with POV-Ray's message while the others render; the
+    exit status is then 1.
+    """
+    from .animation import load_animation
+    from .render import RenderOptions
+    from .sequence import FrameRangeError, animate as run, existing_frames, parse_frames
+
+    if video is not None and video.suffix.lower() not in (".mp4", ".gif"):
+        raise click.BadParameter("use a .mp4 or .gif file", param_hint="'--video'")
+    anim = load_animation(animation)
+    frames = None
+    if frame_spec:
+        try:
+            frames = parse_frames(frame_spec, anim.first, anim.last)
+        except FrameRangeError as e:
+            raise click.BadParameter(str(e), param_hint="'--frames'") from None
+    options = RenderOptions(width=width, height=height, preview=preview, aa=aa, samples=samples,
+                            shading=shading, strands=strands, template=template)
+    total = len(frames) if frames else anim.last - anim.first + 1
+    bar = None
+    if not quiet:
+        bar = click.progressbar(length=total, label="frames", show_eta=True, show_pos=True, file=sys.stderr)
+        bar.__enter__()
+    start = time.perf_counter()
+    try:
+        outcome = run(anim, output, frames=frames, options=options, jobs=jobs, scheduler=scheduler,
+                      overwrite=overwrite, progress=(lambda done, n, f: bar.update(1)) if bar else None)
+    finally:
+        if bar:
+            bar.__exit__(None, None, None)
+    if bar and outcome.skipped:
+        click.echo(f"{len(outcome.skipped)} frame(s) were already up to date.", err=True)
+    if video is not None and not outcome.failed:
+        from .video import encode
+
+        encode([p for n, p in existing_frames(output) if frames is None or n in frames], video,
+               fps=fps or anim.fps)
+    if not quiet:
+        click.echo(f"{len(outcome.rendered)} frame(s) rendered into {output} in {time.perf_counter() - start:.1f} s"
+                   + (f"; video {video}" if video is not None and not outcome.failed else ""))
+    if outcome.failed:
+        lines = "\n".join(f"  frame {n}: {m}" for n, m in sorted(outcome.failed.items()))
+        raise click.ClickException(f"{len(outcome.failed)} of {len(outcome.failed) + len(outcome.rendered)} "
+                                   f"frame(s) failed (the others are in {output}):\n{lines}")
+
+
+@main.command()
+@click.argument("folder", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
+              help="The video: .mp4 (H.264) or .gif.")
+@click.option("--fps", type=click.FloatRange(0.1, 1000), default=24, show_default=True, help="Frame rate.")
+@_reports_errors
+def encode(folder, output, fps):
+    """Assemble the frames already in FOLDER (frame_0001.png, …) into a video."""
+    from .sequence import existing_frames
+    from .video import encode as run
+
+    if output.suffix.lower() not in (".mp4", ".gif"):
+        raise click.BadParameter("use a .mp4 or .gif file", param_hint="'-o' / '--output'")
+    frames = [p for _, p in existing_frames(folder)]
+    run(frames, output, fps=fps)
+    click.echo(f"wrote {output}: {len(frames)} frames at {fps:g} fps")
+
+
 def _orientation_warning(name, outward):
     if outward >= 0.5:
         return ""

@@ -1,0 +1,257 @@
+"""Sequences: many frames of an animation, rendered in parallel, resumable, nothing lost.
+
+* Each frame renders in a temporary folder of its own; the image travels back to the
+  client as bytes (no shared file system needed) and is renamed into place whole.
+* ``DIR/manifest.json`` records, per frame, a hash of everything that determines it (the
+  animation and hairstyle files, the render options, the template, the head mesh, the
+  versions of tsvpov and POV-Ray). A re-run renders only frames that are missing or whose
+  hash changed. An interrupted run leaves finished frames and no partial one.
+* Rendering goes through a ``concurrent.futures`` executor: a local process pool, or
+  Dask distributed (``client.get_executor()``), so that the same loop drives both.
+* A failing frame is reported with POV-Ray's message; the others still render.
+"""
+
+import concurrent.futures as cf
+import hashlib
+import json
+import multiprocessing
+import os
+import re
+import tempfile
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import TsvpovError
+from .files import atomic_output
+from .render import RenderOptions, head_mesh, render, template_path
+
+MANIFEST = "manifest.json"
+FRAME_NAME = "frame_{:04d}.png"
+FRAME_PATTERN = re.compile(r"frame_(\d{4,})\.png")
+
+
+class FrameRangeError(ValueError):
+    pass
+
+
+def parse_frames(text, first, last):
+    """Frame numbers from ``"1-48"`` or ``"1,5,10-20"`` : sorted list of int.
+
+    Raises :class:`FrameRangeError` with what is wrong.
+    """
+    frames = set()
+    for part in text.split(","):
+        part = part.strip()
+        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if not m:
+            raise FrameRangeError(f"{part!r} is not a frame number or a range like 10-20")
+        a = int(m.group(1))
+        b = int(m.group(2)) if m.group(2) else a
+        if a < 1 or b < 1:
+            raise FrameRangeError(f"{part!r}: frames count from 1")
+        if b < a:
+            raise FrameRangeError(f"{part!r} runs backwards; write {b}-{a}")
+        if a < first or b > last:
+            raise FrameRangeError(f"{part!r} is outside the animation's frames {first}-{last}")
+        frames.update(range(a, b + 1))
+    if not frames:
+        raise FrameRangeError("no frames given")
+    return sorted(frames)
+
+
+@dataclass(frozen=True)
+class FrameJob:
+    """What a worker needs to render one frame: picklable, no file paths to read."""
+
+    frame: object  # animation.Frame
+    options: RenderOptions
+    head: object  # Mesh or None, posed
+    template_text: str
+
+
+def render_frame(job):
+    """Render one frame on whichever process runs this; returns the PNG's bytes."""
+    with tempfile.TemporaryDirectory(prefix="tsvpov-frame-") as tmp:
+        template = Path(tmp) / "template.pov"
+        template.write_text(job.template_text)
+        out = Path(tmp) / "frame.png"
+        render(job.frame.style, out, replace(job.options, template=str(template)),
+               particles=list(job.frame.particles), head=job.head)
+        return out.read_bytes()
+
+
+def frame_hash(animation, number, options, template_text, head_digest, povray_version):
+    """A hash of everything that determines one frame's image."""
+    fields = dict(tsvpov=__version__, povray=list(povray_version), animation=animation.digest(), frame=number,
+                  options={k: v for k, v in asdict(options).items() if k not in ("template", "threads")},
+                  template=hashlib.sha256(template_text.encode()).hexdigest(), head=head_digest)
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
+
+
+def posed_head(mesh, frame):
+    if mesh is None:
+        return None
+    from .head import Mesh
+
+    v = (mesh.vertices - frame.center) @ frame.rotation.T + frame.center + frame.translate
+    return Mesh(v, mesh.normals @ frame.rotation.T, mesh.faces)
+
+
+@dataclass
+class Outcome:
+    rendered: list
+    skipped: list
+    failed: dict  # frame → message
+
+
+def animate(animation, directory, *, frames=None, options=RenderOptions(), jobs=1, scheduler=None,
+            overwrite=False, progress=None):
+    """Render frames of ``animation`` into ``directory``.
+
+    Parameters
+    ----------
+    frames : list of int or None
+        Which frames (default: all).
+    jobs : int
+        Frames rendered at once; POV-Ray's threads are split so that the total matches the
+        cores.
+    scheduler : None, "local" or "tcp://HOST:PORT"
+        None: a local process pool. "local": a Dask ``LocalCluster`` of ``jobs`` workers.
+        An address: the Dask scheduler of a running cluster.
+    progress : callable(done, total, frame) or None
+
+    Returns
+    -------
+    Outcome
+    """
+    from .animation import Interpolator
+    from .pov.povray import find_povray
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    for stale in directory.glob(".frame_*"):  # left by a run that was killed mid-write
+        stale.unlink()
+    frames = frames or list(range(animation.first, animation.last + 1))
+    povray = find_povray()
+    template_text = template_path(options.template).read_text(errors="replace")
+    base = animation.keys[0].hairstyle
+    mesh = head_mesh(base.render)
+    head_digest = hashlib.sha256(np.ascontiguousarray(mesh.vertices).tobytes()).hexdigest() if mesh else "none"
+    manifest = _read_manifest(directory)
+    hashes = {f: frame_hash(animation, f, options, template_text, head_digest, povray.version) for f in frames}
+    todo = [f for f in frames if overwrite or not (directory / FRAME_NAME.format(f)).is_file()
+            or manifest.get(str(f)) != hashes[f]]
+    outcome = Outcome([], [f for f in frames if f not in todo], {})
+    if not todo:
+        return outcome
+    cores = os.cpu_count() or 1
+    threads = options.threads or (max(1, cores // jobs) if scheduler is None or scheduler == "local" else 0)
+    run_options = replace(options, threads=threads)
+    interpolator = Interpolator(animation)
+
+    def job(number):
+        frame = interpolator.frame(number)
+        return FrameJob(frame, run_options, posed_head(mesh, frame), template_text)
+
+    with _executor(jobs, scheduler) as pool:
+        pending = {}
+        queue = list(todo)
+        done = 0
+        try:
+            while queue or pending:
+                while queue and len(pending) < 2 * jobs:  # bounded: frames are megabytes each
+                    number = queue.pop(0)
+                    pending[pool.submit(render_frame, job(number))] = number
+                finished, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
+                for future in finished:
+                    number = pending.pop(future)
+                    try:
+                        data = future.result()
+                    except TsvpovError as e:
+                        outcome.failed[number] = str(e)
+                    except Exception as e:  # a worker that died, a lost connection
+                        outcome.failed[number] = f"{type(e).__name__}: {e}"
+                    else:
+                        with atomic_output(directory / FRAME_NAME.format(number)) as f:
+                            f.write(data)
+                        manifest[str(number)] = hashes[number]
+                        _write_manifest(directory, manifest)
+                        outcome.rendered.append(number)
+                    done += 1
+                    if progress:
+                        progress(done, len(todo), number)
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise
+    return outcome
+
+
+class _executor:
+    """A context manager around the executor that ``scheduler`` names."""
+
+    def __init__(self, jobs, scheduler):
+        self.jobs, self.scheduler = jobs, scheduler
+        self.client = self.cluster = None
+
+    def __enter__(self):
+        if self.scheduler is None:
+            self.pool = cf.ProcessPoolExecutor(max_workers=self.jobs,
+                                               mp_context=multiprocessing.get_context("spawn"))
+            return self.pool
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise TsvpovError("--scheduler needs Dask distributed: pip install 'tsvpov[dask]'.") from None
+        if self.scheduler == "local":
+            self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
+                                        dashboard_address=None)
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(self.scheduler, timeout=30)
+            except (OSError, TimeoutError) as e:
+                raise TsvpovError(f"cannot reach the Dask scheduler at {self.scheduler} ({e}); start it with "
+                                  "`dask scheduler` and workers with `dask worker ADDRESS`.") from None
+        self.pool = self.client.get_executor(pure=False)
+        return self.pool
+
+    def __exit__(self, kind, value, tb):
+        if self.client is None:
+            self.pool.shutdown(wait=kind is None, cancel_futures=True)
+        else:
+            self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+        return False
+
+
+def _read_manifest(directory):
+    path = directory / MANIFEST
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+        return {str(k): str(v) for k, v in data.get("frames", {}).items()}
+    except (ValueError, AttributeError):
+        return {}  # unreadable: every frame is re-rendered, which is safe
+
+
+def _write_manifest(directory, manifest):
+    with atomic_output(directory / MANIFEST, "w") as f:
+        json.dump({"tsvpov": __version__, "frames": dict(sorted(manifest.items(), key=lambda kv: int(kv[0])))},
+                  f, indent=1)
+        f.write("\n")
+
+
+def existing_frames(directory):
+    """Frame files in ``directory``, by number : sorted list of (number, Path)."""
+    found = []
+    for p in Path(directory).iterdir():
+        m = FRAME_PATTERN.fullmatch(p.name)
+        if m:
+            found.append((int(m.group(1)), p))
+    return sorted(found)
