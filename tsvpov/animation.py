@@ -280,12 +280,21 @@ def _span(frames, easings, number):
 
 
 def _mix(a, b, w):
-    return a + (b - a) * w if w else a
+    """``a`` to ``b`` by ``w``; exactly ``a`` and ``b`` at the ends, so key frames are the keys."""
+    if w == 0.0:
+        return a
+    if w == 1.0:
+        return b
+    return a + (b - a) * w
 
 
 def _mixv(a, b, w):
-    a = np.asarray(a, dtype=np.float64)
-    return a + (np.asarray(b, dtype=np.float64) - a) * w if w else a.copy()
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if w == 0.0:
+        return a.copy()
+    if w == 1.0:
+        return b.copy()
+    return a + (b - a) * w
 
 
 def _rotation(angles):

@@ -107,11 +107,12 @@ def write_scene_folder(style, folder, options=RenderOptions(), *, progress=None)
             os.replace(f, folder / f.name)
 
 
-def render(style, output, options=RenderOptions(), *, progress=None, particles=None, head="style"):
+def render(style, output, options=RenderOptions(), *, progress=None, particles=None, head="style", frame=None):
     """Build, emit and render ``style`` into the image ``output``.
 
     ``particles`` (per-patch :class:`~tsvpov.build.Combed`) and ``head`` (a Mesh, None, or
-    "style") let an animation frame give its interpolated particles and posed head.
+    "style") let an animation frame give its interpolated particles and posed head;
+    ``frame`` is declared to the template as ``TSV_Frame``.
 
     Returns
     -------
@@ -146,10 +147,13 @@ def render(style, output, options=RenderOptions(), *, progress=None, particles=N
             else:
                 say(f"POV-Ray: {options.width}x{options.height}, antialiasing {'off' if options.preview else options.aa}")
             name = f"pass{k:03d}.png"
+            declares = {"TSV_ShiftX": float(dx), "TSV_ShiftY": float(dy)} if accumulate else {}
+            if frame is not None:
+                declares["TSV_Frame"] = int(frame)
             pov.render(povray, work, scene="scene.pov", output=name, width=options.width, height=options.height,
                        threads=threads, antialias=options.aa == "adaptive" and not options.preview,
                        quality=4 if options.preview else 9, source=str(template), line_offset=HEADER_LINES,
-                       declares={"TSV_ShiftX": float(dx), "TSV_ShiftY": float(dy)} if accumulate else None)
+                       declares=declares)
             pixels = read_linear(Path(work) / name).astype(np.float64)
             total = pixels if total is None else total + pixels
         times["povray"] = time.perf_counter() - t0

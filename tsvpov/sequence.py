@@ -79,7 +79,7 @@ def render_frame(job):
         template.write_text(job.template_text)
         out = Path(tmp) / "frame.png"
         render(job.frame.style, out, replace(job.options, template=str(template)),
-               particles=list(job.frame.particles), head=job.head)
+               particles=list(job.frame.particles), head=job.head, frame=job.frame.number)
         return out.read_bytes()
 
 

@@ -1,0 +1,263 @@
+"""Animations: the file, interpolation, frame ranges, resume, Dask, kills, videos."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from tsvpov.animation import Interpolator, load_animation
+from tsvpov.build import build, comb_patch
+from tsvpov.cli import main
+from tsvpov.errors import HairstyleError
+from tsvpov.render import RenderOptions, bundled_templates
+from tsvpov.sequence import FrameRangeError, animate, existing_frames, parse_frames
+from tsvpov.video import encode
+
+TINY = RenderOptions(width=32, height=32, preview=True, template="hair-only")
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.fixture
+def animation_files(tmp_path, small_text):
+    """Two hairstyles of the same patch, combed differently, and a 4-frame morph."""
+    (tmp_path / "a.toml").write_text(small_text.replace("hairs = 300", "hairs = 60"))
+    b = small_text.replace("hairs = 300", "hairs = 60").replace("path = [[0.0, 0.0], [0.03, 0.5], [0.0, 1.0]]",
+                                                                "path = [[0.0, 0.0], [-0.04, 0.6], [0.02, 1.0]]")
+    b = b.replace("u2 = [[0.0, -1.0, 0.2], [0.5, -0.9, 0.3], [1.0, -1.0, 0.2]]",
+                  "u2 = [[0.1, -1.0, 0.4], [0.6, -0.9, 0.5], [1.1, -1.0, 0.4]]")
+    b = b.replace("v1 = [[0.0, 0.0, 0.0], [0.0, -0.5, 0.15], [0.0, -1.0, 0.2]]",
+                  "v1 = [[0.0, 0.0, 0.0], [0.0, -0.5, 0.15], [0.1, -1.0, 0.4]]")
+    b = b.replace("v2 = [[1.0, 0.0, 0.0], [1.0, -0.5, 0.15], [1.0, -1.0, 0.2]]",
+                  "v2 = [[1.0, 0.0, 0.0], [1.0, -0.5, 0.15], [1.1, -1.0, 0.4]]")
+    (tmp_path / "b.toml").write_text(b)
+    anim = tmp_path / "anim.toml"
+    anim.write_text(textwrap.dedent("""\
+        seed = 5
+        fps = 8
+
+        [[key]]
+        frame = 1
+        hairstyle = "a.toml"
+
+        [[key]]
+        frame = 4
+        hairstyle = "b.toml"
+        easing = "smooth"
+        """))
+    return anim
+
+
+# --- the file and interpolation -----------------------------------------------------------------
+
+def test_end_points_reproduce_the_hairstyles(animation_files):
+    anim = load_animation(animation_files)
+    frames = Interpolator(anim)
+    for number, key in ((1, anim.keys[0]), (4, anim.keys[1])):
+        frame = frames.frame(number)
+        style = key.hairstyle
+        for p, q in zip(frame.style.patches, style.patches):
+            for c in ("u1", "u2", "v1", "v2"):
+                np.testing.assert_array_equal(getattr(p.shell.surface, c).points, getattr(q.shell.surface, c).points)
+        combed = [comb_patch(p, i, style) for i, p in enumerate(style.patches)]
+        np.testing.assert_array_equal(frame.particles[0].stu, combed[0].stu)
+        np.testing.assert_array_equal(build(frame.style, particles=list(frame.particles)).points, build(style).points)
+
+
+def test_frames_between_keys_interpolate_particles_inside_the_shell(animation_files):
+    frames = Interpolator(load_animation(animation_files))
+    a, mid, b = frames.frame(1), frames.frame(2), frames.frame(4)
+    w = 1 / 3
+    w = w * w * (3 - 2 * w)  # smooth easing
+    np.testing.assert_allclose(mid.particles[0].stu, a.particles[0].stu + w * (b.particles[0].stu - a.particles[0].stu))
+    assert np.all((mid.particles[0].stu >= 0) & (mid.particles[0].stu <= 1))
+
+
+def test_poses_rotate_the_reference_surfaces(animation_files):
+    text = animation_files.read_text() + "\n[[pose]]\nframe = 1\n\n[[pose]]\nframe = 3\nrotate = [0, 90, 0]\n"
+    animation_files.write_text(text)
+    frames = Interpolator(load_animation(animation_files))
+    f1, f3 = frames.frame(1), frames.frame(3)
+    p1 = f1.style.patches[0].shell.surface.u1.points
+    p3 = f3.style.patches[0].shell.surface.u1.points
+    centre = np.zeros(3)  # the hairstyle's default center
+    # a quarter turn about y: (x, y, z) -> (z, y, -x) around the centre, for the morphed points
+    morphed = frames.frame(3)
+    np.testing.assert_allclose(np.linalg.norm((p3 - centre)[:, [0, 2]], axis=1),
+                               np.linalg.norm((morphed.style.patches[0].shell.surface.u1.points - centre)[:, [0, 2]], axis=1))
+    assert not np.allclose(p1, p3)
+
+
+@pytest.mark.parametrize("change, words", [
+    (("hairs = 60", "hairs = 61"), "hairs"),
+    (('name = "sheet"', 'name = "other"'), "patch[0]"),
+    (("u1 = [[0.0, 0.0, 0.0], [0.5, 0.1, 0.0], [1.0, 0.0, 0.0]]", "u1 = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]"),
+     "control points"),
+])
+def test_morph_of_patches_that_do_not_match_is_refused(animation_files, change, words):
+    b = animation_files.parent / "b.toml"
+    b.write_text(b.read_text().replace(*change))
+    with pytest.raises(HairstyleError, match="cannot be morphed") as info:
+        load_animation(animation_files)
+    assert words in str(info.value) and "b.toml" in str(info.value)
+
+
+@pytest.mark.parametrize("text, key", [
+    ('[[key]]\nframe = 1\nhairstyle = "../x.toml"\n', "key[0].hairstyle"),
+    ('[[key]]\nframe = 1\nhairstyle = "missing.toml"\n', "key[0].hairstyle"),
+    ('[[key]]\nframe = 3\nhairstyle = "a.toml"\n[[key]]\nframe = 2\nhairstyle = "a.toml"\n', "key[1].frame"),
+    ('[[key]]\nframe = 1\nhairstyle = "a.toml"\neasing = "bouncy"\n', "key[0].easing"),
+    ('[[key]]\nframe = 0\nhairstyle = "a.toml"\n', "key[0].frame"),
+])
+def test_bad_animation_files(animation_files, text, key):
+    animation_files.write_text(text)
+    with pytest.raises(HairstyleError) as info:
+        load_animation(animation_files)
+    assert info.value.key == key
+
+
+# --- frame ranges -------------------------------------------------------------------------------
+
+def test_frame_ranges():
+    assert parse_frames("1-4", 1, 48) == [1, 2, 3, 4]
+    assert parse_frames("1,5,10-12", 1, 48) == [1, 5, 10, 11, 12]
+    assert parse_frames("3, 3,2-3", 1, 48) == [2, 3]
+
+
+@pytest.mark.parametrize("text, words", [("5-1", "backwards"), ("a-b", "not a frame number"), ("0", "count from 1"),
+                                         ("", "not a frame number"), ("40-60", "outside"), ("1-", "not a frame")])
+def test_bad_frame_ranges(text, words):
+    with pytest.raises(FrameRangeError, match=words):
+        parse_frames(text, 1, 48)
+
+
+def test_bad_frame_range_on_the_command_line(animation_files, tmp_path):
+    result = run("animate", animation_files, "-o", tmp_path / "out", "--frames", "5-1")
+    assert result.exit_code == 2 and "backwards" in result.output
+
+
+# --- rendering, resume, manifest ----------------------------------------------------------------
+
+def test_resume_renders_only_what_is_missing_or_changed(animation_files, tmp_path):
+    anim = load_animation(animation_files)
+    out = tmp_path / "frames"
+    first = animate(anim, out, frames=[1, 2], options=TINY, jobs=2)
+    assert sorted(first.rendered) == [1, 2]
+    again = animate(anim, out, frames=[1, 2, 3], options=TINY, jobs=2)
+    assert again.rendered == [3] and sorted(again.skipped) == [1, 2]
+    # a changed input: every frame depends on both hairstyles
+    b = animation_files.parent / "b.toml"
+    b.write_text(b.read_text().replace("variation = 0.005", "variation = 0.004"))
+    changed = animate(load_animation(animation_files), out, frames=[1, 2, 3], options=TINY, jobs=2)
+    assert sorted(changed.rendered) == [1, 2, 3]
+    # other render options are other frames too
+    bigger = animate(load_animation(animation_files), out, frames=[1], options=RenderOptions(
+        width=40, height=32, preview=True, template="hair-only"), jobs=1)
+    assert bigger.rendered == [1]
+
+
+def test_a_failing_frame_does_not_stop_the_others(animation_files, tmp_path):
+    template = tmp_path / "fails-on-2.pov"
+    template.write_text(bundled_templates()["hair-only"].read_text()
+                        + '\n#ifdef (TSV_Frame) #if (TSV_Frame = 2) #error "frame two is broken" #end #end\n')
+    out = tmp_path / "frames"
+    result = run("animate", animation_files, "-o", out, "--width", "32", "--height", "32", "--preview",
+                 "--template", template, "-q")
+    assert result.exit_code == 1
+    assert "1 of 4 frame(s) failed" in result.output and "frame 2:" in result.output
+    assert "frame two is broken" in result.output
+    assert [n for n, _ in existing_frames(out)] == [1, 3, 4]
+
+
+def test_dask_local_cluster_gives_the_same_frames(animation_files, tmp_path):
+    anim = load_animation(animation_files)
+    local, dask = tmp_path / "local", tmp_path / "dask"
+    animate(anim, local, frames=[1, 3], options=TINY, jobs=1)
+    outcome = animate(anim, dask, frames=[1, 3], options=TINY, jobs=2, scheduler="local")
+    assert sorted(outcome.rendered) == [1, 3]
+    for (n, a), (m, b) in zip(existing_frames(local), existing_frames(dask)):
+        assert n == m and a.read_bytes() == b.read_bytes()
+
+
+def test_killed_run_leaves_no_partial_frame_and_resumes(animation_files, tmp_path):
+    out = tmp_path / "frames"
+    cmd = [sys.executable, "-m", "tsvpov.cli", "animate", str(animation_files), "-o", str(out), "--width", "48",
+           "--height", "48", "--preview", "--template", "hair-only", "--jobs", "1", "-q"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not existing_frames(out) if out.exists() else True:
+        assert proc.poll() is None, "the run ended before it could be killed"
+        assert time.monotonic() < deadline, "no frame appeared"
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the whole run: client, pool workers, POV-Ray
+    proc.wait()
+    done = [n for n, _ in existing_frames(out)]
+    assert 1 <= len(done) < 4
+    import OpenImageIO as oiio
+
+    for _, path in existing_frames(out):  # every frame there is whole
+        assert oiio.ImageBuf(str(path)).spec().width == 48
+    again = animate(load_animation(animation_files), out, options=RenderOptions(width=48, height=48, preview=True,
+                                                                               template="hair-only"), jobs=1)
+    assert sorted(again.rendered) == sorted(set(range(1, 5)) - set(done))
+    assert not list(out.glob(".frame_*"))
+
+
+# --- videos -------------------------------------------------------------------------------------
+
+@pytest.fixture
+def tiny_frames(tmp_path):
+    import OpenImageIO as oiio
+
+    frames = []
+    for i in range(5):
+        buf = oiio.ImageBuf(oiio.ImageSpec(34, 20, 3, "uint8"))
+        oiio.ImageBufAlgo.fill(buf, (i / 5, 0.5, 1 - i / 5))
+        path = tmp_path / f"frame_{i + 1:04d}.png"
+        buf.write(str(path))
+        frames.append(path)
+    return frames
+
+
+def test_mp4_has_every_frame_at_the_right_size(tiny_frames, tmp_path):
+    import imageio_ffmpeg
+
+    out = tmp_path / "video.mp4"
+    encode(tiny_frames, out, fps=10)
+    count, _ = imageio_ffmpeg.count_frames_and_secs(str(out))
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = next(reader)
+    reader.close()
+    assert count == 5 and tuple(meta["size"]) == (34, 20)
+
+
+def test_gif_has_every_frame_at_the_right_size(tiny_frames, tmp_path):
+    import OpenImageIO as oiio
+
+    out = tmp_path / "video.gif"
+    result = run("encode", tmp_path, "-o", out, "--fps", "10")
+    assert result.exit_code == 0, result.output
+    inp = oiio.ImageInput.open(str(out))
+    n = 0
+    while inp.seek_subimage(n, 0):
+        assert (inp.spec().width, inp.spec().height) == (34, 20)
+        n += 1
+    inp.close()
+    assert n == 5
+
+
+def test_encode_refuses_frames_of_different_sizes(tiny_frames, tmp_path):
+    import OpenImageIO as oiio
+
+    oiio.ImageBuf(oiio.ImageSpec(10, 10, 3, "uint8")).write(str(tiny_frames[2]))
+    with pytest.raises(Exception, match="share a size|ffmpeg failed"):
+        encode(tiny_frames, tmp_path / "video.gif", fps=10)
