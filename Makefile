@@ -44,6 +44,7 @@ test: setup
 bench: setup
 	$(BIN)/python bench/bench_build.py
 	$(BIN)/python bench/bench_render.py
+	$(BIN)/python bench/bench_animation.py
 
 clean:
 	rm -rf $(VENV) out tests/output .pytest_cache .hypothesis

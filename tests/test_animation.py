@@ -189,6 +189,8 @@ def test_dask_local_cluster_gives_the_same_frames(animation_files, tmp_path):
 
 
 def test_killed_run_leaves_no_partial_frame_and_resumes(animation_files, tmp_path):
+    # twelve frames, so that the run is still going when its first frame appears
+    animation_files.write_text(animation_files.read_text().replace("frame = 4", "frame = 12"))
     out = tmp_path / "frames"
     cmd = [sys.executable, "-m", "tsvpov.cli", "animate", str(animation_files), "-o", str(out), "--width", "48",
            "--height", "48", "--preview", "--template", "hair-only", "--jobs", "1", "-q"]
@@ -201,14 +203,14 @@ def test_killed_run_leaves_no_partial_frame_and_resumes(animation_files, tmp_pat
     os.killpg(proc.pid, signal.SIGKILL)  # the whole run: client, pool workers, POV-Ray
     proc.wait()
     done = [n for n, _ in existing_frames(out)]
-    assert 1 <= len(done) < 4
+    assert 1 <= len(done) < 12
     import OpenImageIO as oiio
 
     for _, path in existing_frames(out):  # every frame there is whole
         assert oiio.ImageBuf(str(path)).spec().width == 48
     again = animate(load_animation(animation_files), out, options=RenderOptions(width=48, height=48, preview=True,
                                                                                template="hair-only"), jobs=1)
-    assert sorted(again.rendered) == sorted(set(range(1, 5)) - set(done))
+    assert sorted(again.rendered) == sorted(set(range(1, 13)) - set(done))
     assert not list(out.glob(".frame_*"))
 
 
@@ -231,13 +233,16 @@ def tiny_frames(tmp_path):
 def test_mp4_has_every_frame_at_the_right_size(tiny_frames, tmp_path):
     import imageio_ffmpeg
 
+    import re
+
     out = tmp_path / "video.mp4"
     encode(tiny_frames, out, fps=10)
-    count, _ = imageio_ffmpeg.count_frames_and_secs(str(out))
-    reader = imageio_ffmpeg.read_frames(str(out))
-    meta = next(reader)
-    reader.close()
-    assert count == 5 and tuple(meta["size"]) == (34, 20)
+    count, secs = imageio_ffmpeg.count_frames_and_secs(str(out))
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(out)],
+                           capture_output=True, text=True).stderr
+    stream = next(line for line in probe.splitlines() if "Video:" in line)
+    assert count == 5 and secs == pytest.approx(0.5, abs=0.05)
+    assert "h264" in stream and re.search(r"\b34x20\b", stream)
 
 
 def test_gif_has_every_frame_at_the_right_size(tiny_frames, tmp_path):

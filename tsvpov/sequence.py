@@ -207,8 +207,10 @@ class _executor:
         except ImportError:
             raise TsvpovError("--scheduler needs Dask distributed: pip install 'tsvpov[dask]'.") from None
         if self.scheduler == "local":
+            import logging
+
             self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
-                                        dashboard_address=None)
+                                        dashboard_address=None, silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
         else:
             try:

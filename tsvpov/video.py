@@ -1,7 +1,9 @@
 """Frames into a video: MP4 (H.264, through the ffmpeg that imageio-ffmpeg ships) or GIF
 (through OpenImageIO). Written to a temporary file and renamed, like every output."""
 
+import os
 import subprocess
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -47,24 +49,16 @@ def _ffmpeg():
 
 
 def _mp4(frames, output, fps):
-    with atomic_path(output) as tmp:
-        listing = tmp.with_suffix(".txt")
-        # ffmpeg's concat demuxer: frames need not be numbered from 1 or without gaps.
-        listing.write_text("".join(f"file '{_quote(f.resolve())}'\nduration {1 / fps:.6f}\n" for f in frames)
-                           + f"file '{_quote(frames[-1].resolve())}'\n")
-        try:
-            cmd = [_ffmpeg(), "-y", "-loglevel", "error", "-f", "concat", "-safe", "0", "-i", str(listing),
-                   "-vf", f"fps={fps},pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p",
-                   "-movflags", "+faststart", "-f", "mp4", str(tmp)]
-            out = subprocess.run(cmd, capture_output=True, text=True)
-        finally:
-            listing.unlink(missing_ok=True)
+    with atomic_path(output) as tmp, tempfile.TemporaryDirectory(prefix="tsvpov-encode-") as seq:
+        # A numbered sequence of links: frames need not be numbered from 1 or without gaps.
+        for i, f in enumerate(frames):
+            os.symlink(f.resolve(), Path(seq) / f"{i:06d}.png")
+        cmd = [_ffmpeg(), "-y", "-loglevel", "error", "-framerate", f"{fps:g}", "-i", str(Path(seq) / "%06d.png"),
+               "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p",
+               "-movflags", "+faststart", "-f", "mp4", str(tmp)]
+        out = subprocess.run(cmd, capture_output=True, text=True)
         if out.returncode != 0:
             raise TsvpovError(f"{output}: ffmpeg failed: {out.stderr.strip()[-1500:]}")
-
-
-def _quote(path):
-    return str(path).replace("'", "'\\''")
 
 
 def _gif(frames, output, fps):
