@@ -10,8 +10,15 @@ The package follows the paper's pipeline, one module per stage::
     comb.py       §3.1–3.4: virtual combing
     reconstruct.py §4.1: strands rebuilt through the particles and mapped to world space
     shadow.py     §4.2: probabilistic shadow
+    shading.py    §4.3: Kajiya-Kay shading times the shadow
     build.py      runs the stages for a hairstyle
-    export.py     .npz, .hair (Cem Yuksel's format) and .obj output
+    render.py     §4.3, §6: POV-Ray stills, antialiasing (adaptive, accumulation buffer)
+    animation.py  §5, Plate 3: morphs and keyframed surfaces, per frame
+    sequence.py   many frames: parallel (process pool or Dask), manifest, resume
+    video.py      frames into MP4 or GIF
+    pov/          what speaks POV-Ray: scene emission, running it in a sandbox
+    head.py, image.py, files.py, export.py
+                  head meshes, images in and out, atomic outputs, .npz/.hair/.obj
     cli.py        the click command line
 """
 
