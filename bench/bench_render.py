@@ -64,14 +64,21 @@ def main():
                 print(f"| {hairs:,} | {form} | {r['emit']:.2f} | {r['mb']:.1f} | {r['parse']:.1f} | "
                       f"{r['trace']:.1f} | {r['wall']:.1f} |", flush=True)
             a, b = (oiio.ImageBuf(str(rows[f]["image"])) for f in ("segments", "smooth"))
-            c = oiio.ImageBufAlgo.compare(a, b, 0.016, 0.016)
-            npix = a.spec().width * a.spec().height
             speed = (rows["smooth"]["wall"] + rows["smooth"]["emit"]) / (rows["segments"]["wall"] + rows["segments"]["emit"])
-            diffs.append((hairs, speed, c.meanerror, c.rms_error, c.nfail / npix, c.maxerror))
-    print("\n| hairs | segments faster by | mean error | RMS error | pixels off by > 0.016 | max error |")
+            # Per pixel, and as a viewer sees the whole picture: a 4× smaller copy averages away
+            # strands that sit a pixel apart in the two forms.
+            small = oiio.ROI(0, SIZE // 4, 0, SIZE // 4, 0, 1, 0, 3)
+            full = oiio.ImageBufAlgo.compare(a, b, 0.016, 0.016)
+            quarter = oiio.ImageBufAlgo.compare(oiio.ImageBufAlgo.resize(a, roi=small),
+                                                oiio.ImageBufAlgo.resize(b, roi=small), 0.016, 0.016)
+            diffs.append((hairs, speed, full, quarter))
+    print("\n| hairs | segments faster by | mean error | pixels off by > 0.016 | mean error, 4× smaller | "
+          "pixels off by > 0.016, 4× smaller |")
     print("|---:|---:|---:|---:|---:|---:|")
-    for hairs, speed, mean, rms, frac, mx in diffs:
-        print(f"| {hairs:,} | {speed:.0f}× | {mean:.4f} | {rms:.4f} | {frac:.1%} | {mx:.3f} |")
+    n_full, n_small = SIZE * SIZE, (SIZE // 4) ** 2
+    for hairs, speed, full, quarter in diffs:
+        print(f"| {hairs:,} | {speed:.0f}× | {full.meanerror:.4f} | {full.nfail / n_full:.1%} | "
+              f"{quarter.meanerror:.4f} | {quarter.nfail / n_small:.1%} |")
     with tempfile.TemporaryDirectory() as work:
         t0 = time.perf_counter()
         subprocess.run([str(Path(sys.executable).parent / "tsvpov"), "render", str(SCENE), "-o",

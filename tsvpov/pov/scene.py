@@ -17,8 +17,8 @@ three generated includes by absolute path, ``TSV_SetupFile``, ``TSV_HeadFile`` a
     ``sphere_sweep`` per segment, each with its own pigment, so that the shadow varies along
     the strand as it does per particle in the paper. POV-Ray bounds each object by one box,
     so short objects are what keep tracing fast. ``smooth`` emits one ``b_spline`` sweep per
-    strand instead, through the strand's particles (one colour per strand), for close-ups:
-    smooth at any magnification, and far slower to trace.
+    strand instead, through the strand's particles, its colour a gradient along the strand,
+    for close-ups: smooth at any magnification, and far slower to trace.
 
 Only numbers that tsvpov computed reach these files; nothing of a hairstyle file is copied
 into the scene language.
@@ -204,7 +204,7 @@ def write_hair(path, points, radius, colors, *, shading, strands, every=1):
         if strands == "segments":
             _segments(f, points, radius, colors)
         else:
-            _smooth(f, points[:, ::every], radius[::every], colors)
+            _smooth(f, points[:, ::every], radius[::every], colors[:, ::every])
 
 
 def _segments(f, points, radius, colors):
@@ -228,15 +228,32 @@ def _segments(f, points, radius, colors):
 
 
 def _smooth(f, points, radius, colors):
+    """One b_spline sweep per strand, its colour varying along it.
+
+    A sweep has one pigment, so the colour is a ``gradient`` along the strand's root-to-tip
+    axis with one ``color_map`` entry per control point, at that point's position along the
+    axis: the shadow and shading vary along the strand as in the segment form (exactly
+    where the strand runs monotonically along its axis, as hanging hair does).
+    """
     n, K, _ = points.shape
     # b_spline passes near, not through, its control points; repeating the ends pins them.
     idx = np.concatenate([[0], np.arange(K), [K - 1]])
+    root, tip = points[:, 0], points[:, -1]
+    axis = tip - root
+    length = np.maximum(np.linalg.norm(axis, axis=1), 1e-9)
+    unit = axis / length[:, None]
+    along = np.einsum("nkd,nd->nk", points - root[:, None], unit) / length[:, None]
+    along = np.maximum.accumulate(np.clip(along, 0.0, 1.0), axis=1)  # color_map keys must not decrease
     fmt = (f"sphere_sweep{{b_spline {len(idx)},\n" + "<%.5g,%.5g,%.5g>,%.4g\n" * len(idx)
-           + "pigment{rgb<%.3f,%.3f,%.3f>}finish{TSV_HairFinish}}\n")
+           + "pigment{gradient<%.5g,%.5g,%.5g> color_map{" + "[%.4f rgb<%.3f,%.3f,%.3f>]" * K
+           + "} scale %.5g translate<%.5g,%.5g,%.5g>}finish{TSV_HairFinish}}\n")
     rows = np.concatenate([
         np.concatenate([points[:, idx], np.broadcast_to(radius[idx][None, :, None], (n, len(idx), 1))],
                        axis=2).reshape(n, -1),
-        colors.mean(axis=1),
+        unit,
+        np.concatenate([along[..., None], colors], axis=2).reshape(n, -1),
+        length[:, None],
+        root,
     ], axis=1)
     _rows(f, fmt, rows)
 
