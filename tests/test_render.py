@@ -3,8 +3,6 @@
 These need POV-Ray and bubblewrap, which `make test` installs.
 """
 
-import os
-import shutil
 import subprocess
 from pathlib import Path
 

@@ -27,7 +27,7 @@ import numpy as np
 from .build import Combed, comb_patch
 from .coons import CoonsPatch, PatchError
 from .errors import HairstyleError
-from .hairstyle import Camera, RenderSettings, _Table, _MISSING, load, loads_table
+from .hairstyle import _MISSING, Camera, RenderSettings, load, loads_table
 from .shading import Light, ShadingConstants
 from .shell import Shell
 
