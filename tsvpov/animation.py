@@ -137,8 +137,6 @@ def _read_animation(top, folder, text):
                         t.fail(c, f"has {len(pts)} offsets; curve {c} of patch {name} has {count} control points.")
                     offsets[name][c] = pts
             t.done()
-        curves.used.update(curves.data)
-        curves.done()
         poses.append(Pose(frame, rotate, translate, offsets, _easing(p)))
         p.done()
     _increasing(top, "pose", [p.frame for p in poses])
