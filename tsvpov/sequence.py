@@ -18,6 +18,7 @@ import multiprocessing
 import os
 import re
 import tempfile
+import warnings
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -156,7 +157,11 @@ def animate(animation, directory, *, frames=None, options=RenderOptions(), jobs=
         frame = interpolator.frame(number)
         return FrameJob(frame, run_options, posed_head(mesh, frame), template_text)
 
-    with _executor(jobs, scheduler) as pool:
+    with warnings.catch_warnings(), _executor(jobs, scheduler) as pool:
+        # Dask warns of task arguments over a few MB. A frame's particles are that large, and
+        # each is used once: scattering them first would move the same bytes.
+        warnings.filterwarnings("ignore", message="(Sending large graph|Large object of size)",
+                                category=UserWarning)
         pending = {}
         queue = list(todo)
         done = 0
