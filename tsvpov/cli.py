@@ -374,6 +374,54 @@ def encode(folder, output, fps):
     click.echo(f"wrote {output}: {len(frames)} frames at {fps:g} fps")
 
 
+@main.command()
+@click.argument("source", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
+@_seed_opt
+@_hairs_opt
+@_reports_errors
+def stats(source, as_json, seed, hairs):
+    """Groom metrics of SOURCE: a hairstyle (.toml, built first) or a .npz from `build`.
+
+    Per patch: partings (runs of near-empty columns across s in the outer half of the
+    shell) and their width, clumpiness (coefficient of variation of cell counts) before and
+    after combing, the fraction of particles the comb moved, the mean depth u of moved and
+    unmoved particles, and the density profile across s at a few t. The README defines them.
+    """
+    import json
+
+    from .metrics import groom_metrics
+
+    if source.suffix.lower() == ".npz":
+        if seed is not None or hairs is not None:
+            raise click.UsageError("--seed and --hairs apply to hairstyle files, not to a built .npz.")
+        try:
+            with np.load(source) as d:
+                arrays = {k: d[k] for k in ("stu_initial", "stu", "patch", "patch_names", "resolution")}
+        except (OSError, KeyError, ValueError) as e:
+            raise click.ClickException(f"{source}: not a .npz written by `tsvpov build` ({e}).") from None
+    else:
+        from .build import build
+
+        g = build(_load(source, seed, hairs))
+        arrays = dict(stu_initial=g.stu_initial, stu=g.stu, patch=g.patch, patch_names=g.patch_names,
+                      resolution=g.resolution)
+    result = groom_metrics(arrays["stu_initial"], arrays["stu"], arrays["patch"],
+                           [str(n) for n in arrays["patch_names"]], arrays["resolution"])
+    if as_json:
+        click.echo(json.dumps([m.as_dict() for m in result], indent=1))
+        return
+    for m in result:
+        click.echo(f"{m.name}: {m.hairs} hairs")
+        click.echo(f"  partings          {m.partings:.1f} per t layer, mean width {m.parting_width:.4f} in s")
+        click.echo(f"  clumpiness        {m.clumpiness_initial:.3f} before combing, {m.clumpiness:.3f} after")
+        click.echo(f"  moved by the comb {m.moved:.1%} of particles")
+        click.echo(f"  mean depth u      {m.u_moved:.3f} moved, {m.u_unmoved:.3f} not moved")
+        for t, row in zip(m.profile_t, m.density):
+            coarse = np.asarray(row).reshape(-1, 16).mean(axis=1)  # one value per grid column
+            click.echo(f"  density at t={t:.2f} " + " ".join(f"{x:.2f}" for x in coarse))
+
+
 def _orientation_warning(name, outward):
     if outward >= 0.5:
         return ""

@@ -1,0 +1,92 @@
+"""Groom metrics, and the paper's claims about combing checked with them on the bundled scenes."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from tsvpov.build import build
+from tsvpov.cli import main
+from tsvpov.hairstyle import load
+from tsvpov.metrics import column_counts, groom_metrics, partings, patch_metrics
+
+SCENES = Path(__file__).parent.parent / "scenes"
+
+
+def metrics_of(name):
+    g = build(load(SCENES / f"{name}.toml"))
+    return groom_metrics(g.stu_initial, g.stu, g.patch, g.patch_names, g.resolution), g
+
+
+def test_partings_are_runs_of_near_empty_columns():
+    counts = np.array([[10, 10, 1, 0, 10, 10, 1, 10], [10, 10, 10, 10, 10, 10, 10, 10]], dtype=float)
+    n, width = partings(counts, empty=0.25)  # layer means 6.5 and 10: thresholds 1.625 and 2.5
+    assert n == pytest.approx(1.0)  # two runs in the first layer, none in the second: 1 per layer
+    assert width == pytest.approx(1.5)  # runs of 2 and 1 columns
+
+
+def test_column_counts_of_the_outer_half():
+    stu = np.array([[[0.1, 0.0, 0.9], [0.6, 1.0, 0.2]], [[0.6, 0.0, 0.7], [0.6, 1.0, 0.6]]])
+    np.testing.assert_array_equal(column_counts(stu, 2), [[1, 1], [0, 2]])
+    np.testing.assert_array_equal(column_counts(stu, 2, outer=True), [[1, 1], [0, 1]])
+
+
+@pytest.fixture(scope="module")
+def plate2():
+    return metrics_of("plate2")
+
+
+def test_combing_thins_the_hair_at_tooth_centres(plate2):
+    # Figure 5, on Plate 2: at each tooth's path, the outer hair is thinner after combing.
+    (m,), g = plate2
+    style = load(SCENES / "plate2.toml")
+    comb = style.patches[0].combs[0]
+    bins = 320
+    before = column_counts(g.stu_initial, bins, outer=True)
+    after = column_counts(g.stu, bins, outer=True)
+    t = g.stu[0, :, 1]
+    centre = np.stack([p(t)[:, 0] for p in comb.paths])  # (teeth, M), nominal paths
+    inside = (centre > 0.02) & (centre < 0.98)
+    cols = np.minimum((centre * bins).astype(int), bins - 1)
+    layer = np.broadcast_to(np.arange(len(t)), centre.shape)
+    assert after[layer[inside], cols[inside]].mean() < 0.6 * before[layer[inside], cols[inside]].mean()
+
+
+def test_combed_hair_lies_on_top_and_clumps(plate2):
+    (m,), _ = plate2
+    assert m.u_moved > m.u_unmoved + 0.2
+    assert m.clumpiness > 3 * m.clumpiness_initial
+    assert 0.2 < m.moved < 0.9
+
+
+def test_uncombed_hair_has_no_partings():
+    g = build(load(SCENES / "plate2.toml"))
+    m = patch_metrics("x", g.stu_initial, g.stu_initial, tuple(g.resolution))
+    assert m.partings == 0 and m.moved == 0
+
+
+@pytest.mark.parametrize("variant", ["a", "b"])
+def test_more_teeth_give_more_narrower_partings(variant):
+    # Plate 4: 12, 20 and 40 teeth, tooth width scaled to the spacing.
+    rows = [metrics_of(f"plate4-{teeth}{variant}")[0][0] for teeth in (12, 20, 40)]
+    counts = [m.partings for m in rows]
+    widths = [m.parting_width for m in rows]
+    assert counts[0] < counts[1] < counts[2]
+    assert widths[0] > widths[1] > widths[2]
+
+
+def test_stats_command_reads_hairstyles_and_npz(tmp_path):
+    runner = CliRunner()
+    text = runner.invoke(main, ["stats", str(SCENES / "plate2.toml")])
+    assert text.exit_code == 0 and "partings" in text.output and "clumpiness" in text.output
+    npz = tmp_path / "p.npz"
+    assert runner.invoke(main, ["build", str(SCENES / "plate2.toml"), "-o", str(npz), "-q"]).exit_code == 0
+    from_npz = json.loads(runner.invoke(main, ["stats", str(npz), "--json"]).output)
+    from_toml = json.loads(runner.invoke(main, ["stats", str(SCENES / "plate2.toml"), "--json"]).output)
+    assert from_npz == from_toml
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    result = runner.invoke(main, ["stats", str(bad)])
+    assert result.exit_code == 1 and "not a .npz" in result.output

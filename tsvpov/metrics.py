@@ -1,0 +1,117 @@
+"""Groom metrics: numbers, from the particles, that say what combing did.
+
+All are per patch, from the normalised particles before (``stu_initial``) and after
+(``stu``) combing; the README defines each:
+
+``density``
+    Particles across s in ``bins`` columns at a few t layers, relative to the mean column
+    (1 = average).
+``partings``, ``parting_width``
+    In the outer half of the shell (``u ≥ ½``, the hair one sees), a parting is a run of
+    adjacent near-empty columns (fewer than ``empty`` × the mean) across s; their number per
+    t layer and mean width in s, averaged over the layers.
+``clumpiness``
+    The coefficient of variation (standard deviation / mean) of the TSV's cell counts:
+    0 for perfectly even hair, growing as combing gathers hair into locks.
+``moved``
+    The fraction of particles the comb moved (changed in s or u).
+``u_moved``, ``u_unmoved``
+    Mean depth u of moved and of unmoved particles: combed hair should lie on top.
+"""
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .shell import Grid
+
+#: Columns across s per cell of the grid, for the density profile and partings.
+COLUMNS_PER_CELL = 16
+#: A column with fewer than this fraction of the mean is near-empty (part of a parting).
+EMPTY = 0.25
+#: t layers at which the density profile is reported.
+PROFILE_LAYERS = 4
+
+
+@dataclass(frozen=True)
+class PatchMetrics:
+    name: str
+    hairs: int
+    partings: float
+    parting_width: float
+    clumpiness: float
+    clumpiness_initial: float
+    moved: float
+    u_moved: float
+    u_unmoved: float
+    profile_t: tuple
+    density: tuple  # per profile layer, a tuple of column densities
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def column_counts(stu, bins, *, outer=False):
+    """Particles per s column in each t layer : (M, bins) float64.
+
+    ``stu`` : (n, M, 3); with ``outer``, only particles with ``u ≥ ½``.
+    """
+    n, M, _ = stu.shape
+    s = np.minimum((stu[..., 0] * bins).astype(np.intp), bins - 1)
+    weight = (stu[..., 2] >= 0.5).astype(np.float64) if outer else np.ones((n, M))
+    layer = np.broadcast_to(np.arange(M), (n, M))
+    counts = np.zeros((M, bins))
+    np.add.at(counts, (layer.ravel(), s.ravel()), weight.ravel())
+    return counts
+
+
+def partings(counts, empty=EMPTY):
+    """Mean number of partings per layer and their mean width (in columns).
+
+    ``counts`` : (layers, bins). A parting is a maximal run of columns below ``empty`` × the
+    layer's mean column.
+    """
+    low = counts < empty * counts.mean(axis=1, keepdims=True)
+    # Runs of True along each row: starts where a low column follows a high one.
+    padded = np.pad(low, ((0, 0), (1, 1)))
+    edges = np.diff(padded.astype(np.int8), axis=1)
+    starts, ends = edges == 1, edges == -1
+    runs = starts.sum()
+    if runs == 0:
+        return 0.0, 0.0
+    width = low.sum() / runs
+    return runs / counts.shape[0], float(width)
+
+
+def patch_metrics(name, initial, stu, resolution):
+    """Metrics of one patch; ``initial`` and ``stu`` : (n, M, 3)."""
+    grid = Grid(*resolution)
+    bins = COLUMNS_PER_CELL * grid.L
+    outer = column_counts(stu, bins, outer=True)
+    count, width = partings(outer)
+    cells = grid.counts(stu).astype(np.float64)
+    cells0 = grid.counts(initial).astype(np.float64)
+    moved = np.any(stu[..., [0, 2]] != initial[..., [0, 2]], axis=-1)
+    u = stu[..., 2]
+    all_counts = column_counts(stu, bins)
+    layers = np.unique(np.linspace(0, stu.shape[1] - 1, PROFILE_LAYERS).round().astype(int))
+    density = all_counts[layers] / all_counts[layers].mean(axis=1, keepdims=True)
+    return PatchMetrics(
+        name=name,
+        hairs=stu.shape[0],
+        partings=float(count),
+        parting_width=float(width / bins),
+        clumpiness=float(cells.std() / cells.mean()),
+        clumpiness_initial=float(cells0.std() / cells0.mean()),
+        moved=float(moved.mean()),
+        u_moved=float(u[moved].mean()) if moved.any() else float("nan"),
+        u_unmoved=float(u[~moved].mean()) if (~moved).any() else float("nan"),
+        profile_t=tuple(float(t) for t in stu[0, layers, 1]),
+        density=tuple(tuple(float(x) for x in row) for row in density),
+    )
+
+
+def groom_metrics(stu_initial, stu, patch, patch_names, resolution):
+    """Metrics of every patch of a groom (the arrays of a ``.npz`` from ``tsvpov build``)."""
+    return [patch_metrics(name, stu_initial[patch == i], stu[patch == i], tuple(int(r) for r in resolution))
+            for i, name in enumerate(patch_names)]
