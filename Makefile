@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench setup system clean
+.PHONY: demo test bench plates setup system clean
 
 setup: system $(STAMP)
 
@@ -40,6 +40,9 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest
+
+plates: setup
+	$(BIN)/tsvpov plates -o out/plates --jobs 2
 
 bench: setup
 	$(BIN)/python bench/bench_build.py

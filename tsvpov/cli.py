@@ -422,6 +422,38 @@ def stats(source, as_json, seed, hairs):
             click.echo(f"  density at t={t:.2f} " + " ".join(f"{x:.2f}" for x in coarse))
 
 
+@main.command()
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for plate1.png … plate4.png (contact sheets) and the panels in plateN/.")
+@click.option("--plates", "which", default="1,2,3,4", show_default=True, metavar="LIST",
+              help="Which plates, e.g. 2 or 1,4.")
+@click.option("--size", type=click.IntRange(16, 4096), default=512, show_default=True,
+              help="Panel width and height in pixels.")
+@click.option("--jobs", type=click.IntRange(1, 256), default=1, show_default=True,
+              help="Frames of Plate 3 rendered at once.")
+@_quiet_opt
+@_reports_errors
+def plates(output, which, size, jobs, quiet):
+    """Reproduce the paper's plates from the bundled scenes.
+
+    Plate 1: the four-patch hairstyle, per-patch colours and natural. Plate 2: (a) the
+    reference surface, (b) the comb's tooth paths, (c) before and (d) after combing.
+    Plate 3: frames of the morph. Plate 4: 40, 20 and 12 teeth, two variants each.
+    """
+    from .plates import PLATES, plates as run
+
+    try:
+        chosen = sorted({int(x) for x in which.split(",") if x.strip()})
+    except ValueError:
+        raise click.BadParameter(f"{which!r}: give plate numbers like 1,2", param_hint="'--plates'") from None
+    if not chosen or any(n not in PLATES for n in chosen):
+        raise click.BadParameter(f"{which!r}: the plates are {', '.join(map(str, PLATES))}", param_hint="'--plates'")
+    start = time.perf_counter()
+    run(output, chosen, size=size, jobs=jobs, progress=_progress(quiet))
+    if not quiet:
+        click.echo(f"wrote {', '.join(f'{output}/plate{n}.png' for n in chosen)} in {time.perf_counter() - start:.0f} s")
+
+
 def _orientation_warning(name, outward):
     if outward >= 0.5:
         return ""

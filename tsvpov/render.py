@@ -78,7 +78,7 @@ def head_mesh(settings):
     return default_head() if settings.head == "default" else load_head(settings.head)
 
 
-def write_scene_files(style, groom, directory, options, *, folder=None, head="style"):
+def write_scene_files(style, groom, directory, options, *, folder=None, head="style", overlay=None):
     """The render folder's files: ``scene.pov`` (the template) and the generated includes.
 
     ``head`` is a Mesh, None, or "style" for the one the hairstyle names.
@@ -86,7 +86,7 @@ def write_scene_files(style, groom, directory, options, *, folder=None, head="st
     return write_scene(directory, groom, style.render, template=template_path(options.template),
                        view=View(options.width, options.height), shading=options.shading,
                        strands=options.strands, head=head_mesh(style.render) if head == "style" else head,
-                       folder=folder)
+                       folder=folder, overlay=overlay)
 
 
 def write_scene_folder(style, folder, options=RenderOptions(), *, progress=None):
@@ -107,12 +107,14 @@ def write_scene_folder(style, folder, options=RenderOptions(), *, progress=None)
             os.replace(f, folder / f.name)
 
 
-def render(style, output, options=RenderOptions(), *, progress=None, particles=None, head="style", frame=None):
+def render(style, output, options=RenderOptions(), *, progress=None, particles=None, head="style", frame=None,
+           overlay=None, groom=None):
     """Build, emit and render ``style`` into the image ``output``.
 
     ``particles`` (per-patch :class:`~tsvpov.build.Combed`) and ``head`` (a Mesh, None, or
     "style") let an animation frame give its interpolated particles and posed head;
-    ``frame`` is declared to the template as ``TSV_Frame``.
+    ``frame`` is declared to the template as ``TSV_Frame``. ``overlay`` adds geometry (for
+    figures); ``groom`` renders given strands instead of building them.
 
     Returns
     -------
@@ -130,12 +132,13 @@ def render(style, output, options=RenderOptions(), *, progress=None, particles=N
     threads = options.threads or os.cpu_count() or 1
     times = {}
     start = time.perf_counter()
-    groom = build(style, progress=progress, particles=particles)
+    if groom is None:
+        groom = build(style, progress=progress, particles=particles)
     times["build"] = time.perf_counter() - start
     with tempfile.TemporaryDirectory(prefix="tsvpov-render-") as work:
         say(f"writing the POV-Ray scene ({groom.n_strands} strands, {options.strands})")
         t0 = time.perf_counter()
-        write_scene_files(style, groom, work, options, head=head)
+        write_scene_files(style, groom, work, options, head=head, overlay=overlay)
         times["emit"] = time.perf_counter() - t0
         accumulate = options.aa == "accumulate" and not options.preview
         shifts = subpixel_offsets(options.samples) if accumulate else np.zeros((1, 2))

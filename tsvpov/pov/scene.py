@@ -42,6 +42,15 @@ _ROWS_PER_WRITE = 8192
 
 
 @dataclass(frozen=True)
+class Overlay:
+    """Geometry drawn with the hair, for figures: ``surfaces`` are (Mesh, rgb) pairs lit by
+    POV-Ray; ``curves`` are ((n, K, 3) points, radius, rgb) drawn as self-lit tubes."""
+
+    surfaces: tuple = ()
+    curves: tuple = ()
+
+
+@dataclass(frozen=True)
 class View:
     """The image a scene is framed for."""
 
@@ -68,7 +77,7 @@ def camera_vectors(camera, view):
 
 
 def write_scene(directory, groom, settings, *, template, view, shading="kajiya-kay", strands="segments",
-                head=None, folder=None):
+                head=None, folder=None, overlay=None):
     """Write ``scene.pov`` and its includes into ``directory`` (which must exist).
 
     Parameters
@@ -84,6 +93,8 @@ def write_scene(directory, groom, settings, *, template, view, shading="kajiya-k
     folder : Path or None
         Where the files will live when rendered, if not ``directory`` (they are written to a
         staging folder and moved there): the paths in ``scene.pov`` name it.
+    overlay : Overlay or None
+        Extra geometry, appended to the hair include.
     """
     directory = Path(directory)
     if shading not in SHADING_MODES:
@@ -100,7 +111,29 @@ def write_scene(directory, groom, settings, *, template, view, shading="kajiya-k
     every = (groom.points.shape[1] - 1) // max(1, groom.stu.shape[1] - 1)  # samples per particle interval
     write_hair(directory / HAIR, groom.points, groom.radius, colors, shading=shading, strands=strands,
                every=max(1, every))
+    if overlay is not None:
+        write_overlay(directory / HAIR, overlay)
     return directory / SCENE
+
+
+def write_overlay(path, overlay):
+    """Append ``overlay``'s surfaces and curves to the include at ``path``."""
+    with open(path, "a") as f:
+        for mesh, rgb in overlay.surfaces:
+            f.write("object { mesh2 {\n")
+            f.write(f"vertex_vectors {{ {len(mesh.vertices)},\n")
+            _rows(f, "<%.6g,%.6g,%.6g>,\n", mesh.vertices)
+            f.write(f"}}\nnormal_vectors {{ {len(mesh.normals)},\n")
+            _rows(f, "<%.4f,%.4f,%.4f>,\n", mesh.normals)
+            f.write(f"}}\nface_indices {{ {len(mesh.faces)},\n")
+            _rows(f, "<%d,%d,%d>,\n", mesh.faces)
+            f.write(f"}} }}\n  texture {{ pigment {{ rgb {_vec(rgb)} }} "
+                    "finish { ambient 0.15 diffuse 0.75 specular 0.2 roughness 0.05 } } }\n")
+        for points, radius, rgb in overlay.curves:
+            n, K, _ = points.shape
+            colors = np.broadcast_to(np.asarray(rgb, dtype=np.float64), (n, K, 3))
+            f.write("#declare TSV_OverlayFinish = finish { ambient 0 diffuse 0 emission 1 }\n")
+            _segments(f, points, np.full(K, radius), colors, finish="TSV_OverlayFinish")
 
 
 def scene_header(directory):
@@ -207,12 +240,12 @@ def write_hair(path, points, radius, colors, *, shading, strands, every=1):
             _smooth(f, points[:, ::every], radius[::every], colors[:, ::every])
 
 
-def _segments(f, points, radius, colors):
+def _segments(f, points, radius, colors, finish="TSV_HairFinish"):
     n, K, _ = points.shape
     if K < 2:
         return
     fmt = ("sphere_sweep{linear_spline 2,<%.5g,%.5g,%.5g>,%.4g,<%.5g,%.5g,%.5g>,%.4g "
-           "pigment{rgb<%.3f,%.3f,%.3f>}finish{TSV_HairFinish}}\n")
+           f"pigment{{rgb<%.3f,%.3f,%.3f>}}finish{{{finish}}}}}\n")
     r0 = np.broadcast_to(radius[:-1], (K - 1,))
     r1 = np.broadcast_to(radius[1:], (K - 1,))
     per_chunk = max(1, _ROWS_PER_WRITE // (K - 1))

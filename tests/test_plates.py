@@ -1,0 +1,57 @@
+"""The plates: one small panel of each guarded by an image test, the contact sheets, the CLI."""
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from tsvpov.cli import main
+from tsvpov.hairstyle import load
+from tsvpov.plates import SCENES, contact_sheet, plate1, plate2, plate3, plate4, surface_mesh, tooth_curves
+from tsvpov.render import RenderOptions
+
+SMALL = RenderOptions(width=64, height=64)
+
+
+@pytest.mark.parametrize("make, pick, scale", [
+    (plate1, 0, 0.1),   # patches in their own colours
+    (plate2, 1, 0.1),   # the comb over the surface
+    (plate3, 2, 0.05),  # a frame of the morph
+    (plate4, 0, 0.1),   # 40 teeth
+])
+def test_one_panel_of_each_plate_matches_reference(tmp_path, compare_image, make, pick, scale):
+    panels = make(tmp_path, SMALL, scale=scale)
+    label, path = panels[pick]
+    compare_image(path, f"{make.__name__}-{pick}-64")
+
+
+def test_contact_sheet_grid_and_labels(tmp_path):
+    import OpenImageIO as oiio
+
+    panels = []
+    for i in range(3):
+        p = tmp_path / f"{i}.png"
+        buf = oiio.ImageBuf(oiio.ImageSpec(40, 30, 3, "uint8"))
+        oiio.ImageBufAlgo.fill(buf, (i / 3, 0.5, 0.5))
+        buf.write(str(p))
+        panels.append((f"panel {i}", p))
+    out = tmp_path / "sheet.png"
+    contact_sheet(panels, 2, out, title="Test")
+    spec = oiio.ImageBuf(str(out)).spec()
+    assert (spec.width, spec.height) == (80, 22 + 2 * (30 + 22))
+
+
+def test_surface_mesh_and_tooth_curves_lie_on_the_patch():
+    style = load(SCENES / "plate2.toml")
+    shell = style.patches[0].shell
+    mesh = surface_mesh(shell, n=8)
+    assert mesh.vertices.shape == (81, 3) and mesh.faces.shape == (128, 3)
+    curves = tooth_curves(shell, style.patches[0].combs[0])
+    assert curves.shape[0] == 20
+    # each curve sits just outside the shell: 1.15 × thickness from the reference surface
+    corner = shell.to_world(np.array([0.5]), np.array([0.5]), np.array([0.0]))
+    assert np.isfinite(curves).all() and np.linalg.norm(curves.mean(axis=(0, 1)) - corner[0]) < 1.0
+
+
+def test_plates_command_checks_its_list(tmp_path):
+    result = CliRunner().invoke(main, ["plates", "-o", str(tmp_path), "--plates", "5"])
+    assert result.exit_code == 2 and "the plates are 1, 2, 3, 4" in result.output

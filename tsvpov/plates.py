@@ -1,0 +1,156 @@
+"""The paper's plates, reproduced from the bundled scenes, as panels and contact sheets.
+
+Plate 1: the four-patch hairstyle, each patch's hair in its own colour, and natural.
+Plate 2: (a) the reference surface, (b) the 20-tooth comb's paths drawn in yellow over it,
+(c) the 4000 strands before combing, (d) after. Plate 3: a strip of frames of the morph.
+Plate 4: 7000 hairs combed with 40, 20 and 12 teeth (rows, top to bottom), two variants each.
+"""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .build import Combed, build, comb_patch
+from .files import atomic_path
+from .hairstyle import load
+from .head import Mesh, vertex_normals
+from .pov.scene import Overlay
+from .render import RenderOptions, render
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
+PATCH_COLORS = ((0.45, 0.06, 0.05), (0.05, 0.3, 0.07), (0.06, 0.12, 0.45), (0.45, 0.35, 0.03))
+SURFACE_COLOR = (0.5, 0.42, 0.3)
+TOOTH_COLOR = (1.0, 0.85, 0.0)
+LABEL_HEIGHT = 22
+
+
+def scaled(style, scale):
+    """``style`` with its hair count scaled (for small test renders)."""
+    if scale == 1.0:
+        return style
+    return style.with_overrides(hairs=max(len(style.patches), int(round(style.hairs * scale))))
+
+
+def surface_mesh(shell, n=48):
+    """The reference surface ``S(s, t)`` as a triangle mesh of ``n × n`` quads."""
+    g = np.linspace(0.0, 1.0, n + 1)
+    s, t = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
+    vertices, _, _ = shell.surface.evaluate(s, t)
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    a = (i * (n + 1) + j).ravel()
+    faces = np.concatenate([np.stack([a, a + n + 1, a + 1], 1), np.stack([a + 1, a + n + 1, a + n + 2], 1)])
+    return Mesh(vertices, vertex_normals(vertices, faces), faces)
+
+
+def tooth_curves(shell, comb, samples=64):
+    """World-space tooth paths, a little above the outer surface : (teeth, samples, 3)."""
+    t = np.linspace(comb.t_range[0], comb.t_range[1], samples)
+    s = np.stack([p(t)[:, 0] for p in comb.paths])
+    s = np.clip(s, 0.0, 1.0)
+    return shell.to_world(s, t, np.full(s.shape, 1.15))
+
+
+def _no_strands(groom):
+    return replace(groom, stu_initial=groom.stu_initial[:0], stu=groom.stu[:0], patch=groom.patch[:0],
+                   points=groom.points[:0], shadow=groom.shadow[:0], color=groom.color[:0],
+                   combed=groom.combed[:0])
+
+
+def plate1(out, options, scale=1.0):
+    style = scaled(load(SCENES / "plate1.toml"), scale)
+    colored = replace(style, patches=tuple(replace(p, color=PATCH_COLORS[i % len(PATCH_COLORS)])
+                                           for i, p in enumerate(style.patches)))
+    return [_panel(out, "patches", "each patch its own colour", colored, options),
+            _panel(out, "natural", "natural colour and shading", style, options)]
+
+
+def plate2(out, options, scale=1.0):
+    style = scaled(load(SCENES / "plate2.toml"), scale)
+    patch = style.patches[0]
+    groom = build(style)
+    surface = Overlay(surfaces=((surface_mesh(patch.shell), SURFACE_COLOR),))
+    comb = Overlay(surfaces=surface.surfaces,
+                   curves=((tooth_curves(patch.shell, patch.combs[0]), 0.006, TOOTH_COLOR),))
+    initial = [Combed(c.initial, c.initial, np.zeros_like(c.combed))
+               for c in (comb_patch(p, i, style) for i, p in enumerate(style.patches))]
+    return [_panel(out, "a-surface", "(a) reference surface", style, options, groom=_no_strands(groom), overlay=surface),
+            _panel(out, "b-comb", "(b) the 20-tooth comb", style, options, groom=_no_strands(groom), overlay=comb),
+            _panel(out, "c-initial", "(c) before combing", style, options, particles=initial),
+            _panel(out, "d-combed", "(d) combed", style, options, groom=groom)]
+
+
+def plate3(out, options, scale=1.0, frames=6, jobs=1):
+    from .animation import load_animation
+    from .sequence import FRAME_NAME, animate
+
+    anim = load_animation(SCENES / "plate3.toml")
+    if scale != 1.0:
+        anim = replace(anim, keys=tuple(replace(k, hairstyle=scaled(k.hairstyle, scale)) for k in anim.keys))
+    numbers = sorted(set(np.linspace(anim.first, anim.last, frames).round().astype(int).tolist()))
+    folder = Path(out) / "plate3"
+    outcome = animate(anim, folder, frames=numbers, options=options, jobs=jobs)
+    if outcome.failed:
+        from .errors import TsvpovError
+
+        raise TsvpovError("Plate 3: " + "; ".join(f"frame {n}: {m}" for n, m in sorted(outcome.failed.items())))
+    return [(f"frame {n}", folder / FRAME_NAME.format(n)) for n in numbers]
+
+
+def plate4(out, options, scale=1.0):
+    panels = []
+    for teeth in (40, 20, 12):
+        for variant, shape in (("a", "gentle stroke"), ("b", "S stroke")):
+            style = scaled(load(SCENES / f"plate4-{teeth}{variant}.toml"), scale)
+            panels.append(_panel(out, f"{teeth}{variant}", f"{teeth} teeth, {shape}", style, options))
+    return panels
+
+
+PLATES = {1: (plate1, 2), 2: (plate2, 4), 3: (plate3, 6), 4: (plate4, 2)}
+
+
+def _panel(out, key, label, style, options, **kwargs):
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{key}.png"
+    render(style, path, options, **kwargs)
+    return label, path
+
+
+def contact_sheet(panels, columns, output, *, title):
+    """Paste panels on a grid, each labelled underneath, with a title on top."""
+    import OpenImageIO as oiio
+
+    images = [oiio.ImageBuf(str(p)) for _, p in panels]
+    w, h = images[0].spec().width, images[0].spec().height
+    rows = -(-len(images) // columns)
+    sheet = oiio.ImageBuf(oiio.ImageSpec(columns * w, LABEL_HEIGHT + rows * (h + LABEL_HEIGHT), 3, "uint8"))
+    oiio.ImageBufAlgo.fill(sheet, (0.08, 0.08, 0.08))
+    size = max(10, min(16, w // 16))
+    oiio.ImageBufAlgo.render_text(sheet, 6, LABEL_HEIGHT - 6, title, size, "", (1, 1, 1))
+    for k, ((label, _), img) in enumerate(zip(panels, images)):
+        x, y = (k % columns) * w, LABEL_HEIGHT + (k // columns) * (h + LABEL_HEIGHT)
+        oiio.ImageBufAlgo.paste(sheet, x, y, 0, 0, img)
+        oiio.ImageBufAlgo.render_text(sheet, x + 6, y + h + LABEL_HEIGHT - 6, label, size, "", (0.9, 0.9, 0.9))
+    with atomic_path(output) as tmp:
+        if not sheet.write(str(tmp)):
+            from .errors import TsvpovError
+
+            raise TsvpovError(f"{output}: cannot write the contact sheet ({sheet.geterror()}).")
+
+
+def plates(out, which=(1, 2, 3, 4), *, size=512, scale=1.0, jobs=1, progress=None):
+    """Render the plates into ``out``: ``plateN.png`` contact sheets, panels in ``plateN/``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    options = RenderOptions(width=size, height=size)
+    made = {}
+    for n in which:
+        make, columns = PLATES[n]
+        if progress:
+            progress(f"Plate {n}")
+        kwargs = {"jobs": jobs} if n == 3 else {}
+        panels = make(out / f"plate{n}", options, scale=scale, **kwargs)
+        contact_sheet(panels, columns, out / f"plate{n}.png", title=f"Plate {n}")
+        made[n] = panels
+    return made
