@@ -75,8 +75,7 @@ def partings(counts, empty=EMPTY):
     # Runs of True along each row: starts where a low column follows a high one.
     padded = np.pad(low, ((0, 0), (1, 1)))
     edges = np.diff(padded.astype(np.int8), axis=1)
-    starts, ends = edges == 1, edges == -1
-    runs = starts.sum()
+    runs = (edges == 1).sum()
     if runs == 0:
         return 0.0, 0.0
     width = low.sum() / runs
