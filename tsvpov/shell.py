@@ -143,6 +143,6 @@ def outward_fraction(shell, centre, samples=9):
     """
     g = (np.arange(samples) + 0.5) / samples
     s, t = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
-    p, ds, dt = shell.surface.evaluate(s, t)
-    n = shell._unit_normal(ds, dt)
+    p = shell.to_world(s, t, np.zeros_like(s))
+    n = shell.normal(s, t)
     return float(np.mean(np.einsum("ij,ij->i", n, p - np.asarray(centre)) > 0.0))
