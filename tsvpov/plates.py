@@ -18,7 +18,7 @@ from .head import Mesh, vertex_normals
 from .pov.scene import Overlay
 from .render import RenderOptions, render
 
-SCENES = Path(__file__).resolve().parent.parent / "scenes"
+SCENES = Path(__file__).parent / "scenes"  # a link to the repository's scenes/
 PATCH_COLORS = ((0.45, 0.06, 0.05), (0.05, 0.3, 0.07), (0.06, 0.12, 0.45), (0.45, 0.35, 0.03))
 SURFACE_COLOR = (0.5, 0.42, 0.3)
 TOOTH_COLOR = (1.0, 0.85, 0.0)

@@ -28,7 +28,7 @@ from .pov import povray as pov
 from .pov.scene import HEADER_LINES, View, write_scene
 
 AA_MODES = ("adaptive", "accumulate", "off")
-TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
+TEMPLATES = Path(__file__).parent / "templates"  # a link to the repository's templates/
 _INV_GOLDEN = (5 ** 0.5 - 1) / 2
 
 
