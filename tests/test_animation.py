@@ -82,18 +82,19 @@ def test_frames_between_keys_interpolate_particles_inside_the_shell(animation_fi
 
 
 def test_poses_rotate_the_reference_surfaces(animation_files):
-    text = animation_files.read_text() + "\n[[pose]]\nframe = 1\n\n[[pose]]\nframe = 3\nrotate = [0, 90, 0]\n"
-    animation_files.write_text(text)
-    frames = Interpolator(load_animation(animation_files))
-    f1, f3 = frames.frame(1), frames.frame(3)
-    p1 = f1.style.patches[0].shell.surface.u1.points
-    p3 = f3.style.patches[0].shell.surface.u1.points
-    centre = np.zeros(3)  # the hairstyle's default center
-    # a quarter turn about y: (x, y, z) -> (z, y, -x) around the centre, for the morphed points
-    morphed = frames.frame(3)
-    np.testing.assert_allclose(np.linalg.norm((p3 - centre)[:, [0, 2]], axis=1),
-                               np.linalg.norm((morphed.style.patches[0].shell.surface.u1.points - centre)[:, [0, 2]], axis=1))
-    assert not np.allclose(p1, p3)
+    plain = Interpolator(load_animation(animation_files)).frame(3)
+    animation_files.write_text(animation_files.read_text()
+                               + "\n[[pose]]\nframe = 1\n\n[[pose]]\nframe = 3\nrotate = [0, 90, 0]\n")
+    posed = Interpolator(load_animation(animation_files))
+    # at the pose's own frame: a quarter turn about y through the centre (the origin here),
+    # (x, y, z) -> (z, y, -x), applied to the morphed control points
+    for c in ("u1", "u2", "v1", "v2"):
+        q = getattr(plain.style.patches[0].shell.surface, c).points
+        p = getattr(posed.frame(3).style.patches[0].shell.surface, c).points
+        np.testing.assert_allclose(p, np.stack([q[:, 2], q[:, 1], -q[:, 0]], axis=1), atol=1e-12)
+    # halfway between the poses (linear easing), half the turn
+    r = posed.frame(2).rotation
+    assert np.degrees(np.arctan2(r[0, 2], r[0, 0])) == pytest.approx(45.0)
 
 
 @pytest.mark.parametrize("change, words", [

@@ -45,11 +45,17 @@ def test_surface_mesh_and_tooth_curves_lie_on_the_patch():
     shell = style.patches[0].shell
     mesh = surface_mesh(shell, n=8)
     assert mesh.vertices.shape == (81, 3) and mesh.faces.shape == (128, 3)
-    curves = tooth_curves(shell, style.patches[0].combs[0])
-    assert curves.shape[0] == 20
-    # each curve sits just outside the shell: 1.15 × thickness from the reference surface
-    corner = shell.to_world(np.array([0.5]), np.array([0.5]), np.array([0.0]))
-    assert np.isfinite(curves).all() and np.linalg.norm(curves.mean(axis=(0, 1)) - corner[0]) < 1.0
+    g = np.linspace(0, 1, 9)
+    s, t = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
+    np.testing.assert_allclose(mesh.vertices, shell.surface.evaluate(s, t)[0], atol=1e-12)
+    comb = style.patches[0].combs[0]
+    curves = tooth_curves(shell, comb, samples=16)
+    assert curves.shape == (20, 16, 3)
+    # each path point sits 1.15 shell thicknesses out from the surface at (C_k(t), t)
+    tt = np.linspace(comb.t_range[0], comb.t_range[1], 16)
+    ss = np.clip(np.stack([p(tt)[:, 0] for p in comb.paths]), 0, 1)
+    base = shell.to_world(ss, tt, np.zeros_like(ss))
+    np.testing.assert_allclose(np.linalg.norm(curves - base, axis=-1), 1.15 * shell.thickness, rtol=1e-9)
 
 
 def test_plates_command_checks_its_list(tmp_path):
