@@ -152,8 +152,11 @@ def test_resume_renders_only_what_is_missing_or_changed(animation_files, tmp_pat
     out = tmp_path / "frames"
     first = animate(anim, out, frames=[1, 2], options=TINY, jobs=2)
     assert sorted(first.rendered) == [1, 2]
-    again = animate(anim, out, frames=[1, 2, 3], options=TINY, jobs=2)
+    reports = []
+    again = animate(anim, out, frames=[1, 2, 3], options=TINY, jobs=2,
+                    progress=lambda done, total: reports.append((done, total)))
     assert again.rendered == [3] and sorted(again.skipped) == [1, 2]
+    assert reports == [(2, 3), (3, 3)]  # frames already done count from the start
     # a changed input: every frame depends on both hairstyles
     b = animation_files.parent / "b.toml"
     b.write_text(b.read_text().replace("variation = 0.005", "variation = 0.004"))

@@ -1,5 +1,6 @@
 """The command line: parse, call, report. Nothing of the model lives here."""
 
+import contextlib
 import functools
 import os
 import sys
@@ -329,18 +330,13 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
     options = RenderOptions(width=width, height=height, preview=preview, aa=aa, samples=samples,
                             shading=shading, strands=strands, template=template)
     total = len(frames) if frames else anim.last - anim.first + 1
-    bar = None
-    if not quiet:
-        bar = click.progressbar(length=total, label="frames", show_eta=True, show_pos=True, file=sys.stderr)
-        bar.__enter__()
+    bar = (click.progressbar(length=total, label="frames", show_eta=True, show_pos=True, file=sys.stderr)
+           if not quiet else contextlib.nullcontext())
     start = time.perf_counter()
-    try:
+    with bar:
         outcome = run(anim, output, frames=frames, options=options, jobs=jobs, scheduler=scheduler,
-                      overwrite=overwrite, progress=(lambda done, n, f: bar.update(1)) if bar else None)
-    finally:
-        if bar:
-            bar.__exit__(None, None, None)
-    if bar and outcome.skipped:
+                      overwrite=overwrite, progress=None if quiet else (lambda done, n: bar.update(done - bar.pos)))
+    if not quiet and outcome.skipped:
         click.echo(f"{len(outcome.skipped)} frame(s) were already up to date.", err=True)
     if video is not None and not outcome.failed:
         from .video import encode
@@ -390,7 +386,7 @@ def stats(source, as_json, seed, hairs):
     """
     import json
 
-    from .metrics import groom_metrics
+    from .metrics import COLUMNS_PER_CELL, groom_metrics
 
     if source.suffix.lower() == ".npz":
         if seed is not None or hairs is not None:
@@ -418,7 +414,7 @@ def stats(source, as_json, seed, hairs):
         click.echo(f"  moved by the comb {m.moved:.1%} of particles")
         click.echo(f"  mean depth u      {m.u_moved:.3f} moved, {m.u_unmoved:.3f} not moved")
         for t, row in zip(m.profile_t, m.density):
-            coarse = np.asarray(row).reshape(-1, 16).mean(axis=1)  # one value per grid column
+            coarse = np.asarray(row).reshape(-1, COLUMNS_PER_CELL).mean(axis=1)  # one per grid column
             click.echo(f"  density at t={t:.2f} " + " ".join(f"{x:.2f}" for x in coarse))
 
 

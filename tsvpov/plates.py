@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import Combed, build, comb_patch
+from .build import Combed, build
 from .files import atomic_path
 from .hairstyle import load
 from .head import Mesh, vertex_normals
@@ -72,8 +72,8 @@ def plate2(out, options, scale=1.0):
     surface = Overlay(surfaces=((surface_mesh(patch.shell), SURFACE_COLOR),))
     comb = Overlay(surfaces=surface.surfaces,
                    curves=((tooth_curves(patch.shell, patch.combs[0]), 0.006, TOOTH_COLOR),))
-    initial = [Combed(c.initial, c.initial, np.zeros_like(c.combed))
-               for c in (comb_patch(p, i, style) for i, p in enumerate(style.patches))]
+    initial = [Combed(groom.stu_initial[groom.patch == i], groom.stu_initial[groom.patch == i],
+                      np.zeros(p.hairs, dtype=np.int32)) for i, p in enumerate(style.patches)]
     return [_panel(out, "a-surface", "(a) reference surface", style, options, groom=_no_strands(groom), overlay=surface),
             _panel(out, "b-comb", "(b) the 20-tooth comb", style, options, groom=_no_strands(groom), overlay=comb),
             _panel(out, "c-initial", "(c) before combing", style, options, particles=initial),

@@ -122,7 +122,8 @@ def animate(animation, directory, *, frames=None, options=RenderOptions(), jobs=
     scheduler : None, "local" or "tcp://HOST:PORT"
         None: a local process pool. "local": a Dask ``LocalCluster`` of ``jobs`` workers.
         An address: the Dask scheduler of a running cluster.
-    progress : callable(done, total, frame) or None
+    progress : callable(done, total) or None
+        Called as frames finish; frames already up to date count as done from the start.
 
     Returns
     -------
@@ -146,6 +147,8 @@ def animate(animation, directory, *, frames=None, options=RenderOptions(), jobs=
     todo = [f for f in frames if overwrite or not (directory / FRAME_NAME.format(f)).is_file()
             or manifest.get(str(f)) != hashes[f]]
     outcome = Outcome([], [f for f in frames if f not in todo], {})
+    if progress:
+        progress(len(outcome.skipped), len(frames))
     if not todo:
         return outcome
     cores = os.cpu_count() or 1
@@ -164,7 +167,7 @@ def animate(animation, directory, *, frames=None, options=RenderOptions(), jobs=
                                 category=UserWarning)
         pending = {}
         queue = list(todo)
-        done = 0
+        done = len(outcome.skipped)
         try:
             while queue or pending:
                 while queue and len(pending) < 2 * jobs:  # bounded: frames are megabytes each
@@ -187,7 +190,7 @@ def animate(animation, directory, *, frames=None, options=RenderOptions(), jobs=
                         outcome.rendered.append(number)
                     done += 1
                     if progress:
-                        progress(done, len(todo), number)
+                        progress(done, len(frames))
         except BaseException:
             for future in pending:
                 future.cancel()
