@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench plates setup system clean
+.PHONY: demo test test-fast bench plates setup system clean
 
 setup: system $(STAMP)
 
@@ -30,7 +30,7 @@ system:
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || { \
 	  echo "error: '$(PYTHON) -m venv' failed; install Python 3.11+ with its venv module (Debian: apt-get install python3-venv)." >&2; exit 1; }
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[all,test]'
 	@touch $@
 
 demo: setup
@@ -41,9 +41,14 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest
 
+# Everything but the tests that run POV-Ray: for iterating on the model and the files.
+test-fast: setup
+	$(BIN)/python -m pytest -m "not povray"
+
 plates: setup
 	$(BIN)/tsvpov plates -o out/plates --jobs 2
 
+# About 25 minutes on 2 cores, most of it the smooth-strand renders of bench_render.py.
 bench: setup
 	$(BIN)/python bench/bench_build.py
 	$(BIN)/python bench/bench_render.py

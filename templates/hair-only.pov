@@ -1,4 +1,5 @@
 // tsvpov template "hair-only": the strands alone, no head: for looking at the combing.
+//
 // See templates/default.pov for the names tsvpov declares.
 #version 3.7;
 global_settings { assumed_gamma 1.0 }

@@ -1,5 +1,8 @@
-// tsvpov template "studio": head and hair on a floor, with a soft sky light and fog-free
-// gradient background. See templates/default.pov for the names tsvpov declares.
+// tsvpov template "studio": head and hair on a checkered floor, in front of a sky that
+// darkens towards the horizon. The sky is only a backdrop: without radiosity it lights
+// nothing, and all the light comes from the scene's lights.
+//
+// See templates/default.pov for the names tsvpov declares.
 #version 3.7;
 global_settings { assumed_gamma 1.0 max_trace_level 5 }
 

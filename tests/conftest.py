@@ -5,9 +5,42 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
+from tsvpov.cli import main
 from tsvpov.coons import CoonsPatch
+from tsvpov.hairstyle import load
 from tsvpov.shell import Grid, Shell
+
+#: The bundled scenes.
+SCENES = Path(__file__).parent.parent / "scenes"
+
+
+@pytest.fixture
+def run():
+    """Invoke the command line: ``run("build", path, "-o", out)`` → click's Result."""
+
+    def invoke(*args):
+        return CliRunner().invoke(main, [str(a) for a in args])
+
+    return invoke
+
+
+@pytest.fixture
+def scene():
+    """A bundled scene by name, with its hair count overridden: ``scene("plate2", 800)``."""
+
+    def load_scene(name, hairs=None):
+        return load(SCENES / f"{name}.toml").with_overrides(hairs=hairs)
+
+    return load_scene
+
+
+@pytest.fixture
+def scenes():
+    """The folder of the bundled scenes."""
+    return SCENES
+
 
 #: A small hairstyle: one gently curved patch, one comb pass. Tests format it with
 #: str.format-style keys or append to it.

@@ -9,21 +9,17 @@ import time
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from tsvpov.animation import Interpolator, load_animation
-from tsvpov.build import build, comb_patch
-from tsvpov.cli import main
-from tsvpov.errors import HairstyleError
-from tsvpov.render import RenderOptions, bundled_templates
-from tsvpov.sequence import FrameRangeError, animate, existing_frames, parse_frames
-from tsvpov.video import encode
+from tsvpov.build import build, build_from_particles, comb_patch
+from tsvpov.errors import HairstyleError, TsvpovError
+from tsvpov.pov.template import bundled_templates, resolve_template
+from tsvpov.render import RenderOptions
+from tsvpov.sequence import FrameRangeError, animate, existing_frames, frames_fps, parse_frames
+from tsvpov.video import encode, gif_delay
 
-TINY = RenderOptions(width=32, height=32, preview=True, template="hair-only")
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
+TINY = RenderOptions(width=32, height=32, preview=True)
+HAIR_ONLY = resolve_template("hair-only")
 
 
 @pytest.fixture
@@ -69,7 +65,8 @@ def test_end_points_reproduce_the_hairstyles(animation_files):
                 np.testing.assert_array_equal(getattr(p.shell.surface, c).points, getattr(q.shell.surface, c).points)
         combed = [comb_patch(p, i, style) for i, p in enumerate(style.patches)]
         np.testing.assert_array_equal(frame.particles[0].stu, combed[0].stu)
-        np.testing.assert_array_equal(build(frame.style, particles=list(frame.particles)).points, build(style).points)
+        np.testing.assert_array_equal(build_from_particles(frame.style, list(frame.particles)).points,
+                                      build(style).points)
 
 
 def test_frames_between_keys_interpolate_particles_inside_the_shell(animation_files):
@@ -93,7 +90,7 @@ def test_poses_rotate_the_reference_surfaces(animation_files):
         p = getattr(posed.frame(3).style.patches[0].shell.surface, c).points
         np.testing.assert_allclose(p, np.stack([q[:, 2], q[:, 1], -q[:, 0]], axis=1), atol=1e-12)
     # halfway between the poses (linear easing), half the turn
-    r = posed.frame(2).rotation
+    r = posed.frame(2).pose.rotation
     assert np.degrees(np.arctan2(r[0, 2], r[0, 0])) == pytest.approx(45.0)
 
 
@@ -140,35 +137,43 @@ def test_bad_frame_ranges(text, words):
         parse_frames(text, 1, 48)
 
 
-def test_bad_frame_range_on_the_command_line(animation_files, tmp_path):
+def test_bad_frame_range_on_the_command_line(run, animation_files, tmp_path):
     result = run("animate", animation_files, "-o", tmp_path / "out", "--frames", "5-1")
     assert result.exit_code == 2 and "backwards" in result.output
 
 
 # --- rendering, resume, manifest ----------------------------------------------------------------
 
+@pytest.mark.povray
 def test_resume_renders_only_what_is_missing_or_changed(animation_files, tmp_path):
     anim = load_animation(animation_files)
     out = tmp_path / "frames"
-    first = animate(anim, out, frames=[1, 2], options=TINY, jobs=2)
+    first = animate(anim, out, template=HAIR_ONLY, frames=[1, 2], options=TINY, jobs=2)
     assert sorted(first.rendered) == [1, 2]
     reports = []
-    again = animate(anim, out, frames=[1, 2, 3], options=TINY, jobs=2,
+    again = animate(anim, out, template=HAIR_ONLY, frames=[1, 2, 3], options=TINY, jobs=2,
                     progress=lambda done, total: reports.append((done, total)))
     assert again.rendered == [3] and sorted(again.skipped) == [1, 2]
     assert reports == [(2, 3), (3, 3)]  # frames already done count from the start
     # a changed input: every frame depends on both hairstyles
     b = animation_files.parent / "b.toml"
     b.write_text(b.read_text().replace("variation = 0.005", "variation = 0.004"))
-    changed = animate(load_animation(animation_files), out, frames=[1, 2, 3], options=TINY, jobs=2)
+    changed = animate(load_animation(animation_files), out, template=HAIR_ONLY, frames=[1, 2, 3], options=TINY,
+                      jobs=2)
     assert sorted(changed.rendered) == [1, 2, 3]
     # other render options are other frames too
-    bigger = animate(load_animation(animation_files), out, frames=[1], options=RenderOptions(
-        width=40, height=32, preview=True, template="hair-only"), jobs=1)
+    bigger = animate(load_animation(animation_files), out, template=HAIR_ONLY, frames=[1], options=RenderOptions(
+        width=40, height=32, preview=True), jobs=1)
     assert bigger.rendered == [1]
+    # and so is another template
+    other = animate(load_animation(animation_files), out, template=resolve_template("default"), frames=[1],
+                    options=RenderOptions(width=40, height=32, preview=True), jobs=1)
+    assert other.rendered == [1]
+    assert frames_fps(out) == 8.0  # the animation's, for `tsvpov encode`
 
 
-def test_a_failing_frame_does_not_stop_the_others(animation_files, tmp_path):
+@pytest.mark.povray
+def test_a_failing_frame_does_not_stop_the_others(run, animation_files, tmp_path):
     template = tmp_path / "fails-on-2.pov"
     template.write_text(bundled_templates()["hair-only"].read_text()
                         + '\n#ifdef (TSV_Frame) #if (TSV_Frame = 2) #error "frame two is broken" #end #end\n')
@@ -181,21 +186,37 @@ def test_a_failing_frame_does_not_stop_the_others(animation_files, tmp_path):
     assert [n for n, _ in existing_frames(out)] == [1, 3, 4]
 
 
+@pytest.mark.povray
+def test_broken_template_in_an_animation_names_the_users_file_and_line(run, animation_files, tmp_path):
+    broken = tmp_path / "broken.pov"
+    text = bundled_templates()["hair-only"].read_text().replace("camera { TSV_Camera }", "camera { TSV_Camera")
+    broken.write_text(text)
+    line = text.splitlines().index("camera { TSV_Camera") + 1
+    result = run("animate", animation_files, "-o", tmp_path / "frames", "--frames", "1", "--width", "16",
+                 "--height", "16", "--preview", "--template", broken, "-q")
+    assert result.exit_code == 1 and "Parse Error" in result.output
+    assert f"File '{broken}' line" in result.output and "tsvpov-frame" not in result.output
+    reported = int(result.output.split(f"File '{broken}' line ")[1].split(":")[0])
+    assert line <= reported <= line + 2
+
+
+@pytest.mark.povray
 def test_dask_local_cluster_gives_the_same_frames(animation_files, tmp_path):
     anim = load_animation(animation_files)
     local, dask = tmp_path / "local", tmp_path / "dask"
-    animate(anim, local, frames=[1, 3], options=TINY, jobs=1)
-    outcome = animate(anim, dask, frames=[1, 3], options=TINY, jobs=2, scheduler="local")
+    animate(anim, local, template=HAIR_ONLY, frames=[1, 3], options=TINY, jobs=1)
+    outcome = animate(anim, dask, template=HAIR_ONLY, frames=[1, 3], options=TINY, jobs=2, scheduler="local")
     assert sorted(outcome.rendered) == [1, 3]
     for (n, a), (m, b) in zip(existing_frames(local), existing_frames(dask)):
         assert n == m and a.read_bytes() == b.read_bytes()
 
 
+@pytest.mark.povray
 def test_killed_run_leaves_no_partial_frame_and_resumes(animation_files, tmp_path):
     # twelve frames, so that the run is still going when its first frame appears
     animation_files.write_text(animation_files.read_text().replace("frame = 4", "frame = 12"))
     out = tmp_path / "frames"
-    cmd = [sys.executable, "-m", "tsvpov.cli", "animate", str(animation_files), "-o", str(out), "--width", "48",
+    cmd = [sys.executable, "-m", "tsvpov", "animate", str(animation_files), "-o", str(out), "--width", "48",
            "--height", "48", "--preview", "--template", "hair-only", "--jobs", "1", "-q"]
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
@@ -211,8 +232,8 @@ def test_killed_run_leaves_no_partial_frame_and_resumes(animation_files, tmp_pat
 
     for _, path in existing_frames(out):  # every frame there is whole
         assert oiio.ImageBuf(str(path)).spec().width == 48
-    again = animate(load_animation(animation_files), out, options=RenderOptions(width=48, height=48, preview=True,
-                                                                               template="hair-only"), jobs=1)
+    again = animate(load_animation(animation_files), out, template=HAIR_ONLY,
+                    options=RenderOptions(width=48, height=48, preview=True), jobs=1)
     assert sorted(again.rendered) == sorted(set(range(1, 13)) - set(done))
     assert not list(out.glob(".frame_*"))
 
@@ -248,24 +269,53 @@ def test_mp4_has_every_frame_at_the_right_size(tiny_frames, tmp_path):
     assert "h264" in stream and re.search(r"\b34x20\b", stream)
 
 
-def test_gif_has_every_frame_at_the_right_size(tiny_frames, tmp_path):
+def _gif_frames(path):
+    """Sizes of a GIF's frames, and the delays (hundredths of a second) it stores."""
     import OpenImageIO as oiio
 
+    inp = oiio.ImageInput.open(str(path))
+    sizes = []
+    while inp.seek_subimage(len(sizes), 0):
+        sizes.append((inp.spec().width, inp.spec().height))
+    inp.close()
+    data = path.read_bytes()
+    delays, i = [], data.find(b"\x21\xf9\x04")  # each frame's graphic control extension
+    while i >= 0:
+        delays.append(int.from_bytes(data[i + 4:i + 6], "little"))
+        i = data.find(b"\x21\xf9\x04", i + 1)
+    return sizes, delays
+
+
+def test_gif_has_every_frame_at_the_right_size(run, tiny_frames, tmp_path):
     out = tmp_path / "video.gif"
     result = run("encode", tmp_path, "-o", out, "--fps", "10")
     assert result.exit_code == 0, result.output
-    inp = oiio.ImageInput.open(str(out))
-    n = 0
-    while inp.seek_subimage(n, 0):
-        assert (inp.spec().width, inp.spec().height) == (34, 20)
-        n += 1
-    inp.close()
-    assert n == 5
+    sizes, delays = _gif_frames(out)
+    assert sizes == [(34, 20)] * 5 and delays == [10] * 5
+
+
+@pytest.mark.parametrize("fps, delay", [(6, 17), (24, 4), (7, 14), (0.5, 200)])
+def test_gif_delay_is_the_nearest_to_the_frame_rate(tiny_frames, tmp_path, fps, delay):
+    assert gif_delay(fps) == delay
+    encode(tiny_frames, tmp_path / "video.gif", fps=fps)
+    assert _gif_frames(tmp_path / "video.gif")[1] == [delay] * 5
+
+
+def test_encode_takes_the_frame_rate_of_the_animation(run, tiny_frames, tmp_path):
+    (tmp_path / "manifest.json").write_text('{"tsvpov": "0.1.0", "fps": 6, "frames": {}}\n')
+    assert frames_fps(tmp_path) == 6.0
+    result = run("encode", tmp_path, "-o", tmp_path / "video.gif")
+    assert result.exit_code == 0 and "at 6 fps" in result.output
+    assert _gif_frames(tmp_path / "video.gif")[1] == [17] * 5
+    (tmp_path / "manifest.json").write_text("not json")
+    assert frames_fps(tmp_path) is None
+    assert "at 24 fps" in run("encode", tmp_path, "-o", tmp_path / "video.gif").output
 
 
 def test_encode_refuses_frames_of_different_sizes(tiny_frames, tmp_path):
     import OpenImageIO as oiio
 
     oiio.ImageBuf(oiio.ImageSpec(10, 10, 3, "uint8")).write(str(tiny_frames[2]))
-    with pytest.raises(Exception, match="share a size|ffmpeg failed"):
+    with pytest.raises(TsvpovError, match="share a size"):
         encode(tiny_frames, tmp_path / "video.gif", fps=10)
+    assert not (tmp_path / "video.gif").exists()

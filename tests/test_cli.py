@@ -1,16 +1,5 @@
 import numpy as np
 import pytest
-from click.testing import CliRunner
-
-from tsvpov.cli import main
-
-
-@pytest.fixture
-def run():
-    def invoke(*args):
-        return CliRunner().invoke(main, [str(a) for a in args])
-
-    return invoke
 
 
 def test_help_is_complete(run):
@@ -28,6 +17,10 @@ def test_build_writes_strands_and_a_summary(run, write_style, small_text, tmp_pa
     result = run("build", style, "-o", out)
     assert result.exit_code == 0, result.output
     assert "300 strands" in result.output and "sheet" in result.output and "normals outward" in result.output
+    # the mean depth of moved and unmoved hair (§3.4 swaps keep the mean over all of it)
+    line = next(l for l in result.output.splitlines() if "mean depth u" in l)
+    moved, unmoved = (float(x) for x in line.split("mean depth u ")[1].split(" not moved")[0].split(" moved / "))
+    assert moved > unmoved + 0.2
     with np.load(out) as d:
         assert d["points"].shape[0] == 300
 
@@ -96,3 +89,61 @@ def test_internal_errors_are_reported_without_traceback(run, write_style, small_
     assert result.exit_code == 1 and "internal error" in result.output and "--debug" in result.output
     debug = run("--debug", "build", write_style(small_text), "-o", tmp_path / "hair.npz")
     assert isinstance(debug.exception, RuntimeError)
+
+
+def test_help_lists_the_choices_of_each_option(run):
+    from tsvpov.pov.scene import STRAND_FORMS
+    from tsvpov.render import AA_MODES
+    from tsvpov.shading import SHADING_MODES
+
+    text = run("render", "--help").output + run("animate", "--help").output
+    for choices in (SHADING_MODES, STRAND_FORMS, AA_MODES):
+        assert "|".join(choices) in text.replace("\n", "").replace(" ", "")
+
+
+@pytest.fixture
+def other_files(tmp_path, small_text, run, write_style):
+    """A built .npz, .hair and .obj, an image, and an animation file."""
+    style = write_style(small_text)
+    for ext in (".npz", ".hair", ".obj"):
+        assert run("build", style, "-o", tmp_path / f"x{ext}", "-q").exit_code == 0
+    (tmp_path / "x.png").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(20))
+    (tmp_path / "anim.toml").write_text(f'[[key]]\nframe = 1\nhairstyle = "{style.name}"\n')
+    return tmp_path
+
+
+@pytest.mark.parametrize("command, name, words", [
+    ("stats", "x.hair", "is a .hair file of strands"),
+    ("render", "x.npz", "is a NumPy .npz archive (strands written by `tsvpov build`); `tsvpov stats` reads it"),
+    ("check", "x.obj", "is a Wavefront OBJ file"),
+    ("render", "anim.toml", "is an animation file (it has [[key]] tables and no [[patch]]), not a hairstyle file; "
+                            "`tsvpov animate` renders it"),
+    ("build", "x.png", "is a PNG image, not a hairstyle file"),
+    ("animate", "style.toml", "is a hairstyle file (it has [[patch]] tables and no [[key]]), not an animation "
+                              "file; `tsvpov render`"),
+])
+def test_the_wrong_kind_of_file_is_named(run, other_files, command, name, words):
+    out = ["-o", other_files / "out.png"] if command in ("render", "build") else []
+    out = ["-o", other_files / "frames"] if command == "animate" else out
+    out = ["-o", other_files / "out.npz"] if command == "build" else out
+    result = run(command, other_files / name, *out)
+    assert result.exit_code == 2, result.output
+    assert f"{other_files / name}: {words}" in result.output and "Traceback" not in result.output
+
+
+def test_render_warns_about_inward_normals(run, write_style, small_text, tmp_path, monkeypatch):
+    monkeypatch.setenv("TSVPOV_POVRAY", str(tmp_path / "no-povray"))  # stop before any rendering
+    inward = write_style(small_text.replace("seed = 7", "seed = 7\ncenter = [0.5, -0.5, -5.0]"))
+    result = run("render", inward, "-o", tmp_path / "out.png")
+    assert "set flip_normal = true" in result.output and result.exit_code == 1
+    quiet = run("render", inward, "-o", tmp_path / "out.png", "-q")
+    assert "flip_normal" not in quiet.output
+
+
+def test_animate_warns_about_inward_normals(run, write_style, small_text, tmp_path, monkeypatch):
+    monkeypatch.setenv("TSVPOV_POVRAY", str(tmp_path / "no-povray"))
+    inward = write_style(small_text.replace("seed = 7", "seed = 7\ncenter = [0.5, -0.5, -5.0]"))
+    anim = tmp_path / "anim.toml"
+    anim.write_text(f'[[key]]\nframe = 1\nhairstyle = "{inward.name}"\n[[key]]\nframe = 3\nhairstyle = "{inward.name}"\n')
+    result = run("animate", anim, "-o", tmp_path / "frames")
+    assert result.output.count("set flip_normal = true") == 1 and result.exit_code == 1

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from tsvpov.comb import Comb, _vertical, comb, influence, reflect, repeated_paths, tooth_gaps, tooth_halfwidth
+from tsvpov.comb import Comb, comb, influence, reflect, repeated_paths, tooth_gaps, tooth_halfwidth, vertical_motion
 from tsvpov.constants import TOOTH_EPSILON
 from tsvpov.lagrange import Curve
 from tsvpov.particles import initial_strands
@@ -26,13 +26,13 @@ def hair(n=4000, seed=0):
 def test_trapezoid_halfwidth():
     z0, z1, l = 0.02, 0.06, 0.4
     np.testing.assert_allclose(tooth_halfwidth([1.0, 0.6, 0.8], z0, z1, l), [0.03, 0.01, 0.02])
-    assert tooth_halfwidth(0.59, z0, z1, l) == TOOTH_EPSILON  # below the tip (READING-NOTES 2)
+    assert tooth_halfwidth(0.59, z0, z1, l) == TOOTH_EPSILON  # below the tip (docs/paper-notes.md, note 2)
 
 
 def test_influence_is_one_at_the_centre_and_zero_at_and_beyond_the_edge():
     z = 0.1
     np.testing.assert_allclose(influence([0.0, 0.05, -0.05], z), [1.0, np.cos(np.pi / 4), -np.cos(np.pi / 4)])
-    # READING-NOTES 1: as printed, clamp(x) = 0 for |x| > 1 gives certainty outside the tooth
+    # docs/paper-notes.md, note 1: as printed, clamp(x) = 0 for |x| > 1 gives certainty outside the tooth
     np.testing.assert_allclose(influence([0.1, 0.2, -0.3, 5.0], z), 0.0, atol=1e-15)
     assert influence(0.2, z) >= 0 and influence(-0.2, z) <= 0
 
@@ -128,7 +128,7 @@ def test_density_dips_at_the_tooth_centre():
 @given(st.integers(0, 2**32 - 1), st.floats(-0.03, 0.03), st.floats(0.0, 0.4))
 @settings(max_examples=25, deadline=None)
 def test_swept_strand_keeps_a_constant_signed_offset_from_the_comb_path(seed, wave, t0):
-    # §3.3 with READING-NOTES 5. Teeth rest away from the faces so no reflection interferes.
+    # §3.3 with docs/paper-notes.md, note 5. Teeth rest away from the faces so no reflection interferes.
     path = ((0.0, 0.0), (wave, 0.4), (-wave, 0.8), (0.0, 1.0))
     c = Comb(repeated_paths([p[1] for p in path], [p[0] for p in path], 10, (0.1, 0.9)),
              0.02, 0.06, 0.5, (t0, 1.0), 0.002)
@@ -157,12 +157,12 @@ def test_combed_particles_end_higher(seed, teeth):
 
 
 def test_vertical_motion_swaps_with_uncombed_particles_of_the_cell_above():
-    # READING-NOTES 6, on a hand-made column of one cell per layer.
+    # docs/paper-notes.md, note 6, on a hand-made column of one cell per layer.
     grid = Grid(1, 1, 4)
     u = np.array([0.1, 0.12, 0.3, 0.6, 0.9])
     stu = np.stack([np.full(5, 0.5), np.full(5, 0.5), u], axis=-1)[:, None, :]
     combed = np.array([True, True, False, False, True])[:, None]
-    new = _vertical(stu, combed, grid, np.random.default_rng(0)).ravel()
+    new = vertical_motion(stu, combed, grid, np.random.default_rng(0)).ravel()
     # one partner (0.3) in the cell above the two combed particles of layer 0: one swaps,
     # the other is lifted by a cell height; the combed particle in the top layer is lifted
     options = (np.sort([0.3, 0.12 + 0.25]), np.sort([0.1 + 0.25, 0.3]))
@@ -193,7 +193,7 @@ def test_swaps_conserve_the_depth_distribution():
     stu = initial_strands(2000, 4, rng=np.random.default_rng(0))
     combed = np.random.default_rng(1).random(stu.shape[:2]) < 0.2
     combed &= grid.cells(stu)[..., 2] < grid.N - 1
-    new = _vertical(stu, combed, grid, np.random.default_rng(2))
+    new = vertical_motion(stu, combed, grid, np.random.default_rng(2))
     np.testing.assert_array_equal(np.sort(new.ravel()), np.sort(stu[..., 2].ravel()))
 
 

@@ -1,12 +1,9 @@
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from conftest import SCENES
 from tsvpov.errors import HairstyleError
 from tsvpov.hairstyle import DEFAULT_RESOLUTION, load, loads
-
-SCENES = Path(__file__).parent.parent / "scenes"
 
 
 def test_bundled_scenes_load():
@@ -57,6 +54,9 @@ BAD = [
     (("seed = 7", "seed = 7 ="), "", "not valid TOML"),
     (("seed = 7", "seed = 7\ncolour = 1"), "colour", "not a known key"),
     (("teeth = 5", "teeth = 5\ntooth = 3"), "patch[0].comb[0].tooth", "Did you mean 'teeth'"),
+    (("teeth = 5", "teeths = 5"), "patch[0].comb[0].teeth", "is required: give an integer. The file has 'teeths': "
+                                                            "did you mean 'teeth'?"),
+    (("thickness = 0.1", "thicknes = 0.1"), "patch[0].thickness", "did you mean 'thickness'?"),
     (("teeth = 5", 'teeth = "five"'), "patch[0].comb[0].teeth", "must be an integer"),
     (("teeth = 5", "teeth = true"), "patch[0].comb[0].teeth", "must be an integer"),
     (("teeth = 5", "teeth = 0"), "patch[0].comb[0].teeth", ">= 1"),
@@ -106,14 +106,26 @@ def test_bad_input_names_the_file_and_key(small_text, change, key, words):
     assert str(e).startswith(f"my.toml: {key}" if key else "my.toml")
 
 
+def _with_curves(text, **curves):
+    for k, points in curves.items():
+        start = text.index(f"{k} = ")
+        end = text.index("\n", start)
+        text = text[:start] + f"{k} = {points}" + text[end:]
+    return text
+
+
 def test_degenerate_patch(small_text):
-    flat = small_text
-    for k in ("u1", "u2", "v1", "v2"):
-        start = flat.index(f"{k} = ")
-        end = flat.index("\n", start)
-        flat = flat[:start] + f"{k} = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]" + flat[end:]
-    with pytest.raises(HairstyleError, match="zero area|do not meet"):
-        loads(flat)
+    # Corners that meet, on a patch that is a line: U1 = U2 along x, V1 and V2 points.
+    line = _with_curves(small_text, u1="[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]", u2="[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]",
+                        v1="[[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]", v2="[[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]")
+    with pytest.raises(HairstyleError, match="the patch is degenerate: it has zero area") as info:
+        loads(line)
+    assert info.value.key == "patch[0]"
+    # A triangle: the edge V1 collapsed to a point, so the normal vanishes along it.
+    triangle = _with_curves(small_text, u1="[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]", u2="[[0.0, 0.0, 0.0], [1.0, 1.0, 0.0]]",
+                            v1="[[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]", v2="[[1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]")
+    with pytest.raises(HairstyleError, match="normal vanishes at .s, t. = .0, "):
+        loads(triangle)
 
 
 def test_missing_and_non_utf8_files(tmp_path):

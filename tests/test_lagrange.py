@@ -40,7 +40,7 @@ def test_two_points_make_a_straight_line():
 
 def test_is_local_and_does_not_ring_like_a_global_polynomial():
     # Runge's example: one polynomial through 21 points of 1/(1+25x²) swings to about 60;
-    # the local cubic stays close to the function (READING-NOTES 8).
+    # the local cubic stays close to the function (docs/paper-notes.md, note 8).
     x = np.linspace(-1, 1, 21)
     curve = Curve(x, (1 / (1 + 25 * x**2))[:, None])
     fine = np.linspace(-1, 1, 2001)

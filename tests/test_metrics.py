@@ -1,18 +1,14 @@
 """Groom metrics, and the paper's claims about combing checked with them on the bundled scenes."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
+from conftest import SCENES
 from tsvpov.build import build
-from tsvpov.cli import main
 from tsvpov.hairstyle import load
 from tsvpov.metrics import column_counts, groom_metrics, partings, patch_metrics
-
-SCENES = Path(__file__).parent.parent / "scenes"
 
 
 def metrics_of(name):
@@ -77,16 +73,15 @@ def test_more_teeth_give_more_narrower_partings(variant):
     assert widths[0] > widths[1] > widths[2]
 
 
-def test_stats_command_reads_hairstyles_and_npz(tmp_path):
-    runner = CliRunner()
-    text = runner.invoke(main, ["stats", str(SCENES / "plate2.toml")])
+def test_stats_command_reads_hairstyles_and_npz(run, tmp_path):
+    text = run("stats", SCENES / "plate2.toml")
     assert text.exit_code == 0 and "partings" in text.output and "clumpiness" in text.output
     npz = tmp_path / "p.npz"
-    assert runner.invoke(main, ["build", str(SCENES / "plate2.toml"), "-o", str(npz), "-q"]).exit_code == 0
-    from_npz = json.loads(runner.invoke(main, ["stats", str(npz), "--json"]).output)
-    from_toml = json.loads(runner.invoke(main, ["stats", str(SCENES / "plate2.toml"), "--json"]).output)
+    assert run("build", SCENES / "plate2.toml", "-o", npz, "-q").exit_code == 0
+    from_npz = json.loads(run("stats", npz, "--json").output)
+    from_toml = json.loads(run("stats", SCENES / "plate2.toml", "--json").output)
     assert from_npz == from_toml
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
-    result = runner.invoke(main, ["stats", str(bad)])
+    result = run("stats", bad)
     assert result.exit_code == 1 and "not a .npz" in result.output

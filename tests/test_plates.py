@@ -2,9 +2,7 @@
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from tsvpov.cli import main
 from tsvpov.hairstyle import load
 from tsvpov.plates import SCENES, contact_sheet, plate1, plate2, plate3, plate4, surface_mesh, tooth_curves
 from tsvpov.render import RenderOptions
@@ -12,6 +10,7 @@ from tsvpov.render import RenderOptions
 SMALL = RenderOptions(width=64, height=64)
 
 
+@pytest.mark.povray
 @pytest.mark.parametrize("make, pick, scale", [
     (plate1, 0, 0.1),   # patches in their own colours
     (plate2, 1, 0.1),   # the comb over the surface
@@ -19,9 +18,25 @@ SMALL = RenderOptions(width=64, height=64)
     (plate4, 0, 0.1),   # 40 teeth
 ])
 def test_one_panel_of_each_plate_matches_reference(tmp_path, compare_image, make, pick, scale):
-    panels = make(tmp_path, SMALL, scale=scale)
-    label, path = panels[pick]
+    panels = make(tmp_path, SMALL, scale=scale, only=[pick])  # only the panel compared is rendered
+    assert len(panels) == 1 and sorted(p.name for p in tmp_path.glob("*.png")) == [panels[0][1].name]
+    label, path = panels[0]
     compare_image(path, f"{make.__name__}-{pick}-64")
+
+
+@pytest.mark.povray
+def test_plates_writes_plate3_panels_where_the_readme_says(run, tmp_path, monkeypatch):
+    from tsvpov import plates
+
+    def two_frames(out, options, **kwargs):
+        return plate3(out, options, **{**kwargs, "scale": 0.02, "only": [0, 5]})
+
+    monkeypatch.setitem(plates.PLATES, 3, (two_frames, 6))
+    result = run("plates", "-o", tmp_path, "--plates", "3", "--size", "24", "-q")
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (tmp_path / "plate3").glob("frame_*.png")) == ["frame_0001.png", "frame_0024.png"]
+    assert (tmp_path / "plate3" / "manifest.json").is_file() and not (tmp_path / "plate3" / "plate3").exists()
+    assert (tmp_path / "plate3.png").is_file()
 
 
 def test_contact_sheet_grid_and_labels(tmp_path):
@@ -58,6 +73,6 @@ def test_surface_mesh_and_tooth_curves_lie_on_the_patch():
     np.testing.assert_allclose(np.linalg.norm(curves - base, axis=-1), 1.15 * shell.thickness, rtol=1e-9)
 
 
-def test_plates_command_checks_its_list(tmp_path):
-    result = CliRunner().invoke(main, ["plates", "-o", str(tmp_path), "--plates", "5"])
+def test_plates_command_checks_its_list(run, tmp_path):
+    result = run("plates", "-o", tmp_path, "--plates", "5")
     assert result.exit_code == 2 and "the plates are 1, 2, 3, 4" in result.output

@@ -1,57 +1,55 @@
 """Rendering through POV-Ray: images against references, errors, antialiasing, sandbox.
 
-These need POV-Ray and bubblewrap, which `make test` installs.
+The tests marked ``povray`` need POV-Ray and bubblewrap, which `make test` installs.
 """
 
+import shlex
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from tsvpov.cli import main
+from conftest import SCENES
 from tsvpov.hairstyle import load
 from tsvpov.image import read_linear
-from tsvpov.render import RenderOptions, bundled_templates, render, subpixel_offsets
+from tsvpov.pipeline import render_still
+from tsvpov.pov.template import bundled_templates, resolve_template
+from tsvpov.render import RenderOptions, subpixel_offsets
 
-SCENES = Path(__file__).parent.parent / "scenes"
 SIZE = 96
 
 
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def small(name, hairs):
-    return load(SCENES / f"{name}.toml").with_overrides(hairs=hairs)
-
-
-def rendered(tmp_path, name, hairs, filename="out.png", **options):
+def rendered(tmp_path, name, hairs, filename="out.png", template="default", **options):
     out = tmp_path / filename
-    render(small(name, hairs), out, RenderOptions(width=SIZE, height=SIZE, **options))
+    render_still(load(SCENES / f"{name}.toml").with_overrides(hairs=hairs), out,
+                 RenderOptions(width=SIZE, height=SIZE, **options), template=resolve_template(template))
     return out
 
 
 # --- images against references ----------------------------------------------------------------
 
+@pytest.mark.povray
 @pytest.mark.parametrize("name, hairs", [("plate2", 800), ("plate1", 1200)])
 def test_kajiya_kay_render_matches_reference(tmp_path, compare_image, name, hairs):
     compare_image(rendered(tmp_path, name, hairs), f"{name}-kajiya-kay-{SIZE}")
 
 
+@pytest.mark.povray
 def test_povray_shading_in_the_studio_matches_reference(tmp_path, compare_image):
     out = rendered(tmp_path, "plate2", 800, shading="povray", template="studio")
     compare_image(out, f"plate2-povray-studio-{SIZE}")
 
 
+@pytest.mark.povray
 def test_smooth_strands_match_reference(tmp_path, compare_image):
     # POV-Ray traces b_spline sweeps slowly (the README's benchmark): few strands, small image.
     out = tmp_path / "out.png"
-    render(small("plate2", 60), out, RenderOptions(width=64, height=64, strands="smooth"))
+    render_still(load(SCENES / "plate2.toml").with_overrides(hairs=60), out,
+                 RenderOptions(width=64, height=64, strands="smooth"), template=resolve_template("default"))
     compare_image(out, "plate2-smooth-64")
 
 
+@pytest.mark.povray
 def test_shading_modes_differ(tmp_path):
     kk = read_linear(rendered(tmp_path, "plate2", 600, "a.png", aa="off"))
     pr = read_linear(rendered(tmp_path, "plate2", 600, "b.png", aa="off", shading="povray"))
@@ -60,18 +58,21 @@ def test_shading_modes_differ(tmp_path):
 
 # --- determinism and antialiasing -------------------------------------------------------------
 
+@pytest.mark.povray
 def test_same_seed_same_bytes(tmp_path):
     a = rendered(tmp_path, "plate2", 600, "a.png")
     b = rendered(tmp_path, "plate2", 600, "b.png")
     assert a.read_bytes() == b.read_bytes()
 
 
+@pytest.mark.povray
 def test_accumulate_with_one_sample_equals_a_plain_render(tmp_path):
     plain = read_linear(rendered(tmp_path, "plate2", 600, "plain.png", aa="off"))
     one = read_linear(rendered(tmp_path, "plate2", 600, "one.png", aa="accumulate", samples=1))
     np.testing.assert_array_equal(one, plain)
 
 
+@pytest.mark.povray
 def test_accumulate_with_several_samples_smooths(tmp_path):
     plain = read_linear(rendered(tmp_path, "plate2", 600, "plain.png", aa="off"))
     four = read_linear(rendered(tmp_path, "plate2", 600, "four.png", aa="accumulate", samples=4))
@@ -90,6 +91,7 @@ def test_subpixel_offsets_are_spread_within_a_pixel():
     assert len(np.unique(np.round(off, 9), axis=0)) == 16
 
 
+@pytest.mark.povray
 @pytest.mark.parametrize("ext, fmt", [(".exr", "half"), (".tif", "uint16"), (".png", "uint8")])
 def test_output_formats(tmp_path, ext, fmt):
     import OpenImageIO as oiio
@@ -102,34 +104,54 @@ def test_output_formats(tmp_path, ext, fmt):
 
 # --- every bundled scene with every bundled template parses ---------------------------------
 
+@pytest.mark.povray
 @pytest.mark.parametrize("template", sorted(bundled_templates()))
-@pytest.mark.parametrize("scene", ["plate1", "plate2"])
-def test_bundled_scenes_and_templates_render(tmp_path, scene, template):
+@pytest.mark.parametrize("name", ["plate1", "plate2"])
+def test_bundled_scenes_and_templates_render(tmp_path, scene, name, template):
     for shading in ("kajiya-kay", "povray"):
         out = tmp_path / f"{shading}.png"
-        render(small(scene, 200), out, RenderOptions(width=24, height=24, preview=True, template=template,
-                                                     shading=shading))
+        render_still(scene(name, 200), out, RenderOptions(width=24, height=24, preview=True, shading=shading),
+                     template=resolve_template(template))
         assert read_linear(out).shape == (24, 24, 3)
 
 
 # --- the scene command and rendering by hand ------------------------------------------------
 
-def test_scene_folder_renders_by_hand_from_anywhere(tmp_path):
+@pytest.mark.povray
+def test_scene_folder_renders_by_hand_from_anywhere_without_warnings(run, tmp_path):
     folder = tmp_path / "scene"
     result = run("scene", SCENES / "plate2.toml", "-o", folder, "--hairs", "200", "--width", "32",
-                 "--height", "32", "-q")
+                 "--height", "32")
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in folder.iterdir()) == ["scene.pov", "tsv_hair.inc", "tsv_head.inc",
                                                         "tsv_setup.inc"]
+    # the printed command is render's: no preview window (-D), the same antialiasing
+    command = shlex.split(result.output.split("render with: ")[1])
+    assert command[:3] == ["povray", "+W32", "+H32"] and "-D" in command
+    assert {"+A0.3", "+AM2", "+R3", "-J"} <= set(command) and command[-1] == str(folder / "scene.pov")
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    out = subprocess.run(["povray", "+W32", "+H32", "-D", f"+O{elsewhere / 'hand.png'}", str(folder / "scene.pov")],
+    out = subprocess.run([*command[:-1], f"+O{elsewhere / 'hand.png'}", command[-1]],
                          cwd=elsewhere, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-2000:]
     assert (elsewhere / "hand.png").is_file()
+    assert "Parse Warning" not in out.stderr, out.stderr  # "camera vectors are not perpendicular", "#version"
 
 
-def test_hair_include_has_one_sweep_per_segment_with_tapering_radius(tmp_path):
+@pytest.mark.povray
+def test_accumulation_passes_parse_without_warnings(tmp_path, run):
+    folder = tmp_path / "scene"
+    assert run("scene", SCENES / "plate2.toml", "-o", folder, "--hairs", "20", "--width", "32", "--height", "32",
+               "-q").exit_code == 0
+    for dx, dy in subpixel_offsets(3):
+        out = subprocess.run(["povray", "+W32", "+H32", "-D", "-A", f"Declare=TSV_ShiftX={float(dx)!r}",
+                              f"Declare=TSV_ShiftY={float(dy)!r}", f"+O{tmp_path / 'pass.png'}",
+                              str(folder / "scene.pov")], cwd=tmp_path, capture_output=True, text=True)
+        assert out.returncode == 0 and "Parse Warning" not in out.stderr, out.stderr
+
+
+@pytest.mark.povray
+def test_hair_include_has_one_sweep_per_segment_with_tapering_radius(run, tmp_path):
     folder = tmp_path / "scene"
     assert run("scene", SCENES / "plate2.toml", "-o", folder, "--hairs", "10", "-q").exit_code == 0
     sweeps = [l for l in (folder / "tsv_hair.inc").read_text().splitlines() if l.startswith("sphere_sweep")]
@@ -141,7 +163,8 @@ def test_hair_include_has_one_sweep_per_segment_with_tapering_radius(tmp_path):
 
 # --- errors ---------------------------------------------------------------------------------
 
-def test_broken_template_reports_povray_message_with_file_and_line(tmp_path):
+@pytest.mark.povray
+def test_broken_template_reports_povray_message_with_file_and_line(run, tmp_path):
     broken = tmp_path / "broken.pov"
     text = bundled_templates()["default"].read_text().replace("camera { TSV_Camera }", "camera { TSV_Camera")
     broken.write_text(text)
@@ -157,7 +180,7 @@ def test_broken_template_reports_povray_message_with_file_and_line(tmp_path):
     assert line <= reported <= line + 2  # POV-Ray notices the missing brace at the next token
 
 
-def test_missing_povray(tmp_path, monkeypatch):
+def test_missing_povray(run, tmp_path, monkeypatch):
     monkeypatch.setenv("TSVPOV_POVRAY", str(tmp_path / "no-povray"))
     result = run("render", SCENES / "plate2.toml", "-o", tmp_path / "out.png", "--hairs", "10", "-q")
     assert result.exit_code == 1 and "TSVPOV_POVRAY" in result.output and "Traceback" not in result.output
@@ -168,7 +191,8 @@ def test_missing_povray(tmp_path, monkeypatch):
     assert not (tmp_path / "out.png").exists()
 
 
-def test_too_old_povray(tmp_path, monkeypatch):
+@pytest.mark.povray
+def test_too_old_povray(run, tmp_path, monkeypatch):
     fake = tmp_path / "povray"
     fake.write_text("#!/bin/sh\necho 'POV-Ray 3.6.1' >&2\n")
     fake.chmod(0o755)
@@ -177,13 +201,29 @@ def test_too_old_povray(tmp_path, monkeypatch):
     assert result.exit_code == 1 and "3.6.1" in result.output and "3.7 or newer" in result.output
 
 
-def test_bad_output_extension_is_a_usage_error(tmp_path):
+def test_bad_output_extension_is_a_usage_error(run, tmp_path):
     assert run("render", SCENES / "plate2.toml", "-o", tmp_path / "out.gif").exit_code == 2
+
+
+def test_missing_template_file_is_a_usage_error(run, tmp_path):
+    result = run("render", SCENES / "plate2.toml", "-o", tmp_path / "out.png", "--template", tmp_path / "no.pov")
+    assert result.exit_code == 2 and "neither a bundled template" in result.output
+    assert not (tmp_path / "out.png").exists()
+
+
+def test_render_options_are_checked_when_made():
+    with pytest.raises(ValueError, match="aa must be one of adaptive, accumulate, off"):
+        RenderOptions(aa="supersample")
+    with pytest.raises(ValueError, match="shading"):
+        RenderOptions(shading="phong")
+    with pytest.raises(ValueError, match="width"):
+        RenderOptions(width=0)
 
 
 # --- the sandbox --------------------------------------------------------------------------------
 
-def test_povray_cannot_write_outside_its_render_folder(tmp_path):
+@pytest.mark.povray
+def test_povray_cannot_write_outside_its_render_folder(run, tmp_path):
     target = tmp_path / "escaped.txt"
     evil = tmp_path / "evil.pov"
     evil.write_text(bundled_templates()["hair-only"].read_text() +
@@ -196,11 +236,14 @@ def test_povray_cannot_write_outside_its_render_folder(tmp_path):
 
 # --- templates command --------------------------------------------------------------------------
 
-def test_templates_lists_and_copies(tmp_path):
+def test_templates_lists_and_copies(run, tmp_path):
     listing = run("templates")
     assert listing.exit_code == 0
     for name in bundled_templates():
         assert name in listing.output
+    # whole descriptions, not their first lines; and the studio promises no light from its sky
+    assert "all the light comes from the scene's lights" in listing.output
+    assert "See templates/default.pov" not in listing.output
     out = tmp_path / "mine.pov"
     assert run("templates", "studio", "-o", out).exit_code == 0
     assert out.read_text() == bundled_templates()["studio"].read_text()

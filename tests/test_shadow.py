@@ -8,7 +8,7 @@ from tsvpov.shell import Grid
 
 
 def reference(density, th):
-    """§4.2 written as the recurrence, one layer at a time (READING-NOTES 7: base k = N)."""
+    """§4.2 written as the recurrence, one layer at a time (docs/paper-notes.md, note 7: base k = N)."""
     N = density.shape[2]
     phi = np.zeros_like(density)
     for k in range(N - 2, -1, -1):

@@ -10,7 +10,7 @@ def test_u0_is_the_reference_surface_and_u1_is_thickness_away(curved_patch):
     inner = shell.to_world(s, t, np.zeros(200))
     outer = shell.to_world(s, t, np.ones(200))
     np.testing.assert_allclose(inner, curved_patch.evaluate(s, t)[0], atol=1e-12)
-    # READING-NOTES 9: with a unit normal the shell is T thick whatever the parameterisation.
+    # docs/paper-notes.md, note 9: with a unit normal the shell is T thick whatever the parameterisation.
     np.testing.assert_allclose(np.linalg.norm(outer - inner, axis=1), 0.25, rtol=1e-12)
 
 

@@ -12,22 +12,22 @@ over time (a head turn, a sway). For every frame:
   ``(s, t, u)`` — so the hair stays inside the shell — and the strands are rebuilt through
   that frame's shell, with the shadow recomputed from the interpolated density.
 
-The shadow noise is drawn from the animation's seed, the same for every frame, so that it
-does not flicker.
+These readings of §5 are docs/paper-notes.md, note 19. The shadow noise is drawn from the
+animation's seed, the same for every frame, so that it does not flicker.
 """
 
 import hashlib
-import math
-import re
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
+from . import tomlfile
 from .build import Combed, comb_patch
+from .constants import MAX_SEED
 from .coons import CoonsPatch, PatchError
 from .errors import HairstyleError
-from .hairstyle import _MISSING, Camera, RenderSettings, load, loads_table
+from .hairstyle import Camera, RenderSettings, load
+from .pose import Pose
 from .shading import Light, ShadingConstants
 from .shell import Shell
 
@@ -50,7 +50,7 @@ class Key:
 
 
 @dataclass(frozen=True)
-class Pose:
+class PoseKey:
     """A keyframed deformation of every patch: rotation (degrees about x, y, z, around the
     hairstyle's ``center``), translation, and per-patch offsets of boundary-curve control points."""
 
@@ -89,25 +89,19 @@ class Animation:
 
 
 def load_animation(path):
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise HairstyleError(path, "", f"cannot read the animation file ({e}).") from None
-    table = loads_table(text, source=str(path))
-    return _read_animation(table, path.parent, text)
+    """Read and check an animation file and the hairstyles it names : Animation."""
+    table, text = tomlfile.read(path, kind="animation")
+    return _read_animation(table, text)
 
 
-def _read_animation(top, folder, text):
-    seed = top.number("seed", 0, lo=0, hi=2**63 - 1, integer=True)
+def _read_animation(top, text):
+    seed = top.number("seed", 0, lo=0, hi=MAX_SEED, integer=True)
     fps = top.number("fps", 24.0, lo=0.0, hi=1000.0, lo_open=True)
     keys = []
     for k in top.tables("key", required=True):
         frame = k.number("frame", lo=1, hi=MAX_FRAME, integer=True)
-        easing = _easing(k)
-        rel = k.string("hairstyle", _MISSING, _PATH_PATTERN, "use a relative path of letters, digits, "
-                       "'_', '-', '.' and '/'")
-        path = _beside(k, "hairstyle", folder, rel)
+        easing = k.choice("easing", "linear", tuple(EASINGS))
+        path = k.file("hairstyle", owner="animation", noun="hairstyle file")
         style = load(path)
         keys.append(Key(frame, style, easing, path.read_text(encoding="utf-8")))
         k.done()
@@ -137,31 +131,11 @@ def _read_animation(top, folder, text):
                         t.fail(c, f"has {len(pts)} offsets; curve {c} of patch {name} has {count} control points.")
                     offsets[name][c] = pts
             t.done()
-        poses.append(Pose(frame, rotate, translate, offsets, _easing(p)))
+        poses.append(PoseKey(frame, rotate, translate, offsets, p.choice("easing", "linear", tuple(EASINGS))))
         p.done()
     _increasing(top, "pose", [p.frame for p in poses])
     top.done()
     return Animation(top.source, text, seed, fps, tuple(keys), tuple(poses))
-
-
-_PATH_PATTERN = re.compile(r"[A-Za-z0-9_.][A-Za-z0-9_./-]{0,200}")
-
-
-def _beside(table, key, folder, rel):
-    rel_path = Path(rel)
-    if ".." in rel_path.parts:
-        table.fail(key, f"{rel!r} leaves the animation's folder; put the file beside the animation file.")
-    path = folder / rel_path
-    if not path.is_file():
-        table.fail(key, f"{path} does not exist.")
-    return path
-
-
-def _easing(table):
-    easing = table.raw("easing", "linear", "a string")
-    if not isinstance(easing, str) or easing not in EASINGS:
-        table.fail("easing", f"{easing!r} is not one of {', '.join(EASINGS)}.")
-    return easing
 
 
 def _increasing(top, name, frames):
@@ -207,9 +181,7 @@ class Frame:
     number: int
     style: object  # Hairstyle
     particles: tuple  # Combed per patch
-    rotation: np.ndarray  # (3, 3)
-    center: np.ndarray  # (3,)
-    translate: np.ndarray  # (3,)
+    pose: Pose  # of the surfaces, and of the head with them
 
 
 class Interpolator:
@@ -231,10 +203,9 @@ class Interpolator:
         i, w = _span([k.frame for k in keys], [k.easing for k in keys], number)
         a, b = keys[i].hairstyle, keys[min(i + 1, len(keys) - 1)].hairstyle
         ca, cb = self.combed(i), self.combed(min(i + 1, len(keys) - 1))
-        rotation, translate, offsets = self.pose(number)
-        center = np.asarray(a.center, dtype=np.float64)
-        patches = tuple(_patch(p, q, w, offsets.get(p.name, {}), rotation, center, translate, k)
-                        for k, (p, q) in enumerate(zip(a.patches, b.patches)))
+        pose, offsets = self.pose(number)
+        patches = tuple(_patch(p, q, w, offsets.get(p.name, {}), pose)
+                        for p, q in zip(a.patches, b.patches))
         style = replace(
             a, source=f"{anim.source} frame {number}", seed=anim.seed, patches=patches,
             shadow_th=_mix(a.shadow_th, b.shadow_th, w), shadow_noise=_mix(a.shadow_noise, b.shadow_noise, w),
@@ -245,16 +216,18 @@ class Interpolator:
         )
         particles = tuple(Combed(_mixv(x.initial, y.initial, w), _mixv(x.stu, y.stu, w),
                                  np.maximum(x.combed, y.combed)) for x, y in zip(ca, cb))
-        return Frame(number, style, particles, rotation, center, translate)
+        return Frame(number, style, particles, pose)
 
     def pose(self, number):
-        """Rotation matrix, translation and curve offsets at a frame (identity without poses)."""
+        """The rigid :class:`~tsvpov.pose.Pose` about the first hairstyle's ``center`` and
+        the curve offsets at a frame (identity and none without poses)."""
         poses = self.animation.poses
+        center = self.animation.keys[0].hairstyle.center
         if not poses:
-            return np.eye(3), np.zeros(3), {}
+            return Pose.identity(center), {}
         i, w = _span([p.frame for p in poses], [p.easing for p in poses], number)
         p, q = poses[i], poses[min(i + 1, len(poses) - 1)]
-        angles = np.radians(_mixv(p.rotate, q.rotate, w))
+        angles = _mixv(p.rotate, q.rotate, w)
         translate = _mixv(p.translate, q.translate, w)
         offsets = {}
         for name in set(p.offsets) | set(q.offsets):
@@ -263,7 +236,7 @@ class Interpolator:
                 zero = np.zeros_like(p.offsets.get(name, {}).get(c, q.offsets.get(name, {}).get(c)))
                 offsets[name][c] = _mixv(p.offsets.get(name, {}).get(c, zero),
                                          q.offsets.get(name, {}).get(c, zero), w)
-        return _rotation(angles), translate, offsets
+        return Pose.from_angles(angles, center=center, translate=translate), offsets
 
 
 def _span(frames, easings, number):
@@ -295,21 +268,13 @@ def _mixv(a, b, w):
     return a + (b - a) * w
 
 
-def _rotation(angles):
-    x, y, z = angles
-    rx = np.array([[1, 0, 0], [0, math.cos(x), -math.sin(x)], [0, math.sin(x), math.cos(x)]])
-    ry = np.array([[math.cos(y), 0, math.sin(y)], [0, 1, 0], [-math.sin(y), 0, math.cos(y)]])
-    rz = np.array([[math.cos(z), -math.sin(z), 0], [math.sin(z), math.cos(z), 0], [0, 0, 1]])
-    return rz @ ry @ rx
-
-
-def _patch(p, q, w, offsets, rotation, center, translate, index):
+def _patch(p, q, w, offsets, pose):
     curves = {}
     for c in CURVES:
         pts = _mixv(getattr(p.shell.surface, c).points, getattr(q.shell.surface, c).points, w)
         if c in offsets:
             pts = pts + offsets[c]
-        curves[c] = (pts - center) @ rotation.T + center + translate
+        curves[c] = pose.points(pts)
     try:
         surface = CoonsPatch.from_points(**curves)
     except PatchError as e:

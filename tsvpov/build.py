@@ -1,6 +1,9 @@
-"""The model, end to end: hairstyle → initial hair → comb passes → strands → shadow."""
+"""The model, end to end: hairstyle → initial hair → comb passes → strands → shadow.
 
-from dataclasses import dataclass
+Needs only NumPy: this is what ``tsvpov build`` runs.
+"""
+
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -58,6 +61,12 @@ class Groom:
     def n_strands(self):
         return self.points.shape[0]
 
+    def without_strands(self):
+        """The same groom with no strands (for figures of the surfaces alone)."""
+        return replace(self, stu_initial=self.stu_initial[:0], stu=self.stu[:0], patch=self.patch[:0],
+                       points=self.points[:0], shadow=self.shadow[:0], color=self.color[:0],
+                       combed=self.combed[:0])
+
 
 def _rng(seed, *key):
     """The generator of one stage of one patch: independent of every other stage's draws."""
@@ -108,24 +117,32 @@ def patch_strands(patch, index, hairstyle, stu):
     return t, points, lit
 
 
-def build(hairstyle, *, progress=None, particles=None):
-    """Build every patch of a hairstyle.
+def comb_all(hairstyle, *, progress=None):
+    """§3 for every patch : list of Combed, in patch order."""
+    return [comb_patch(p, i, hairstyle, progress=progress) for i, p in enumerate(hairstyle.patches)]
+
+
+def build(hairstyle, *, progress=None):
+    """Build every patch of a hairstyle: comb it (§3), then rebuild the strands (§4.1–4.2).
 
     Parameters
     ----------
     hairstyle : Hairstyle
     progress : callable(str) or None
         Called with a short message as each stage starts.
-    particles : list of Combed or None
-        Particles per patch to rebuild strands through instead of combing anew (a frame
-        of an animation interpolates them).
 
     Returns
     -------
     Groom
     """
-    if particles is None:
-        particles = [comb_patch(p, i, hairstyle, progress=progress) for i, p in enumerate(hairstyle.patches)]
+    return build_from_particles(hairstyle, comb_all(hairstyle, progress=progress), progress=progress)
+
+
+def build_from_particles(hairstyle, particles, *, progress=None):
+    """§4.1–4.2 through given particles, one :class:`Combed` per patch (an animation
+    frame interpolates them; Plate 2 shows the hair before combing) : Groom."""
+    if len(particles) != len(hairstyle.patches):
+        raise ValueError(f"{len(particles)} sets of particles for {len(hairstyle.patches)} patches")
     parts = []
     for i, (patch, c) in enumerate(zip(hairstyle.patches, particles)):
         if progress:

@@ -11,7 +11,14 @@ import click
 import numpy as np
 
 from . import __version__
+from .constants import MAX_HAIRS, MAX_SEED
 from .errors import TsvpovError
+from .export import FORMATS as GROOM_FORMATS
+from .image import FORMAT_HELP as IMAGE_FORMAT_HELP, FORMATS as IMAGE_FORMATS
+from .pov.scene import STRAND_FORMS
+from .render import AA_MODES, MAX_SAMPLES, MAX_SIZE
+from .shading import SHADING_MODES
+from .video import DEFAULT_FPS, VIDEO_FORMATS
 
 
 class _Failure(click.ClickException):
@@ -59,8 +66,24 @@ def _progress(quiet):
     return lambda message: click.echo(f"[{time.perf_counter() - start:6.2f}s] {message}", err=True)
 
 
+def _version(ctx, param, value):
+    """``--version``: tsvpov's, and the POV-Ray that renders would use."""
+    if not value or ctx.resilient_parsing:
+        return
+    from .pov.povray import find_povray
+
+    click.echo(f"tsvpov, version {__version__}")
+    try:
+        povray = find_povray()
+        click.echo(f"POV-Ray {'.'.join(map(str, povray.version))} ({povray.binary})")
+    except TsvpovError as e:
+        click.echo(f"POV-Ray: none usable: {e}")
+    ctx.exit()
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, prog_name="tsvpov")
+@click.option("--version", is_flag=True, expose_value=False, is_eager=True, callback=_version,
+              help="Show the version of tsvpov and of the POV-Ray it finds, and exit.")
 @click.option("--debug", is_flag=True, help="Show the Python traceback of unexpected errors.")
 @click.pass_context
 def main(ctx, debug):
@@ -84,10 +107,32 @@ def _load(path, seed, hairs):
     return load(path).with_overrides(seed=seed, hairs=hairs)
 
 
+def _template(ctx, param, value):
+    """Resolve ``--template`` once, as bad command-line input when it names nothing."""
+    from .pov.template import TemplateError, resolve_template
+
+    try:
+        return resolve_template(value)
+    except TemplateError as e:
+        raise click.BadParameter(str(e), ctx=ctx, param=param) from None
+
+
+def _suffix(allowed, help_text=None):
+    """A click callback: the path's extension must be one of ``allowed``."""
+
+    def check(ctx, param, value):
+        if value is not None and value.suffix.lower() not in allowed:
+            raise click.BadParameter(f"{value.suffix or 'no extension'} is not one of "
+                                     f"{help_text or ', '.join(allowed)}", ctx=ctx, param=param)
+        return value
+
+    return check
+
+
 _hairstyle_arg = click.argument("hairstyle", type=click.Path(dir_okay=False, path_type=Path))
-_seed_opt = click.option("--seed", type=click.IntRange(0, 2**63 - 1),
+_seed_opt = click.option("--seed", type=click.IntRange(0, MAX_SEED),
                          help="Override the file's seed (an integer >= 0).")
-_hairs_opt = click.option("--hairs", type=click.IntRange(1, 10_000_000),
+_hairs_opt = click.option("--hairs", type=click.IntRange(1, MAX_HAIRS),
                           help="Override the total hair count; shared among the patches in "
                                "proportion to their own counts.")
 _quiet_opt = click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
@@ -96,6 +141,7 @@ _quiet_opt = click.option("-q", "--quiet", is_flag=True, help="Print nothing but
 @main.command()
 @_hairstyle_arg
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
+              callback=_suffix(GROOM_FORMATS),
               help="Output file: .npz (every array), .hair (Cem Yuksel's HAIR format) or .obj "
                    "(line segments). The format follows the extension.")
 @_seed_opt
@@ -111,17 +157,14 @@ def build(hairstyle, output, seed, hairs, quiet):
     give byte-identical output.
     """
     from .build import build as run
-    from .export import FORMATS, write
+    from .export import write
 
-    if output.suffix.lower() not in FORMATS:
-        raise click.BadParameter(f"{output.suffix or 'no extension'} is not one of {', '.join(FORMATS)}",
-                                 param_hint="'-o' / '--output'")
     start = time.perf_counter()
     style = _load(hairstyle, seed, hairs)
     groom = run(style, progress=_progress(quiet))
     write(groom, output)
     if not quiet:
-        click.echo(_summary(style, groom))
+        _report_build(style, groom)
         size = output.stat().st_size / 1e6
         click.echo(f"wrote {output} ({size:.1f} MB) in {time.perf_counter() - start:.2f} s")
 
@@ -150,24 +193,35 @@ def check(hairstyle, seed, hairs):
         click.echo(_orientation_warning(p.name, out), nl=False)
 
 
+_template_opt = click.option(
+    "--template", default="default", show_default=True, metavar="NAME|FILE", callback=_template,
+    help="A bundled template (see `tsvpov templates`) or your own POV-Ray scene file.")
+_aa_opt = click.option(
+    "--aa", type=click.Choice(AA_MODES), default="adaptive", show_default=True,
+    help="adaptive: POV-Ray's adaptive supersampling, jitter off (deterministic). "
+         "accumulate: the paper's accumulation buffer, --samples renders with sub-pixel "
+         "shifts of the image plane averaged in floating point. off: one ray per pixel.")
+_samples_opt = click.option("--samples", type=click.IntRange(1, MAX_SAMPLES), default=8, show_default=True,
+                            help="Renders averaged by --aa accumulate.")
+
+
 def _scene_options(command):
     """Options shared by `render` and `scene`: how the scene is made."""
     options = [
-        click.option("--width", type=click.IntRange(1, 16384), default=512, show_default=True,
+        click.option("--width", type=click.IntRange(1, MAX_SIZE), default=512, show_default=True,
                      help="Image width in pixels."),
-        click.option("--height", type=click.IntRange(1, 16384), default=512, show_default=True,
+        click.option("--height", type=click.IntRange(1, MAX_SIZE), default=512, show_default=True,
                      help="Image height in pixels."),
-        click.option("--shading", type=click.Choice(["kajiya-kay", "povray"]), default="kajiya-kay",
+        click.option("--shading", type=click.Choice(SHADING_MODES), default="kajiya-kay",
                      show_default=True,
                      help="kajiya-kay: the paper's per-vertex Kajiya-Kay shading times the TSV shadow, "
                           "baked into the pigments. povray: POV-Ray's own lights, shadows and finish, "
                           "with the TSV shadow darkening the pigment."),
-        click.option("--strands", type=click.Choice(["segments", "smooth"]), default="segments",
+        click.option("--strands", type=click.Choice(STRAND_FORMS), default="segments",
                      show_default=True,
                      help="segments: one short sphere_sweep per segment (fast, shadow varies along the "
                           "strand). smooth: one b_spline sweep per strand, for close-ups (much slower)."),
-        click.option("--template", default="default", show_default=True, metavar="NAME|FILE",
-                     help="A bundled template (see `tsvpov templates`) or your own POV-Ray scene file."),
+        _template_opt,
         _seed_opt,
         _hairs_opt,
     ]
@@ -179,15 +233,10 @@ def _scene_options(command):
 @main.command()
 @_hairstyle_arg
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
-              help="The image: .png (8-bit sRGB), .exr (linear half float) or .tif (16-bit sRGB).")
+              callback=_suffix(IMAGE_FORMATS, IMAGE_FORMAT_HELP), help=f"The image: {IMAGE_FORMAT_HELP}.")
 @_scene_options
-@click.option("--aa", type=click.Choice(["adaptive", "accumulate", "off"]), default="adaptive",
-              show_default=True,
-              help="adaptive: POV-Ray's adaptive supersampling, jitter off (deterministic). "
-                   "accumulate: the paper's accumulation buffer, --samples renders with sub-pixel "
-                   "shifts of the image plane averaged in floating point. off: one ray per pixel.")
-@click.option("--samples", type=click.IntRange(1, 256), default=8, show_default=True,
-              help="Renders averaged by --aa accumulate.")
+@_aa_opt
+@_samples_opt
 @click.option("--threads", type=click.IntRange(0, 1024), default=0,
               help="POV-Ray render threads (default: one per core).")
 @click.option("--preview", is_flag=True, help="Fast and rough: no antialiasing, lower POV-Ray quality.")
@@ -202,19 +251,18 @@ def render(hairstyle, output, width, height, shading, strands, template, seed, h
     place when it is complete. POV-Ray's errors are reported with its own message, file and
     line; exit status 1, and no image is left behind.
     """
-    from .image import FORMATS
-    from .render import RenderOptions, render as run
+    from .pipeline import render_still
+    from .render import RenderOptions
 
-    if output.suffix.lower() not in FORMATS:
-        raise click.BadParameter(f"{output.suffix or 'no extension'} is not one of .png, .exr, .tif",
-                                 param_hint="'-o' / '--output'")
     style = _load(hairstyle, seed, hairs)
     options = RenderOptions(width=width, height=height, threads=threads, preview=preview, aa=aa,
-                            samples=samples, shading=shading, strands=strands, template=template)
-    times = run(style, output, options, progress=_progress(quiet))
+                            samples=samples, shading=shading, strands=strands)
+    if not quiet:
+        _warn_orientation(style)
+    times = render_still(style, output, options, template=template, progress=_progress(quiet))
     if not quiet:
         click.echo(f"wrote {output} ({width}x{height}) in {times['total']:.1f} s: model {times['build']:.2f} s, "
-                   f"scene {times['emit']:.2f} s, POV-Ray {times['povray']:.1f} s")
+                   f"shading {times['shade']:.2f} s, scene {times['emit']:.2f} s, POV-Ray {times['povray']:.1f} s")
 
 
 @main.command()
@@ -228,17 +276,23 @@ def scene(hairstyle, output, width, height, shading, strands, template, seed, ha
     """Write the POV-Ray scene of HAIRSTYLE into the folder OUTPUT, without rendering.
 
     The folder gets scene.pov (the template) and the generated tsv_setup.inc,
-    tsv_head.inc and tsv_hair.inc; render it by hand with
-    `povray +W512 +H512 +A0.3 OUTPUT/scene.pov`.
+    tsv_head.inc and tsv_hair.inc, and the command that renders it by hand as `render`
+    would is printed (POV-Ray then runs unconfined: only for scenes you trust).
     """
-    from .render import RenderOptions, write_scene_folder
+    import shlex
+
+    from .pipeline import write_scene_folder
+    from .pov.povray import hand_command
+    from .render import RenderOptions
 
     style = _load(hairstyle, seed, hairs)
-    options = RenderOptions(width=width, height=height, shading=shading, strands=strands, template=template)
-    write_scene_folder(style, output, options, progress=_progress(quiet))
+    options = RenderOptions(width=width, height=height, shading=shading, strands=strands)
     if not quiet:
-        click.echo(f"wrote {output}/scene.pov and its includes; render with: "
-                   f"povray +W{width} +H{height} +A0.3 {output}/scene.pov")
+        _warn_orientation(style)
+    write_scene_folder(style, output, options, template=template, progress=_progress(quiet))
+    if not quiet:
+        command = shlex.join(hand_command(output / "scene.pov", width=width, height=height))
+        click.echo(f"wrote {output}/scene.pov and its includes; render with: {command}")
 
 
 @main.command()
@@ -252,15 +306,14 @@ def templates(name, output):
     `tsvpov templates` lists them; `tsvpov templates studio -o mine.pov` copies one;
     then `tsvpov render ... --template mine.pov` renders with your copy.
     """
-    from .render import bundled_templates
+    from .pov.template import bundled_templates, resolve_template
 
     bundled = bundled_templates()
     if name is None:
         if output is not None:
             raise click.UsageError("give the NAME of the template to copy.")
-        for n, path in bundled.items():
-            first = path.read_text().splitlines()[0].lstrip("/ ").strip()
-            click.echo(f"{n:12s} {first}")
+        for n in bundled:
+            click.echo(f"{n:12s} {resolve_template(n).description}")
         return
     if name not in bundled:
         raise click.BadParameter(f"{name!r} is not one of {', '.join(bundled)}", param_hint="NAME")
@@ -287,20 +340,18 @@ def templates(name, output):
 @click.option("--scheduler", metavar="local|tcp://HOST:PORT",
               help="Render on Dask: 'local' starts a LocalCluster of --jobs workers; an address uses a "
                    "running cluster (pip install 'tsvpov[dask]').")
-@click.option("--width", type=click.IntRange(1, 16384), default=512, show_default=True, help="Frame width.")
-@click.option("--height", type=click.IntRange(1, 16384), default=512, show_default=True, help="Frame height.")
-@click.option("--aa", type=click.Choice(["adaptive", "accumulate", "off"]), default="adaptive",
-              show_default=True, help="Antialiasing, as for render.")
-@click.option("--samples", type=click.IntRange(1, 256), default=8, show_default=True,
-              help="Renders averaged by --aa accumulate.")
-@click.option("--shading", type=click.Choice(["kajiya-kay", "povray"]), default="kajiya-kay", show_default=True,
+@click.option("--width", type=click.IntRange(1, MAX_SIZE), default=512, show_default=True, help="Frame width.")
+@click.option("--height", type=click.IntRange(1, MAX_SIZE), default=512, show_default=True, help="Frame height.")
+@_aa_opt
+@_samples_opt
+@click.option("--shading", type=click.Choice(SHADING_MODES), default="kajiya-kay", show_default=True,
               help="As for render.")
-@click.option("--strands", type=click.Choice(["segments", "smooth"]), default="segments", show_default=True,
+@click.option("--strands", type=click.Choice(STRAND_FORMS), default="segments", show_default=True,
               help="As for render.")
-@click.option("--template", default="default", show_default=True, metavar="NAME|FILE", help="As for render.")
+@_template_opt
 @click.option("--preview", is_flag=True, help="Fast and rough frames: no antialiasing, lower quality.")
 @click.option("--overwrite", is_flag=True, help="Render every frame again, even those already done.")
-@click.option("--video", type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--video", type=click.Path(dir_okay=False, path_type=Path), callback=_suffix(VIDEO_FORMATS),
               help="Also assemble the frames into this .mp4 or .gif.")
 @click.option("--fps", type=click.FloatRange(0.1, 1000), help="Video frame rate (default: the animation's fps).")
 @_quiet_opt
@@ -318,8 +369,6 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
     from .render import RenderOptions
     from .sequence import FrameRangeError, animate as run, existing_frames, parse_frames
 
-    if video is not None and video.suffix.lower() not in (".mp4", ".gif"):
-        raise click.BadParameter("use a .mp4 or .gif file", param_hint="'--video'")
     anim = load_animation(animation)
     frames = None
     if frame_spec:
@@ -328,13 +377,16 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
         except FrameRangeError as e:
             raise click.BadParameter(str(e), param_hint="'--frames'") from None
     options = RenderOptions(width=width, height=height, preview=preview, aa=aa, samples=samples,
-                            shading=shading, strands=strands, template=template)
+                            shading=shading, strands=strands)
+    if not quiet:
+        for style in {k.hairstyle.source: k.hairstyle for k in anim.keys}.values():
+            _warn_orientation(style)
     total = len(frames) if frames else anim.last - anim.first + 1
     bar = (click.progressbar(length=total, label="frames", show_eta=True, show_pos=True, file=sys.stderr)
            if not quiet else contextlib.nullcontext())
     start = time.perf_counter()
     with bar:
-        outcome = run(anim, output, frames=frames, options=options, jobs=jobs, scheduler=scheduler,
+        outcome = run(anim, output, template=template, frames=frames, options=options, jobs=jobs, scheduler=scheduler,
                       overwrite=overwrite, progress=None if quiet else (lambda done, n: bar.update(done - bar.pos)))
     if not quiet and outcome.skipped:
         click.echo(f"{len(outcome.skipped)} frame(s) were already up to date.", err=True)
@@ -355,16 +407,17 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
 @main.command()
 @click.argument("folder", type=click.Path(file_okay=False, exists=True, path_type=Path))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
-              help="The video: .mp4 (H.264) or .gif.")
-@click.option("--fps", type=click.FloatRange(0.1, 1000), default=24, show_default=True, help="Frame rate.")
+              callback=_suffix(VIDEO_FORMATS), help="The video: .mp4 (H.264) or .gif.")
+@click.option("--fps", type=click.FloatRange(0.1, 1000),
+              help=f"Frame rate (default: the animation's, from FOLDER/manifest.json; {DEFAULT_FPS:g} "
+                   "without one).")
 @_reports_errors
 def encode(folder, output, fps):
     """Assemble the frames already in FOLDER (frame_0001.png, …) into a video."""
-    from .sequence import existing_frames
+    from .sequence import existing_frames, frames_fps
     from .video import encode as run
 
-    if output.suffix.lower() not in (".mp4", ".gif"):
-        raise click.BadParameter("use a .mp4 or .gif file", param_hint="'-o' / '--output'")
+    fps = fps or frames_fps(folder) or DEFAULT_FPS
     frames = [p for _, p in existing_frames(folder)]
     run(frames, output, fps=fps)
     click.echo(f"wrote {output}: {len(frames)} frames at {fps:g} fps")
@@ -389,21 +442,16 @@ def stats(source, as_json, seed, hairs):
     from .metrics import COLUMNS_PER_CELL, groom_metrics
 
     if source.suffix.lower() == ".npz":
+        from .export import read_npz
+
         if seed is not None or hairs is not None:
             raise click.UsageError("--seed and --hairs apply to hairstyle files, not to a built .npz.")
-        try:
-            with np.load(source) as d:
-                arrays = {k: d[k] for k in ("stu_initial", "stu", "patch", "patch_names", "resolution")}
-        except (OSError, KeyError, ValueError) as e:
-            raise click.ClickException(f"{source}: not a .npz written by `tsvpov build` ({e}).") from None
+        g = read_npz(source)
     else:
         from .build import build
 
         g = build(_load(source, seed, hairs))
-        arrays = dict(stu_initial=g.stu_initial, stu=g.stu, patch=g.patch, patch_names=g.patch_names,
-                      resolution=g.resolution)
-    result = groom_metrics(arrays["stu_initial"], arrays["stu"], arrays["patch"],
-                           [str(n) for n in arrays["patch_names"]], arrays["resolution"])
+    result = groom_metrics(g.stu_initial, g.stu, g.patch, g.patch_names, g.resolution)
     if as_json:
         click.echo(json.dumps([m.as_dict() for m in result], indent=1))
         return
@@ -457,27 +505,28 @@ def _orientation_warning(name, outward):
             "grows inward; set flip_normal = true for it (or fix 'center').\n")
 
 
-def _summary(style, groom):
+def _warn_orientation(style):
+    """The inward-normal warnings of ``check``, on standard error, before a render."""
     from .shell import outward_fraction
+
+    for p in style.patches:
+        warning = _orientation_warning(p.name, outward_fraction(p.shell, style.center))
+        if warning:
+            click.echo(f"{style.source}:{warning.rstrip()}", err=True)
+
+
+def _report_build(style, groom):
+    from .metrics import patch_summaries
 
     L, M, N = style.resolution
     n, K, _ = groom.points.shape
-    lines = [f"built {style.source} (seed {style.seed}): {n} strands x {K} samples, TSV {L}x{M}x{N}"]
-    for i, p in enumerate(style.patches):
-        rows = groom.patch == i
-        u0, u1 = groom.stu_initial[rows, :, 2].mean(), groom.stu[rows, :, 2].mean()
-        lit = groom.shadow[rows]
-        out = outward_fraction(p.shell, style.center)
-        lines.append(
-            f"  {p.name}: {p.hairs} hairs, {len(p.combs)} comb pass(es), "
-            f"{np.mean(groom.combed[rows] > 0):.0%} of strands combed, mean depth u "
-            f"{u0:.2f} -> {u1:.2f}, shadow {lit.min():.2f}-{lit.max():.2f} (mean {lit.mean():.2f}), "
-            f"normals outward {out:.0%}"
-        )
-        warning = _orientation_warning(p.name, out)
-        if warning:
-            lines.append(warning.rstrip("\n"))
-    return "\n".join(lines)
+    click.echo(f"built {style.source} (seed {style.seed}): {n} strands x {K} samples, TSV {L}x{M}x{N}")
+    for p in patch_summaries(groom, style.patches, style.center):
+        lo, hi, mean = p.shadow
+        click.echo(f"  {p.name}: {p.hairs} hairs, {p.passes} comb pass(es), {p.combed:.0%} of strands combed, "
+                   f"mean depth u {p.u_moved:.2f} moved / {p.u_unmoved:.2f} not moved, "
+                   f"shadow {lo:.2f}-{hi:.2f} (mean {mean:.2f}), normals outward {p.outward:.0%}")
+        click.echo(_orientation_warning(p.name, p.outward), nl=False)
 
 
 if __name__ == "__main__":  # pragma: no cover

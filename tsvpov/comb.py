@@ -3,17 +3,17 @@
 One comb pass, vectorised over all particles:
 
 1. *Pickup* (§3.1). Each particle takes the tooth whose path ``s = C_k(t)`` is nearest to
-   it at its own ``t`` (READING-NOTES 3). With ``R = s - C_k(t)`` and the trapezoid half-width
+   it at its own ``t`` (docs/paper-notes.md, note 3). With ``R = s - C_k(t)`` and the trapezoid half-width
    ``Z(u)``, the tooth picks it with probability ``|Z(s,u)| = cos(π/2 · clamp(R/Z(u)))``,
-   clamp limiting to ±1 so that nothing outside the tooth is picked (READING-NOTES 1, 2).
+   clamp limiting to ±1 so that nothing outside the tooth is picked (docs/paper-notes.md, notes 1 and 2).
 2. *Redistribution* (§3.2). A picked particle moves away from the tooth centre, on the side
    of ``sign(R)``, to a uniformly random offset between ``|R|`` and ``Z(u)``: it stays in its
-   tooth's zone (READING-NOTES 4), and the zone's centre empties (Figure 5).
+   tooth's zone (docs/paper-notes.md, note 4), and the zone's centre empties (Figure 5).
 3. *Sweeping* (§3.3). A strand's first picked particle fixes its *signed* offset
-   ``r = s'_j - C_k(t_j)`` (READING-NOTES 5); every later particle of the strand within the
+   ``r = s'_j - C_k(t_j)`` (docs/paper-notes.md, note 5); every later particle of the strand within the
    stroke is placed at ``C_k(t_l) + r``, so the strand bends along tooth ``k``'s path.
 4. *Vertical motion* (§3.4). Each combed particle (first pick and swept ones) swaps ``u``
-   with a particle of the cell above, not-combed ones first (READING-NOTES 6: "some (not
+   with a particle of the cell above, not-combed ones first (docs/paper-notes.md, note 6: "some (not
    combed) particles should be pushed down too"). Partners are drawn at random and used
    once; where the cell above has no particle left to swap with, or there is no cell
    above, the particle is lifted by one cell height instead. Swaps keep every cell's
@@ -45,7 +45,8 @@ class Comb:
     depth : float
         How deep the tooth reaches into the shell, in u (the paper's ``l``), in (0, 1].
     t_range : (float, float)
-        The part of the strands the stroke combs, ``0 <= t0 < t1 <= 1``.
+        The part of the strands the stroke combs, ``0 <= t0 < t1 <= 1`` (docs/paper-notes.md,
+        note 16).
     variation : float
         Amplitude in s of a uniform random offset added to every control point of every
         tooth path at each pass (§6: "small random variations").
@@ -96,7 +97,7 @@ def tooth_halfwidth(u, z0, z1, depth):
     """``Z(u)`` of §3.1: the trapezoid's half-width in s at depth u.
 
     ``u' = 1 + (u - 1)/l``; ``Z = ½((1-u') Z0 + u' Z1)`` for ``u' >= 0``, else ε
-    (READING-NOTES 2: the tooth spans ``u ∈ [1 - l, 1]``).
+    (docs/paper-notes.md, note 2: the tooth spans ``u ∈ [1 - l, 1]``).
     """
     uprime = 1.0 + (np.asarray(u, dtype=np.float64) - 1.0) / depth
     return np.where(uprime >= 0.0, 0.5 * ((1.0 - uprime) * z0 + uprime * z1), TOOTH_EPSILON)
@@ -105,7 +106,7 @@ def tooth_halfwidth(u, z0, z1, depth):
 def influence(r, z):
     """The zone influence ``Z(s,u) = sign(R) · cos(π/2 · clamp(R/Z(u)))`` of §3.1.
 
-    ``clamp`` limits to ±1 (READING-NOTES 1), so the influence is 0 at and beyond the
+    ``clamp`` limits to ±1 (docs/paper-notes.md, note 1), so the influence is 0 at and beyond the
     tooth's edge. Its absolute value is the pickup probability, its sign the direction.
     """
     r = np.asarray(r, dtype=np.float64)
@@ -211,12 +212,12 @@ def comb(stu, comb, grid, *, rng):
     stu[..., 0] = reflect(s)
 
     # §3.4: combed particles move up, by swapping or lifting.
-    stu[..., 2] = reflect(_vertical(stu, combed, grid, rng))
+    stu[..., 2] = reflect(vertical_motion(stu, combed, grid, rng))
     return CombResult(stu, picked, combed, first, tooth, paths)
 
 
-def _vertical(stu, combed, grid, rng):
-    """New u after §3.4's vertical motion (READING-NOTES 6); see the module docstring.
+def vertical_motion(stu, combed, grid, rng):
+    """New u after §3.4's vertical motion (docs/paper-notes.md, note 6); see the module docstring.
 
     Layers are visited from the top down. At layer k, every combed particle that has not
     moved yet swaps u with a distinct particle of the cell above that has not moved up:

@@ -1,7 +1,9 @@
 """Tolerances and fixed numbers, named once."""
 
+import math
+
 #: §3.1: Z(u) below the tooth tip. It only has to keep R/Z finite: with clamping
-#: (READING-NOTES 1) any |R|/ε beyond 1 gives pickup probability 0.
+#: (docs/paper-notes.md, note 1) any |R|/ε beyond 1 gives pickup probability 0.
 TOOTH_EPSILON = 1e-12
 
 #: Boundary curve corners closer than this, relative to the hairstyle's size, meet.
@@ -29,3 +31,34 @@ HAIR_MAX_SEGMENTS = 65535
 #: Strand samples mapped to world space per chunk: large enough to amortise numpy's
 #: per-call cost, small enough that temporaries are reused rather than page-faulted in.
 WORLD_CHUNK = 1 << 15
+
+#: The largest seed: seeds are stored as uint64 in .npz files and must also fit a
+#: signed 64-bit integer, which is what TOML integers are.
+MAX_SEED = 2**63 - 1
+
+#: The most hairs a patch (or a --hairs override) may ask for. Larger grooms are refused
+#: before any work; the per-patch sample budget below usually binds first.
+MAX_HAIRS = 10_000_000
+
+#: Cells one TSV may have: L·M·N, each holding an int64 count and a float64 density.
+MAX_CELLS = 10_000_000
+
+#: Strand samples of one patch: 8 bytes × 3 coordinates each, in several arrays.
+MAX_SAMPLES_PER_PATCH = 50_000_000
+
+#: 1/φ, the golden ratio's inverse: successive multiples modulo 1 are as evenly spread
+#: as any sequence can be (a rank-1 lattice). Used for the initial strands' depths and
+#: for the accumulation buffer's sub-pixel offsets.
+INV_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+#: The smallest length a direction is divided by when it is normalised: keeps 0/0 at
+#: 0 (a light or the eye exactly on a strand sample) instead of NaN.
+TINY_LENGTH = 1e-300
+
+#: The smallest root-to-tip distance of a strand whose colour is laid along its axis
+#: (smooth strands): a strand shorter than this is treated as this long.
+MIN_STRAND_AXIS = 1e-9
+
+#: |forward · y| above which the camera looks (nearly) straight up or down, and "up" in
+#: the image is taken from -z instead of +y, whose cross product with forward vanishes.
+CAMERA_VERTICAL = 0.999

@@ -58,7 +58,7 @@ class CoonsPatch:
     def check(self):
         """Raise :class:`PatchError` if corners do not meet or the normal vanishes.
 
-        READING-NOTES 10: ``U1(0)=V1(0)``, ``U1(1)=V2(0)``, ``U2(0)=V1(1)``,
+        docs/paper-notes.md, note 10: ``U1(0)=V1(0)``, ``U1(1)=V2(0)``, ``U2(0)=V1(1)``,
         ``U2(1)=V2(1)``. A mismatch is bad input, not something to paper over.
         """
         scale = self.size

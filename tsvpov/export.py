@@ -33,6 +33,11 @@ def write(groom, path):
 
 # --- .npz ---------------------------------------------------------------------------------
 
+#: The arrays of a ``.npz``, by name; each is a field of :class:`~tsvpov.build.Groom`.
+NPZ_ARRAYS = ("stu_initial", "stu", "patch", "points", "shadow", "resolution", "t", "radius", "color", "combed",
+              "patch_names", "seed")
+
+
 def npz_arrays(groom):
     """The arrays of the ``.npz`` output, by name (documented in the README)."""
     return {
@@ -49,6 +54,24 @@ def npz_arrays(groom):
         "patch_names": np.array(groom.patch_names, dtype="U32"),
         "seed": np.array(groom.seed, dtype=np.uint64),
     }
+
+
+def read_npz(path):
+    """A ``.npz`` written by :func:`write_npz`, back as a :class:`~tsvpov.build.Groom`."""
+    from .build import Groom
+
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            arrays = {name: d[name] for name in NPZ_ARRAYS}
+    except FileNotFoundError:
+        raise TsvpovError(f"{path}: no such file.") from None
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as e:
+        raise TsvpovError(f"{path}: not a .npz written by `tsvpov build` ({e}); build one with "
+                          "`tsvpov build HAIRSTYLE -o FILE.npz`.") from None
+    arrays["patch_names"] = tuple(str(n) for n in arrays["patch_names"])
+    arrays["seed"] = int(arrays["seed"])
+    return Groom(**arrays)
 
 
 def write_npz(groom, path):

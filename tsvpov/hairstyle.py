@@ -4,17 +4,17 @@ The format is documented key by key in the README ("Hairstyle files"). Every err
 the file and the key path (``patch[2].comb[0].teeth``, indices from 0) and says what to do.
 """
 
-import difflib
 import math
 import re
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from . import tomlfile
 from .coons import CoonsPatch, PatchError
 from .comb import Comb, repeated_paths, tooth_gaps
+from .constants import MAX_CELLS, MAX_HAIRS, MAX_SAMPLES_PER_PATCH, MAX_SEED
 from .errors import HairstyleError
 from .lagrange import Curve, lebesgue_constant
 from .shading import Light, ShadingConstants
@@ -22,16 +22,9 @@ from .shell import Shell
 
 DEFAULT_RESOLUTION = (20, 20, 10)  # §6: "20x20x10 for all the TSVs in our tests"
 MAX_RESOLUTION = 1000
-MAX_HAIRS = 10_000_000
 MAX_SAMPLES_PER_SEGMENT = 64
-#: Budgets that keep a hostile or mistaken file from exhausting memory: cells of one TSV,
-#: and strand samples of one patch (8 bytes × 3 coordinates each, several arrays of them).
-MAX_CELLS = 10_000_000
-MAX_SAMPLES_PER_PATCH = 50_000_000
 #: Patch names reach file formats and, later, POV-Ray identifiers: keep them plain.
 NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
-#: A head mesh named by a hairstyle file: a plain relative path beside the file.
-HEAD_PATTERN = re.compile(r"[A-Za-z0-9_.][A-Za-z0-9_./-]{0,200}")
 HEAD_FORMATS = (".obj", ".ply", ".stl", ".glb")
 MAX_LIGHTS = 8
 
@@ -183,159 +176,17 @@ def _share(total, weights):
 
 def load(path):
     """Read and check a hairstyle file; raise :class:`HairstyleError` on any problem."""
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise HairstyleError(path, "", f"cannot read the file ({e.strerror}).") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise HairstyleError(path, "", f"is not UTF-8 text (byte {e.start}); save it as UTF-8.") from None
-    return loads(text, source=str(path))
+    table, _ = tomlfile.read(path, kind="hairstyle")
+    return _read_hairstyle(table)
 
 
 def loads(text, *, source="<hairstyle>"):
     """Parse and check hairstyle TOML text."""
-    return _read_hairstyle(loads_table(text, source=source))
-
-
-def loads_table(text, *, source):
-    """TOML text as a checked table reader (for hairstyle and animation files alike)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise HairstyleError(source, "", f"is not valid TOML: {e}. Fix the syntax there.") from None
-    return _Table(source, "", data)
-
-
-# --- reading ------------------------------------------------------------------------------
-
-_MISSING = object()
-
-
-class _Table:
-    """A TOML table being read: typed getters that name the key path in errors."""
-
-    def __init__(self, source, path, data):
-        self.source, self.path, self.data = source, path, data
-        self.used = set()
-
-    @classmethod
-    def of_list(cls, source, path, items):
-        """A list read item by item, its items keyed by index: ``path[i]``."""
-        return cls(source, path, dict(enumerate(items)))
-
-    def key(self, name):
-        if isinstance(name, int):
-            return f"{self.path}[{name}]"
-        return f"{self.path}.{name}" if self.path else name
-
-    def fail(self, name, message):
-        raise HairstyleError(self.source, self.path if name in (None, "") else self.key(name), message)
-
-    def raw(self, name, default, expected):
-        self.used.add(name)
-        if name in self.data:
-            return self.data[name]
-        if default is _MISSING:
-            self.fail(name, f"is required: give {expected}.")
-        return default
-
-    def number(self, name, default=_MISSING, *, lo=None, hi=None, lo_open=False, integer=False):
-        kind = "an integer" if integer else "a number"
-        value = self.raw(name, default, kind)
-        if name not in self.data:
-            return default
-        ok = isinstance(value, int) if integer else isinstance(value, (int, float))
-        if not ok or isinstance(value, bool):
-            self.fail(name, f"must be {kind}, not {_describe(value)}.")
-        if not integer and not math.isfinite(value):
-            self.fail(name, f"must be finite, not {value}.")
-        _check_range(self, name, value, lo, hi, lo_open)
-        return int(value) if integer else float(value)
-
-    def boolean(self, name, default):
-        value = self.raw(name, default, "true or false")
-        if not isinstance(value, bool):
-            self.fail(name, f"must be true or false, not {_describe(value)}.")
-        return value
-
-    def string(self, name, default, pattern, explain):
-        value = self.raw(name, default, "a string")
-        if not isinstance(value, str):
-            self.fail(name, f"must be a string, not {_describe(value)}.")
-        if not pattern.fullmatch(value):
-            self.fail(name, f"{value!r} is not allowed: {explain}.")
-        return value
-
-    def vector(self, name, default, size, *, lo=None, hi=None, integer=False):
-        value = self.raw(name, default, f"a list of {size} numbers")
-        if name not in self.data:
-            return tuple(default)
-        if not isinstance(value, list) or len(value) != size:
-            self.fail(name, f"must be a list of {size} numbers, not {_describe(value)}.")
-        items = _Table.of_list(self.source, self.key(name), value)
-        return tuple(items.number(i, lo=lo, hi=hi, integer=integer) for i in range(size))
-
-    def points(self, name, dim, default=_MISSING, *, min_count=2):
-        what = f"a list of at least {min_count} points, each [{', '.join('xyz'[:dim] if dim == 3 else 'st')}]"
-        value = self.raw(name, default, what)
-        if name not in self.data:
-            return np.asarray(default, dtype=np.float64)
-        if not isinstance(value, list) or len(value) < min_count:
-            self.fail(name, f"must be {what}, not {_describe(value)}.")
-        out = np.empty((len(value), dim))
-        for i, p in enumerate(value):
-            if not isinstance(p, list) or len(p) != dim or not all(
-                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in p
-            ):
-                raise HairstyleError(
-                    self.source, f"{self.key(name)}[{i}]",
-                    f"must be a point of {dim} finite numbers, not {_describe(p)}.",
-                )
-            out[i] = p
-        return out
-
-    def table(self, name):
-        value = self.raw(name, {}, "a table")
-        if not isinstance(value, dict):
-            self.fail(name, f"must be a table ([{self.key(name)}]), not {_describe(value)}.")
-        return _Table(self.source, self.key(name), value)
-
-    def tables(self, name, *, required=False):
-        value = self.raw(name, _MISSING if required else [], f"one or more [[{self.key(name)}]] tables")
-        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-            self.fail(name, f"must be an array of tables ([[{self.key(name)}]]), not {_describe(value)}.")
-        if required and not value:
-            self.fail(name, f"needs at least one [[{self.key(name)}]] table.")
-        return [_Table(self.source, f"{self.key(name)}[{i}]", v) for i, v in enumerate(value)]
-
-    def done(self):
-        """Reject keys nobody asked for: they are almost always typos."""
-        for name in self.data:
-            if name not in self.used:
-                close = difflib.get_close_matches(name, sorted(self.used), n=1)
-                hint = f" Did you mean {close[0]!r}?" if close else ""
-                self.fail(name, f"is not a known key here.{hint} Known keys: {', '.join(sorted(self.used))}.")
-
-
-def _check_range(table, name, value, lo, hi, lo_open):
-    if lo is not None and (value <= lo if lo_open else value < lo):
-        table.fail(name, f"must be {'>' if lo_open else '>='} {lo}, got {value}.")
-    if hi is not None and value > hi:
-        table.fail(name, f"must be <= {hi}, got {value}.")
-
-
-def _describe(value):
-    kind = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-            list: "a list", dict: "a table"}.get(type(value), type(value).__name__)
-    text = repr(value)
-    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
+    return _read_hairstyle(tomlfile.loads(text, source=source))
 
 
 def _read_hairstyle(top):
-    seed = top.number("seed", 0, lo=0, hi=2**63 - 1, integer=True)
+    seed = top.number("seed", 0, lo=0, hi=MAX_SEED, integer=True)
     center = top.vector("center", (0.0, 0.0, 0.0), 3)
     resolution = top.vector("resolution", DEFAULT_RESOLUTION, 3, lo=1, hi=MAX_RESOLUTION, integer=True)
     if resolution[1] < 2:
@@ -378,7 +229,7 @@ def _read_render(r, center):
     camera = Camera(location, look_at, r.number("camera_angle", 40.0, lo=0.0, hi=170.0, lo_open=True))
     lights = []
     for light in r.tables("light"):
-        lights.append(Light(light.vector("position", _MISSING, 3),
+        lights.append(Light(light.vector("position", tomlfile.MISSING, 3),
                             light.vector("color", (1.0, 1.0, 1.0), 3, lo=0.0, hi=100.0)))
         light.done()
     if len(lights) > MAX_LIGHTS:
@@ -405,25 +256,10 @@ def _read_render(r, center):
 
 
 def _read_head(r):
-    """``head``: "default", "none", or a mesh file beside the hairstyle file.
-
-    The file may come from a stranger, so the path must stay inside the hairstyle's
-    folder: relative, plain characters, no ``..``.
-    """
-    value = r.string("head", "default", HEAD_PATTERN,
-                     "use \"default\", \"none\" or a relative path of letters, digits, '_', '-', '.' and '/'")
-    if value in ("default", "none"):
-        return None if value == "none" else "default"
-    rel = Path(value)
-    if ".." in rel.parts:
-        r.fail("head", f"{value!r} leaves the hairstyle's folder; put the mesh beside the hairstyle file.")
-    if rel.suffix.lower() not in HEAD_FORMATS:
-        r.fail("head", f"{value!r} is not a mesh file this reads; use one of {', '.join(HEAD_FORMATS)}.")
-    base = Path(r.source).parent if r.source != "<hairstyle>" else Path.cwd()
-    path = base / rel
-    if not path.is_file():
-        r.fail("head", f"{path} does not exist.")
-    return path
+    """``head``: "default", "none", or a mesh file beside the hairstyle file."""
+    value = r.file("head", "default", owner="hairstyle", noun="mesh file", suffixes=HEAD_FORMATS,
+                   special=("default", "none"))
+    return None if value == "none" else value
 
 
 def _read_patch(t, index, resolution, look):
@@ -456,10 +292,10 @@ def _read_comb(c):
         c.fail("paths", "give either 'paths' (one path per tooth) or 'path' with 's_range' "
                         "(one path repeated across s), not both.")
     if "paths" in c.data:
-        raw = c.raw("paths", _MISSING, "")
+        raw = c.raw("paths", tomlfile.MISSING, "")
         if not isinstance(raw, list) or not raw:
-            c.fail("paths", f"must be a list of tooth paths, each a list of [s, t] points, not {_describe(raw)}.")
-        items = _Table.of_list(c.source, c.key("paths"), raw)
+            c.fail("paths", f"must be a list of tooth paths, each a list of [s, t] points, not {tomlfile.describe(raw)}.")
+        items = tomlfile.Table.of_list(c.source, c.key("paths"), raw)
         paths = []
         for i in range(len(raw)):
             pts = items.points(i, 2)
@@ -493,7 +329,7 @@ def _read_comb(c):
                           f"t in [{span[0]:g}, {span[1]:g}]; extend the paths or shorten the stroke.")
 
     # §6: "the width of each tooth was scaled accordingly so that neighbouring teeth do not
-    # interfere". Each tooth reaches max(Z0, Z1)/2 either side of its path. The random
+    # interfere" (docs/paper-notes.md, note 15). Each tooth reaches max(Z0, Z1)/2 either side of its path. The random
     # variation moves each control point by up to `variation`, which moves the path by up
     # to `variation` times the interpolant's Lebesgue constant.
     gap, k = tooth_gaps(paths, t_range)

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import TsvpovError
+from .extras import require
 
 
 @dataclass(frozen=True)
@@ -15,12 +16,24 @@ class Mesh:
     normals: np.ndarray
     faces: np.ndarray
 
+    def posed(self, pose):
+        """The mesh moved by a :class:`~tsvpov.pose.Pose`."""
+        return Mesh(pose.points(self.vertices), pose.vectors(self.normals), self.faces)
+
+
+def head_mesh(setting):
+    """The head a hairstyle's ``render.head`` names: None (no head), "default" (the bust
+    below) or a mesh file's path : Mesh or None."""
+    if setting is None:
+        return None
+    return default_head() if setting == "default" else load_head(setting)
+
 
 def default_head():
     """A plain bust matching the bundled hairstyles: head of radius about 1 at the origin
     (slightly narrower than deep), neck and shoulders, face towards +z. Made here rather than
     shipped, so it costs no file and has no licence."""
-    trimesh = _trimesh()
+    trimesh = require("trimesh")
     skull = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
     skull.apply_scale([0.9, 0.99, 0.96])
     neck = trimesh.creation.cylinder(radius=0.42, height=1.3, sections=48)
@@ -34,7 +47,7 @@ def default_head():
 
 def load_head(path):
     """Read a mesh file (OBJ, PLY, STL, GLB); a clear error when it cannot be read."""
-    trimesh = _trimesh()
+    trimesh = require("trimesh")
     try:
         mesh = trimesh.load(str(path), force="mesh")
     except Exception as e:  # trimesh raises many kinds for bad files
@@ -59,11 +72,3 @@ def vertex_normals(vertices, faces):
         np.add.at(normals, faces[:, i], face)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-
-
-def _trimesh():
-    try:
-        import trimesh
-    except ImportError:
-        raise TsvpovError("rendering a head needs trimesh: pip install trimesh (make setup does it).") from None
-    return trimesh

@@ -10,22 +10,24 @@ from pathlib import Path
 import numpy as np
 
 from .errors import TsvpovError
+from .extras import require
 from .files import atomic_path
 
+#: Image formats by extension, and the pixel type each is written in.
 FORMATS = {".png": "uint8", ".tif": "uint16", ".tiff": "uint16", ".exr": "half"}
+#: How the formats are described to users.
+FORMAT_HELP = ".png (8-bit sRGB), .exr (linear half float) or .tif (16-bit sRGB)"
 
 
-def _oiio():
-    try:
-        import OpenImageIO as oiio
-    except ImportError:
-        raise TsvpovError("images need OpenImageIO: pip install openimageio (make setup does it).") from None
-    return oiio
+def require_images():
+    """OpenImageIO, or an error naming the extra to install: call it before long work."""
+    return require("OpenImageIO")
+
 
 
 def read_linear(path):
     """A linear image file as float32 pixels : (h, w, c)."""
-    oiio = _oiio()
+    oiio = require_images()
     buf = oiio.ImageBuf(str(path))
     if buf.has_error:
         raise TsvpovError(f"{path}: cannot read the image ({buf.geterror()}).")
@@ -43,11 +45,11 @@ def write_image(path, linear):
 
     Written to a temporary file beside ``path`` and renamed: never a partial image.
     """
-    oiio = _oiio()
+    oiio = require_images()
     path = Path(path)
     ext = path.suffix.lower()
     if ext not in FORMATS:
-        raise TsvpovError(f"{path}: unknown image format {path.suffix!r}; use .png, .exr or .tif.")
+        raise TsvpovError(f"{path}: unknown image format {path.suffix!r}; use {FORMAT_HELP}.")
     pixels = np.ascontiguousarray(linear if ext == ".exr" else srgb_encode(linear), dtype=np.float32)
     h, w, c = pixels.shape
     spec = oiio.ImageSpec(w, h, c, FORMATS[ext])

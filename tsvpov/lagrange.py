@@ -1,7 +1,7 @@
 """Local Lagrange interpolation (§4.1, §6 "Lagrange Interpolation Curve").
 
 A single Lagrange polynomial through all of a strand's particles oscillates wildly (Runge's
-phenomenon, READING-NOTES 8). Every curve in tsvpov — boundary curves of the Coons patches,
+phenomenon, docs/paper-notes.md, note 8). Every curve in tsvpov — boundary curves of the Coons patches,
 tooth paths, reconstructed strands — is therefore *local* Lagrange: on the knot interval
 ``[x_i, x_i+1]`` the curve is the cubic through the four nearest knots ``i-1 … i+2`` (the
 window slides inward at the ends; with fewer knots the degree drops). It passes through

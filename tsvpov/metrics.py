@@ -17,13 +17,15 @@ All are per patch, from the normalised particles before (``stu_initial``) and af
     The fraction of particles the comb moved (changed in s or u).
 ``u_moved``, ``u_unmoved``
     Mean depth u of moved and of unmoved particles: combed hair should lie on top.
+
+:func:`patch_summaries` is the shorter account ``tsvpov build`` prints after a build.
 """
 
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .shell import Grid
+from .shell import Grid, outward_fraction
 
 #: Columns across s per cell of the grid, for the density profile and partings.
 COLUMNS_PER_CELL = 16
@@ -90,8 +92,7 @@ def patch_metrics(name, initial, stu, resolution):
     count, width = partings(outer)
     cells = grid.counts(stu).astype(np.float64)
     cells0 = grid.counts(initial).astype(np.float64)
-    moved = np.any(stu[..., [0, 2]] != initial[..., [0, 2]], axis=-1)
-    u = stu[..., 2]
+    moved, u_moved, u_unmoved = moved_depths(initial, stu)
     all_counts = column_counts(stu, bins)
     layers = np.unique(np.linspace(0, stu.shape[1] - 1, PROFILE_LAYERS).round().astype(int))
     density = all_counts[layers] / all_counts[layers].mean(axis=1, keepdims=True)
@@ -103,11 +104,68 @@ def patch_metrics(name, initial, stu, resolution):
         clumpiness=float(cells.std() / cells.mean()),
         clumpiness_initial=float(cells0.std() / cells0.mean()),
         moved=float(moved.mean()),
-        u_moved=float(u[moved].mean()) if moved.any() else float("nan"),
-        u_unmoved=float(u[~moved].mean()) if (~moved).any() else float("nan"),
+        u_moved=u_moved,
+        u_unmoved=u_unmoved,
         profile_t=tuple(float(t) for t in stu[0, layers, 1]),
         density=tuple(tuple(float(x) for x in row) for row in density),
     )
+
+
+def moved_depths(initial, stu):
+    """Which particles the comb moved (in s or u), and the mean u of moved and unmoved ones.
+
+    Returns
+    -------
+    moved : (n, M) bool
+    u_moved, u_unmoved : float
+        NaN where there is no such particle.
+    """
+    moved = np.any(stu[..., [0, 2]] != initial[..., [0, 2]], axis=-1)
+    u = stu[..., 2]
+    return (moved, float(u[moved].mean()) if moved.any() else float("nan"),
+            float(u[~moved].mean()) if (~moved).any() else float("nan"))
+
+
+@dataclass(frozen=True)
+class PatchSummary:
+    """What ``tsvpov build`` reports of one patch.
+
+    Attributes
+    ----------
+    name : str
+    hairs, passes : int
+        Strands, and comb passes in the file.
+    combed : float
+        Fraction of strands that at least one pass moved.
+    u_moved, u_unmoved : float
+        Mean depth u of moved and unmoved particles (§3.4: moved hair lies on top).
+    shadow : (float, float, float)
+        Minimum, maximum and mean attenuation of the patch's strand samples.
+    outward : float
+        Fraction of the patch's normals that point away from the hairstyle's centre.
+    """
+
+    name: str
+    hairs: int
+    passes: int
+    combed: float
+    u_moved: float
+    u_unmoved: float
+    shadow: tuple
+    outward: float
+
+
+def patch_summaries(groom, patches, center):
+    """A :class:`PatchSummary` per patch of a built groom and its hairstyle's patches."""
+    out = []
+    for i, p in enumerate(patches):
+        rows = groom.patch == i
+        _, u_moved, u_unmoved = moved_depths(groom.stu_initial[rows], groom.stu[rows])
+        lit = groom.shadow[rows]
+        out.append(PatchSummary(p.name, int(rows.sum()), len(p.combs), float(np.mean(groom.combed[rows] > 0)),
+                                u_moved, u_unmoved, (float(lit.min()), float(lit.max()), float(lit.mean())),
+                                outward_fraction(p.shell, center)))
+    return out
 
 
 def groom_metrics(stu_initial, stu, patch, patch_names, resolution):

@@ -3,7 +3,7 @@
 "Initially, we generate n uniformly distributed straight hairs. … each hair is associated
 with M particles that lie along its path. There are roughly n/(L×N) particles in each cell."
 
-Strand roots are spread over the ``(s, u)`` cross-section by a randomly shifted rank-1
+Strand roots (docs/paper-notes.md, note 12) are spread over the ``(s, u)`` cross-section by a randomly shifted rank-1
 (Fibonacci) lattice with each point jittered inside its own ``1/n`` stratum in s: even at
 every scale, not clumpy like independent uniform draws, and without a grid's visible rows.
 Particle ``j`` of every strand sits at ``t_j = j/(M-1)``: the root on the patch's root edge
@@ -14,8 +14,7 @@ strand, as the paper counts them.
 
 import numpy as np
 
-#: 1/φ: successive multiples modulo 1 are as evenly spread as any sequence can be.
-_INV_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+from .constants import INV_GOLDEN
 
 
 def particle_t(M):
@@ -46,7 +45,7 @@ def initial_strands(n, M, *, rng):
         raise ValueError(f"need n >= 1 and M >= 1, got n={n}, M={M}")
     i = np.arange(n)
     s = (i + rng.random(n)) / n
-    u = (i * _INV_GOLDEN + rng.random()) % 1.0
+    u = (i * INV_GOLDEN + rng.random()) % 1.0
     stu = np.empty((n, M, 3))
     stu[:, :, 0] = s[:, None]
     stu[:, :, 1] = particle_t(M)[None, :]

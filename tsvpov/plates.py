@@ -11,18 +11,23 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import Combed, build
+from .build import Combed, build, build_from_particles
+from .errors import TsvpovError
+from .extras import require
 from .files import atomic_path
 from .hairstyle import load
-from .head import Mesh, vertex_normals
+from .head import Mesh, head_mesh, vertex_normals
+from .pipeline import render_groom
 from .pov.scene import Overlay
-from .render import RenderOptions, render
+from .pov.template import resolve_template
+from .render import RenderOptions
 
-SCENES = Path(__file__).parent / "scenes"  # a link to the repository's scenes/
+SCENES = Path(__file__).resolve().parent / "scenes"  # a link to the repository's scenes/
 PATCH_COLORS = ((0.45, 0.06, 0.05), (0.05, 0.3, 0.07), (0.06, 0.12, 0.45), (0.45, 0.35, 0.03))
 SURFACE_COLOR = (0.5, 0.42, 0.3)
 TOOTH_COLOR = (1.0, 0.85, 0.0)
 LABEL_HEIGHT = 22
+TEMPLATE = "default"
 
 
 def scaled(style, scale):
@@ -51,36 +56,45 @@ def tooth_curves(shell, comb, samples=64):
     return shell.to_world(s, t, np.full(s.shape, 1.15))
 
 
-def _no_strands(groom):
-    return replace(groom, stu_initial=groom.stu_initial[:0], stu=groom.stu[:0], patch=groom.patch[:0],
-                   points=groom.points[:0], shadow=groom.shadow[:0], color=groom.color[:0],
-                   combed=groom.combed[:0])
+def _chosen(count, only):
+    """Indices of the panels to render: all of ``count``, or those in ``only``."""
+    return range(count) if only is None else sorted(set(only))
 
 
-def plate1(out, options, scale=1.0):
+def plate1(out, options, *, scale=1.0, only=None):
     style = scaled(load(SCENES / "plate1.toml"), scale)
     colored = replace(style, patches=tuple(replace(p, color=PATCH_COLORS[i % len(PATCH_COLORS)])
                                            for i, p in enumerate(style.patches)))
-    return [_panel(out, "patches", "each patch its own colour", colored, options),
-            _panel(out, "natural", "natural colour and shading", style, options)]
+    panels = [("patches", "each patch its own colour", colored), ("natural", "natural colour and shading", style)]
+    return [_panel(out, key, label, s, build(s), options) for key, label, s in (panels[i] for i in _chosen(2, only))]
 
 
-def plate2(out, options, scale=1.0):
+def plate2(out, options, *, scale=1.0, only=None):
     style = scaled(load(SCENES / "plate2.toml"), scale)
     patch = style.patches[0]
-    groom = build(style)
+    groom = build(style)  # (c) takes its initial particles: the hair is combed once
     surface = Overlay(surfaces=((surface_mesh(patch.shell), SURFACE_COLOR),))
     comb = Overlay(surfaces=surface.surfaces,
                    curves=((tooth_curves(patch.shell, patch.combs[0]), 0.006, TOOTH_COLOR),))
-    initial = [Combed(groom.stu_initial[groom.patch == i], groom.stu_initial[groom.patch == i],
-                      np.zeros(p.hairs, dtype=np.int32)) for i, p in enumerate(style.patches)]
-    return [_panel(out, "a-surface", "(a) reference surface", style, options, groom=_no_strands(groom), overlay=surface),
-            _panel(out, "b-comb", "(b) the 20-tooth comb", style, options, groom=_no_strands(groom), overlay=comb),
-            _panel(out, "c-initial", "(c) before combing", style, options, particles=initial),
-            _panel(out, "d-combed", "(d) combed", style, options, groom=groom)]
+
+    def initial():
+        particles = [Combed(groom.stu_initial[groom.patch == i], groom.stu_initial[groom.patch == i],
+                            np.zeros(p.hairs, dtype=np.int32)) for i, p in enumerate(style.patches)]
+        return build_from_particles(style, particles)
+
+    panels = [
+        ("a-surface", "(a) reference surface", groom.without_strands, surface),
+        ("b-comb", "(b) the 20-tooth comb", groom.without_strands, comb),
+        ("c-initial", "(c) before combing", initial, None),
+        ("d-combed", "(d) combed", lambda: groom, None),
+    ]
+    return [_panel(out, key, label, style, make(), options, overlay=overlay)
+            for key, label, make, overlay in (panels[i] for i in _chosen(4, only))]
 
 
-def plate3(out, options, scale=1.0, frames=6, jobs=1):
+def plate3(out, options, *, scale=1.0, only=None, frames=6, jobs=1):
+    """Frames of the morph, rendered by the animation machinery into ``out`` itself (with
+    its manifest, so that re-running renders only what changed)."""
     from .animation import load_animation
     from .sequence import FRAME_NAME, animate
 
@@ -88,38 +102,39 @@ def plate3(out, options, scale=1.0, frames=6, jobs=1):
     if scale != 1.0:
         anim = replace(anim, keys=tuple(replace(k, hairstyle=scaled(k.hairstyle, scale)) for k in anim.keys))
     numbers = sorted(set(np.linspace(anim.first, anim.last, frames).round().astype(int).tolist()))
-    folder = Path(out) / "plate3"
-    outcome = animate(anim, folder, frames=numbers, options=options, jobs=jobs)
+    numbers = [numbers[i] for i in _chosen(len(numbers), only)]
+    outcome = animate(anim, out, template=resolve_template(TEMPLATE), frames=numbers, options=options, jobs=jobs)
     if outcome.failed:
-        from .errors import TsvpovError
-
         raise TsvpovError("Plate 3: " + "; ".join(f"frame {n}: {m}" for n, m in sorted(outcome.failed.items())))
-    return [(f"frame {n}", folder / FRAME_NAME.format(n)) for n in numbers]
+    return [(f"frame {n}", Path(out) / FRAME_NAME.format(n)) for n in numbers]
 
 
-def plate4(out, options, scale=1.0):
+def plate4(out, options, *, scale=1.0, only=None):
+    rows = [(teeth, variant, shape) for teeth in (40, 20, 12) for variant, shape in (("a", "gentle stroke"),
+                                                                                      ("b", "S stroke"))]
     panels = []
-    for teeth in (40, 20, 12):
-        for variant, shape in (("a", "gentle stroke"), ("b", "S stroke")):
-            style = scaled(load(SCENES / f"plate4-{teeth}{variant}.toml"), scale)
-            panels.append(_panel(out, f"{teeth}{variant}", f"{teeth} teeth, {shape}", style, options))
+    for teeth, variant, shape in (rows[i] for i in _chosen(len(rows), only)):
+        style = scaled(load(SCENES / f"plate4-{teeth}{variant}.toml"), scale)
+        panels.append(_panel(out, f"{teeth}{variant}", f"{teeth} teeth, {shape}", style, build(style), options))
     return panels
 
 
 PLATES = {1: (plate1, 2), 2: (plate2, 4), 3: (plate3, 6), 4: (plate4, 2)}
 
 
-def _panel(out, key, label, style, options, **kwargs):
+def _panel(out, key, label, style, groom, options, *, overlay=None):
+    """Render one panel: a built groom of ``style`` : (label, path)."""
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{key}.png"
-    render(style, path, options, **kwargs)
+    render_groom(groom, style.render, path, options, template=resolve_template(TEMPLATE),
+                 head=head_mesh(style.render.head), overlay=overlay)
     return label, path
 
 
 def contact_sheet(panels, columns, output, *, title):
     """Paste panels on a grid, each labelled underneath, with a title on top."""
-    import OpenImageIO as oiio
+    oiio = require("OpenImageIO")
 
     images = [oiio.ImageBuf(str(p)) for _, p in panels]
     w, h = images[0].spec().width, images[0].spec().height
@@ -134,8 +149,6 @@ def contact_sheet(panels, columns, output, *, title):
         oiio.ImageBufAlgo.render_text(sheet, x + 6, y + h + LABEL_HEIGHT - 6, label, size, "", (0.9, 0.9, 0.9))
     with atomic_path(output) as tmp:
         if not sheet.write(str(tmp)):
-            from .errors import TsvpovError
-
             raise TsvpovError(f"{output}: cannot write the contact sheet ({sheet.geterror()}).")
 
 

@@ -1,9 +1,10 @@
 """§4.1: hair reconstruction — strands rebuilt through their particles.
 
 Each strand is the local Lagrange curve (cubic through the four nearest particles,
-READING-NOTES 8) through its particles in normalised ``(s, t, u)``, parameterised by t and
+docs/paper-notes.md, note 8) through its particles in normalised ``(s, t, u)``, parameterised by t and
 sampled ``samples_per_segment`` times per particle interval, then mapped to world space
-through the shell. Samples run from the strand's first particle to its last.
+through the shell (docs/paper-notes.md, note 14). Samples run from the strand's first
+particle to its last.
 """
 
 import numpy as np

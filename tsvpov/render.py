@@ -1,15 +1,18 @@
-"""§4.3 and §6, rendering: hairstyle → model → POV-Ray scene → image.
+"""§4.3 and §6, the render stage: shaded strands → POV-Ray scene → trace → image.
 
-Every render runs in a temporary folder of its own (parallel renders never share a file),
-and the image is renamed into place only when complete.
+:func:`render` takes a built groom, its colours, the scene's setup, a resolved template and
+a head mesh; it builds nothing and reads no hairstyle. Every render runs in a temporary
+folder of its own (parallel renders never share a file), and the image is renamed into
+place only when complete.
 
-Antialiasing, three ways:
+Antialiasing, one of :data:`AA_MODES`:
 
 ``adaptive``
     POV-Ray's adaptive supersampling, jitter off: deterministic.
 ``accumulate``
     The paper's accumulation buffer (§4.3): ``samples`` renders, each with the image plane
-    shifted by a different sub-pixel offset, averaged in linear floating point.
+    shifted by a different sub-pixel offset, averaged in linear floating point
+    (docs/paper-notes.md, note 17).
 ``off``
     One ray per pixel.
 """
@@ -22,126 +25,117 @@ from pathlib import Path
 
 import numpy as np
 
+from .constants import INV_GOLDEN
 from .errors import TsvpovError
-from .image import read_linear, write_image
+from .image import read_linear, require_images, write_image
 from .pov import povray as pov
-from .pov.scene import HEADER_LINES, View, write_scene
+from .pov.scene import HEADER_LINES, STRAND_FORMS, View, write_scene
+from .shading import SHADING_MODES
 
 AA_MODES = ("adaptive", "accumulate", "off")
-TEMPLATES = Path(__file__).parent / "templates"  # a link to the repository's templates/
-_INV_GOLDEN = (5 ** 0.5 - 1) / 2
+MAX_SIZE = 16384
+MAX_SAMPLES = 256
 
 
 @dataclass(frozen=True)
 class RenderOptions:
-    """How to render; the defaults are the CLI's."""
+    """How to render; the defaults are the CLI's. Checked when made.
+
+    Attributes
+    ----------
+    width, height : int
+        Image size in pixels, 1 to :data:`MAX_SIZE`.
+    threads : int
+        POV-Ray render threads; 0 for one per core.
+    preview : bool
+        No antialiasing, POV-Ray quality 4.
+    aa : one of :data:`AA_MODES`
+    samples : int
+        Renders averaged by ``accumulate``, 1 to :data:`MAX_SAMPLES`.
+    shading : one of :data:`~tsvpov.shading.SHADING_MODES`
+    strands : one of :data:`~tsvpov.pov.scene.STRAND_FORMS`
+    """
 
     width: int = 512
     height: int = 512
-    threads: int = 0  # 0: one per core
+    threads: int = 0
     preview: bool = False
     aa: str = "adaptive"
     samples: int = 8
     shading: str = "kajiya-kay"
     strands: str = "segments"
-    template: str = "default"
 
+    def __post_init__(self):
+        for name, choices in (("aa", AA_MODES), ("shading", SHADING_MODES), ("strands", STRAND_FORMS)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"RenderOptions.{name} must be one of {', '.join(choices)}, "
+                                 f"not {getattr(self, name)!r}")
+        for name, lo, hi in (("width", 1, MAX_SIZE), ("height", 1, MAX_SIZE), ("samples", 1, MAX_SAMPLES),
+                             ("threads", 0, 1024)):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
+                raise ValueError(f"RenderOptions.{name} must be an integer from {lo} to {hi}, not {value!r}")
 
-def bundled_templates():
-    """Bundled templates by name : dict of str to Path."""
-    return {p.stem: p for p in sorted(TEMPLATES.glob("*.pov"))}
-
-
-def template_path(template):
-    """A bundled template's name, or a path to a POV-Ray scene file."""
-    bundled = bundled_templates()
-    if template in bundled:
-        return bundled[template]
-    path = Path(template)
-    if not path.is_file():
-        names = ", ".join(bundled) or "none found"
-        raise TsvpovError(f"template {template!r} is neither a bundled template ({names}) nor a file.")
-    return path
+    @property
+    def passes(self):
+        """POV-Ray renders averaged into the image: ``samples`` for ``accumulate``, else 1."""
+        return self.samples if self.aa == "accumulate" and not self.preview else 1
 
 
 def subpixel_offsets(n):
     """``n`` sub-pixel shifts in ``[-½, ½)²``, evenly spread (a rank-1 lattice); (0, 0) for n = 1."""
     i = np.arange(n)
-    return np.stack([(i + 0.5) / n - 0.5, (i * _INV_GOLDEN + 0.5) % 1.0 - 0.5], axis=1)
+    return np.stack([(i + 0.5) / n - 0.5, (i * INV_GOLDEN + 0.5) % 1.0 - 0.5], axis=1)
 
 
-def head_mesh(settings):
-    from .head import default_head, load_head
-
-    if settings.head is None:
-        return None
-    return default_head() if settings.head == "default" else load_head(settings.head)
+def write_render_folder(directory, groom, colors, setup, options, *, template, head, folder=None, overlay=None):
+    """The scene files of a render in ``directory``: ``scene.pov`` and its includes."""
+    return write_scene(directory, groom, colors, setup, template=template, view=View(options.width, options.height),
+                       strands=options.strands, head=head, folder=folder, overlay=overlay)
 
 
-def write_scene_files(style, groom, directory, options, *, folder=None, head="style", overlay=None):
-    """The render folder's files: ``scene.pov`` (the template) and the generated includes.
+def render(groom, colors, setup, output, options=RenderOptions(), *, template, head, frame=None, overlay=None,
+           progress=None):
+    """Write the scene of ``groom``, trace it with POV-Ray and write the image ``output``.
 
-    ``head`` is a Mesh, None, or "style" for the one the hairstyle names.
-    """
-    return write_scene(directory, groom, style.render, template=template_path(options.template),
-                       view=View(options.width, options.height), shading=options.shading,
-                       strands=options.strands, head=head_mesh(style.render) if head == "style" else head,
-                       folder=folder, overlay=overlay)
-
-
-def write_scene_folder(style, folder, options=RenderOptions(), *, progress=None):
-    """``tsvpov scene``: the scene files in ``folder`` (created if missing, files replaced).
-
-    They are written to a staging folder beside it and moved in once all are written.
-    """
-    from .build import build
-
-    folder = Path(folder).resolve()
-    if not folder.parent.is_dir():
-        raise TsvpovError(f"{folder}: the folder {folder.parent} does not exist; create it first.")
-    groom = build(style, progress=progress)
-    with tempfile.TemporaryDirectory(dir=folder.parent, prefix=f".{folder.name}.") as staging:
-        write_scene_files(style, groom, staging, options, folder=folder)
-        folder.mkdir(exist_ok=True)
-        for f in sorted(Path(staging).iterdir()):
-            os.replace(f, folder / f.name)
-
-
-def render(style, output, options=RenderOptions(), *, progress=None, particles=None, head="style", frame=None,
-           overlay=None, groom=None):
-    """Build, emit and render ``style`` into the image ``output``.
-
-    ``particles`` (per-patch :class:`~tsvpov.build.Combed`) and ``head`` (a Mesh, None, or
-    "style") let an animation frame give its interpolated particles and posed head;
-    ``frame`` is declared to the template as ``TSV_Frame``. ``overlay`` adds geometry (for
-    figures); ``groom`` renders given strands instead of building them.
+    Parameters
+    ----------
+    groom : Groom
+    colors : StrandColors
+        The shading stage's colours for ``groom``.
+    setup : Setup
+        Camera, lights and colours.
+    output : Path
+        The image; its extension names the format.
+    options : RenderOptions
+    template : Template
+    head : Mesh or None
+    frame : int or None
+        Declared to the template as ``TSV_Frame`` (animations).
+    overlay : Overlay or None
+        Extra geometry, for figures.
+    progress : callable(str) or None
 
     Returns
     -------
     dict
-        Seconds spent: ``build``, ``emit``, ``povray`` (all passes), ``total``.
+        Seconds spent: ``emit``, ``povray`` (all passes).
     """
-    from .build import build
-
     say = progress or (lambda message: None)
     output = Path(output)
     if not output.parent.is_dir():
         raise TsvpovError(f"{output}: the folder {output.parent} does not exist; create it first.")
+    require_images()
     povray = pov.find_povray()
-    template = template_path(options.template)
     threads = options.threads or os.cpu_count() or 1
     times = {}
-    start = time.perf_counter()
-    if groom is None:
-        groom = build(style, progress=progress, particles=particles)
-    times["build"] = time.perf_counter() - start
     with tempfile.TemporaryDirectory(prefix="tsvpov-render-") as work:
         say(f"writing the POV-Ray scene ({groom.n_strands} strands, {options.strands})")
         t0 = time.perf_counter()
-        write_scene_files(style, groom, work, options, head=head, overlay=overlay)
+        write_render_folder(work, groom, colors, setup, options, template=template, head=head, overlay=overlay)
         times["emit"] = time.perf_counter() - t0
         accumulate = options.aa == "accumulate" and not options.preview
-        shifts = subpixel_offsets(options.samples) if accumulate else np.zeros((1, 2))
+        shifts = subpixel_offsets(options.passes)
         total = None
         t0 = time.perf_counter()
         for k, (dx, dy) in enumerate(shifts):
@@ -155,11 +149,10 @@ def render(style, output, options=RenderOptions(), *, progress=None, particles=N
                 declares["TSV_Frame"] = int(frame)
             pov.render(povray, work, scene="scene.pov", output=name, width=options.width, height=options.height,
                        threads=threads, antialias=options.aa == "adaptive" and not options.preview,
-                       quality=4 if options.preview else 9, source=str(template), line_offset=HEADER_LINES,
+                       quality=4 if options.preview else 9, source=template.path, line_offset=HEADER_LINES,
                        declares=declares)
             pixels = read_linear(Path(work) / name).astype(np.float64)
             total = pixels if total is None else total + pixels
         times["povray"] = time.perf_counter() - t0
         write_image(output, total / len(shifts))
-    times["total"] = time.perf_counter() - start
     return times

@@ -17,7 +17,6 @@ import json
 import multiprocessing
 import os
 import re
-import tempfile
 import warnings
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -26,8 +25,12 @@ import numpy as np
 
 from . import __version__
 from .errors import TsvpovError
+from .extras import require
 from .files import atomic_output
-from .render import RenderOptions, head_mesh, render, template_path
+from .head import head_mesh
+from .image import require_images
+from .pipeline import render_frame as render_one
+from .render import RenderOptions
 
 MANIFEST = "manifest.json"
 FRAME_NAME = "frame_{:04d}.png"
@@ -70,35 +73,20 @@ class FrameJob:
     frame: object  # animation.Frame
     options: RenderOptions
     head: object  # Mesh or None, posed
-    template_text: str
+    template: object  # Template: its text, and the user's file for messages
 
 
 def render_frame(job):
     """Render one frame on whichever process runs this; returns the PNG's bytes."""
-    with tempfile.TemporaryDirectory(prefix="tsvpov-frame-") as tmp:
-        template = Path(tmp) / "template.pov"
-        template.write_text(job.template_text)
-        out = Path(tmp) / "frame.png"
-        render(job.frame.style, out, replace(job.options, template=str(template)),
-               particles=list(job.frame.particles), head=job.head, frame=job.frame.number)
-        return out.read_bytes()
+    return render_one(job.frame, job.options, template=job.template, head=job.head)
 
 
 def frame_hash(animation, number, options, template_text, head_digest, povray_version):
     """A hash of everything that determines one frame's image."""
     fields = dict(tsvpov=__version__, povray=list(povray_version), animation=animation.digest(), frame=number,
-                  options={k: v for k, v in asdict(options).items() if k not in ("template", "threads")},
+                  options={k: v for k, v in asdict(options).items() if k != "threads"},
                   template=hashlib.sha256(template_text.encode()).hexdigest(), head=head_digest)
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
-
-
-def posed_head(mesh, frame):
-    if mesh is None:
-        return None
-    from .head import Mesh
-
-    v = (mesh.vertices - frame.center) @ frame.rotation.T + frame.center + frame.translate
-    return Mesh(v, mesh.normals @ frame.rotation.T, mesh.faces)
 
 
 @dataclass
@@ -108,12 +96,13 @@ class Outcome:
     failed: dict  # frame → message
 
 
-def animate(animation, directory, *, frames=None, options=RenderOptions(), jobs=1, scheduler=None,
+def animate(animation, directory, *, template, frames=None, options=RenderOptions(), jobs=1, scheduler=None,
             overwrite=False, progress=None):
     """Render frames of ``animation`` into ``directory``.
 
     Parameters
     ----------
+    template : Template
     frames : list of int or None
         Which frames (default: all).
     jobs : int
@@ -132,18 +121,18 @@ def animate(animation, directory, *, frames=None, options=RenderOptions(), jobs=
     from .animation import Interpolator
     from .pov.povray import find_povray
 
+    require_images()
+    povray = find_povray()
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     for stale in directory.glob(".frame_*"):  # left by a run that was killed mid-write
         stale.unlink()
     frames = frames or list(range(animation.first, animation.last + 1))
-    povray = find_povray()
-    template_text = template_path(options.template).read_text(errors="replace")
     base = animation.keys[0].hairstyle
-    mesh = head_mesh(base.render)
+    mesh = head_mesh(base.render.head)
     head_digest = hashlib.sha256(np.ascontiguousarray(mesh.vertices).tobytes()).hexdigest() if mesh else "none"
     manifest = _read_manifest(directory)
-    hashes = {f: frame_hash(animation, f, options, template_text, head_digest, povray.version) for f in frames}
+    hashes = {f: frame_hash(animation, f, options, template.text, head_digest, povray.version) for f in frames}
     todo = [f for f in frames if overwrite or not (directory / FRAME_NAME.format(f)).is_file()
             or manifest.get(str(f)) != hashes[f]]
     outcome = Outcome([], [f for f in frames if f not in todo], {})
@@ -158,7 +147,7 @@ def animate(animation, directory, *, frames=None, options=RenderOptions(), jobs=
 
     def job(number):
         frame = interpolator.frame(number)
-        return FrameJob(frame, run_options, posed_head(mesh, frame), template_text)
+        return FrameJob(frame, run_options, mesh.posed(frame.pose) if mesh else None, template)
 
     with warnings.catch_warnings(), _executor(jobs, scheduler) as pool:
         # Dask warns of task arguments over a few MB. A frame's particles are that large, and
@@ -186,7 +175,7 @@ def animate(animation, directory, *, frames=None, options=RenderOptions(), jobs=
                         with atomic_output(directory / FRAME_NAME.format(number)) as f:
                             f.write(data)
                         manifest[str(number)] = hashes[number]
-                        _write_manifest(directory, manifest)
+                        _write_manifest(directory, manifest, animation.fps)
                         outcome.rendered.append(number)
                     done += 1
                     if progress:
@@ -210,10 +199,8 @@ class _executor:
             self.pool = cf.ProcessPoolExecutor(max_workers=self.jobs,
                                                mp_context=multiprocessing.get_context("spawn"))
             return self.pool
-        try:
-            from distributed import Client, LocalCluster
-        except ImportError:
-            raise TsvpovError("--scheduler needs Dask distributed: pip install 'tsvpov[dask]'.") from None
+        distributed = require("distributed")
+        Client, LocalCluster = distributed.Client, distributed.LocalCluster
         if self.scheduler == "local":
             import logging
 
@@ -240,21 +227,36 @@ class _executor:
 
 
 def _read_manifest(directory):
-    path = directory / MANIFEST
+    data = _manifest(directory)
+    try:
+        return {str(k): str(v) for k, v in data.get("frames", {}).items()}
+    except AttributeError:
+        return {}  # unreadable: every frame is re-rendered, which is safe
+
+
+def _manifest(directory):
+    path = Path(directory) / MANIFEST
     if not path.is_file():
         return {}
     try:
         data = json.loads(path.read_text())
-        return {str(k): str(v) for k, v in data.get("frames", {}).items()}
-    except (ValueError, AttributeError):
-        return {}  # unreadable: every frame is re-rendered, which is safe
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
 
 
-def _write_manifest(directory, manifest):
+def _write_manifest(directory, manifest, fps):
     with atomic_output(directory / MANIFEST, "w") as f:
-        json.dump({"tsvpov": __version__, "frames": dict(sorted(manifest.items(), key=lambda kv: int(kv[0])))},
-                  f, indent=1)
+        json.dump({"tsvpov": __version__, "fps": fps,
+                   "frames": dict(sorted(manifest.items(), key=lambda kv: int(kv[0])))}, f, indent=1)
         f.write("\n")
+
+
+def frames_fps(directory):
+    """The frame rate of the animation whose frames are in ``directory``, from its
+    manifest : float, or None where there is no manifest saying it."""
+    fps = _manifest(directory).get("fps")
+    return float(fps) if isinstance(fps, (int, float)) and not isinstance(fps, bool) and fps > 0 else None
 
 
 def existing_frames(directory):

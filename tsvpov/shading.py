@@ -1,6 +1,6 @@
 """§4.3: Kajiya-Kay local illumination of hair strands, multiplied by the TSV shadow.
 
-Each sample of a strand is shaded from its tangent ``T``, the direction ``L`` to each light
+Each sample of a strand (docs/paper-notes.md, note 18) is shaded from its tangent ``T``, the direction ``L`` to each light
 and ``E`` to the eye (Kajiya & Kay 1989, the paper's reference [4]):
 
 * diffuse  ``kd · sin(T, L)`` — a thin cylinder lit from ``L``, integrated over its girth;
@@ -15,6 +15,12 @@ The colour of a sample is ``shadow · (base · (ambient + Σ diffuse·light) + �
 from dataclasses import dataclass
 
 import numpy as np
+
+from .constants import TINY_LENGTH
+
+#: ``kajiya-kay``: §4.3, computed here and baked into the colours. ``povray``: the base
+#: colour darkened by the TSV shadow, lit by POV-Ray's own lights and finish.
+SHADING_MODES = ("kajiya-kay", "povray")
 
 
 @dataclass(frozen=True)
@@ -33,6 +39,42 @@ class ShadingConstants:
     diffuse: float = 0.8
     specular: float = 0.35
     exponent: float = 40.0
+
+
+@dataclass(frozen=True)
+class StrandColors:
+    """The colour of every strand sample, as the scene writer needs it.
+
+    Attributes
+    ----------
+    rgb : (n, K, 3) float64
+        Linear RGB in ``[0, 1]``.
+    baked : bool
+        True when the lighting is in ``rgb`` (POV-Ray must add nothing: an emission-only
+        finish); False when POV-Ray's lights and finish are to light it.
+    """
+
+    rgb: np.ndarray
+    baked: bool
+
+
+def shade(points, base, shadow, mode, *, eye, lights, constants):
+    """The shading stage: colours per strand sample in one of :data:`SHADING_MODES`.
+
+    Parameters are those of :func:`kajiya_kay`; ``eye``, ``lights`` and ``constants`` are
+    not used by ``povray``.
+
+    Returns
+    -------
+    StrandColors
+    """
+    if mode == "kajiya-kay":
+        rgb = kajiya_kay(points, base, shadow, eye=eye, lights=lights, constants=constants)
+    elif mode == "povray":
+        rgb = np.asarray(base, dtype=np.float64)[:, None, :] * np.asarray(shadow, dtype=np.float64)[..., None]
+    else:
+        raise ValueError(f"shading mode must be one of {SHADING_MODES}, not {mode!r}")
+    return StrandColors(np.clip(rgb, 0.0, 1.0), baked=mode == "kajiya-kay")
 
 
 def tangents(points):
@@ -83,4 +125,4 @@ def kajiya_kay(points, base, shadow, *, eye, lights, constants):
 
 
 def _unit(v):
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), TINY_LENGTH)

@@ -2,7 +2,7 @@
 
 ``Φ`` is 0 in the outermost layer and grows inward, ``Φ_k = Φ_{k+1} + Th · ρ_{k+1}``. The
 paper prints the base case as ``k = L``; L is the s resolution and the outermost layer in
-depth is ``k = N`` (READING-NOTES 7). Each particle takes its cell's ``Φ`` plus a uniform
+depth is ``k = N`` (docs/paper-notes.md, note 7). Each particle takes its cell's ``Φ`` plus a uniform
 noise in ``[-noise, noise]`` (clipped at 0), and the shading multiplier is the attenuation
 ``exp(-Φ)`` in ``(0, 1]``: 1 is fully lit, and a layer of average density (ρ = 1, see
 :meth:`Grid.density`) above a particle dims it by ``exp(-Th)``.

@@ -1,7 +1,7 @@
 """§2.1–2.2: the thin shell volume over a reference surface, and its grid of cells.
 
 A point ``(s, t, u)`` of the normalised TSV maps to world space as
-``p = S(s, t) + T · u · n(s, t)`` with ``n`` the *unit* normal (READING-NOTES 9), so the
+``p = S(s, t) + T · u · n(s, t)`` with ``n`` the *unit* normal (docs/paper-notes.md, note 9), so the
 shell is ``T`` thick everywhere whatever the surface's parameterisation. ``u = 0`` is the
 innermost hair, on the reference surface; ``u = 1`` the outermost.
 """
@@ -119,7 +119,8 @@ class Grid:
     def density(self, stu):
         """The density ρ of §2.1: particles per cell relative to the mean.
 
-        §4.2 only asks for ρ proportional to the particle count. Dividing by the mean
+        §4.2 only asks for ρ proportional to the particle count (docs/paper-notes.md,
+        note 11). Dividing by the mean
         count per cell, ``n_particles / (L·M·N)``, makes ``ρ = 1`` an average cell, so the
         shadow constant ``Th`` means the same at any hair count or resolution.
 
@@ -137,7 +138,7 @@ class Grid:
 def outward_fraction(shell, centre, samples=9):
     """Share of the shell's normals that point away from ``centre`` : float in [0, 1].
 
-    READING-NOTES 9: the normal's orientation must be checkable. For hair around a head,
+    docs/paper-notes.md, note 9: the normal's orientation must be checkable. For hair around a head,
     ``centre`` is the head's (or the hairstyle's) centre and the answer should be 1;
     0 means the patch wants ``flip_normal``.
     """

@@ -9,9 +9,12 @@ from pathlib import Path
 import numpy as np
 
 from .errors import TsvpovError
+from .extras import require
 from .files import atomic_path
 
 VIDEO_FORMATS = (".mp4", ".gif")
+#: Frame rate of videos whose frames say none (no animation manifest beside them).
+DEFAULT_FPS = 24.0
 
 
 def encode(frames, output, *, fps):
@@ -37,15 +40,17 @@ def encode(frames, output, *, fps):
     elif ext == ".gif":
         _gif(frames, output, fps)
     else:
-        raise TsvpovError(f"{output}: unknown video format {output.suffix!r}; use .mp4 or .gif.")
+        raise TsvpovError(f"{output}: unknown video format {output.suffix!r}; use {' or '.join(VIDEO_FORMATS)}.")
 
 
 def _ffmpeg():
-    try:
-        import imageio_ffmpeg
-    except ImportError:
-        raise TsvpovError("MP4 needs imageio-ffmpeg: pip install imageio-ffmpeg (make setup does it).") from None
-    return imageio_ffmpeg.get_ffmpeg_exe()
+    return require("imageio_ffmpeg").get_ffmpeg_exe()
+
+
+def gif_delay(fps):
+    """A GIF frame's delay for ``fps``: in hundredths of a second, the nearest whole
+    number (GIF can store no finer), at least 1."""
+    return max(1, round(100.0 / fps))
 
 
 def _mp4(frames, output, fps):
@@ -62,7 +67,7 @@ def _mp4(frames, output, fps):
 
 
 def _gif(frames, output, fps):
-    import OpenImageIO as oiio
+    oiio = require("OpenImageIO")
 
     images = []
     for f in frames:
@@ -77,7 +82,8 @@ def _gif(frames, output, fps):
             raise TsvpovError(f"{f}: is {img.shape[1]}x{img.shape[0]}, the first frame {w}x{h}; "
                               "frames of one video must share a size.")
     spec = oiio.ImageSpec(w, h, 3, "uint8")
-    spec.attribute("FramesPerSecond", oiio.TypeRational, (int(round(fps * 100)), 100))
+    # OpenImageIO writes the delay as 100 · den / num, truncated: 100/d makes it exactly d.
+    spec.attribute("FramesPerSecond", oiio.TypeRational, (100, gif_delay(fps)))
     spec.attribute("oiio:LoopCount", 0)
     with atomic_path(output) as tmp:
         out = oiio.ImageOutput.create(str(tmp))

@@ -21,6 +21,9 @@ from pathlib import Path
 from ..errors import TsvpovError
 
 MIN_VERSION = (3, 7)
+#: Adaptive supersampling, jitter off: the same image every time. Used by ``render`` and
+#: in the command ``tsvpov scene`` prints for rendering by hand.
+ADAPTIVE_AA = ("+A0.3", "+AM2", "+R3", "-J")
 
 #: Written as the render folder's ``$HOME/.povray/3.7/povray.conf``.
 POVRAY_CONF = """\
@@ -69,15 +72,21 @@ def _version(binary):
         out = subprocess.run([binary, "--version"], capture_output=True, text=True, timeout=60)
     except (OSError, subprocess.TimeoutExpired) as e:
         raise PovRayError(f"{binary} could not be run to ask its version ({e}).") from None
-    m = re.search(r"POV-Ray\s+(\d+)\.(\d+)(?:\.(\d+))?", out.stdout + out.stderr)
+    m = re.search(r"POV-Ray\s+(\d+(?:\.\d+)+)", out.stdout + out.stderr)
     if not m:
         raise PovRayError(f"{binary} does not say it is POV-Ray (`--version` printed no version); "
                           "point TSVPOV_POVRAY at a POV-Ray 3.7 binary.")
-    version = tuple(int(g) for g in m.groups() if g is not None)
+    version = tuple(int(g) for g in m.group(1).split("."))
     if version[:2] < MIN_VERSION:
         raise PovRayError(f"{binary} is POV-Ray {'.'.join(map(str, version))}; tsvpov needs 3.7 or "
                           "newer. Install POV-Ray 3.7 (Debian: apt-get install povray).")
     return version
+
+
+def hand_command(scene, *, width, height):
+    """The command that renders a scene folder by hand as ``render`` would (``-D``: no
+    preview window, which Debian's POV-Ray otherwise draws in ANSI on a terminal) : list."""
+    return ["povray", f"+W{width}", f"+H{height}", "-D", *ADAPTIVE_AA, str(scene)]
 
 
 def sandbox(directory, binary):
@@ -129,7 +138,7 @@ def render(povray, directory, *, scene, output, width, height, threads, antialia
     Parameters
     ----------
     antialias : bool
-        POV-Ray's adaptive supersampling (``+A0.3 +AM2 +R3``) with jitter off, so that the
+        POV-Ray's adaptive supersampling (:data:`ADAPTIVE_AA`) with jitter off, so that the
         image is the same every time.
     declares : dict of str to float
         ``Declare=`` values for the scene.
@@ -154,7 +163,7 @@ def render(povray, directory, *, scene, output, width, height, threads, antialia
     (conf / "povray.conf").write_text(POVRAY_CONF.format(directory=directory.resolve()))
     args = [f"+I{scene}", f"+O{output}", "+FN16", "File_Gamma=1.0", f"+W{width}", f"+H{height}", "-D", "-P",
             f"+WT{max(1, threads)}", f"+Q{quality}"]
-    args += ["+A0.3", "+AM2", "+R3", "-J"] if antialias else ["-A"]
+    args += list(ADAPTIVE_AA) if antialias else ["-A"]
     args += [f"Declare={k}={v!r}" for k, v in (declares or {}).items()]
     cmd = [*sandbox(directory, povray.binary), povray.binary, *args]
     try:

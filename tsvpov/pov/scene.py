@@ -20,8 +20,9 @@ three generated includes by absolute path, ``TSV_SetupFile``, ``TSV_HeadFile`` a
     strand instead, through the strand's particles, its colour a gradient along the strand,
     for close-ups: smooth at any magnification, and far slower to trace.
 
-Only numbers that tsvpov computed reach these files; nothing of a hairstyle file is copied
-into the scene language.
+The writer only writes numbers it is given: the colours come from the shading stage
+(:func:`tsvpov.shading.shade`), the camera and lights from the :class:`Setup`. Nothing of a
+hairstyle file is copied into the scene language.
 """
 
 import re
@@ -30,11 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import CAMERA_VERTICAL, MIN_STRAND_AXIS
 from ..errors import TsvpovError
-from ..shading import kajiya_kay
 
 SETUP, HEAD, HAIR, SCENE = "tsv_setup.inc", "tsv_head.inc", "tsv_hair.inc", "scene.pov"
-SHADING_MODES = ("kajiya-kay", "povray")
+#: ``segments``: one 2-point sweep per segment. ``smooth``: one b_spline sweep per strand.
 STRAND_FORMS = ("segments", "smooth")
 _SAFE_PATH = re.compile(r'[^"\\\x00-\x1f\x7f]+')
 #: Segments formatted per write: bounded memory, few calls.
@@ -58,6 +59,23 @@ class View:
     height: int
 
 
+@dataclass(frozen=True)
+class Setup:
+    """What ``tsv_setup.inc`` declares besides the camera's framing.
+
+    Attributes
+    ----------
+    camera : object with ``location``, ``look_at`` (3,) and ``angle`` (degrees, horizontal)
+    lights : sequence of objects with ``position`` and ``color`` (3,)
+    background, head_color : (3,) linear RGB
+    """
+
+    camera: object
+    lights: tuple
+    background: tuple
+    head_color: tuple
+
+
 def camera_vectors(camera, view):
     """POV-Ray ``location``, ``direction``, ``right`` and ``up`` for a right-handed world.
 
@@ -67,7 +85,7 @@ def camera_vectors(camera, view):
     location = np.asarray(camera.location, dtype=np.float64)
     forward = np.asarray(camera.look_at, dtype=np.float64) - location
     forward /= np.linalg.norm(forward)
-    world_up = np.array([0.0, 1.0, 0.0]) if abs(forward[1]) < 0.999 else np.array([0.0, 0.0, -1.0])
+    world_up = np.array([0.0, 1.0, 0.0]) if abs(forward[1]) < CAMERA_VERTICAL else np.array([0.0, 0.0, -1.0])
     right = np.cross(forward, world_up)
     right /= np.linalg.norm(right)
     up = np.cross(right, forward)
@@ -76,19 +94,21 @@ def camera_vectors(camera, view):
     return location, direction, right * aspect, up
 
 
-def write_scene(directory, groom, settings, *, template, view, shading="kajiya-kay", strands="segments",
-                head=None, folder=None, overlay=None):
+def write_scene(directory, groom, colors, setup, *, template, view, strands="segments", head=None,
+                folder=None, overlay=None):
     """Write ``scene.pov`` and its includes into ``directory`` (which must exist).
 
     Parameters
     ----------
     groom : Groom
-    settings : RenderSettings
-    template : Path
-        The POV-Ray scene file, written as ``scene.pov`` behind a header naming the includes.
+        Its ``points``, ``radius`` and base ``color`` are written.
+    colors : StrandColors
+        From the shading stage: ``rgb`` (n, K, 3) and whether the light is baked in.
+    setup : Setup
+    template : Template
+        Written as ``scene.pov`` behind a header naming the includes.
     view : View
-    shading : "kajiya-kay" or "povray"
-    strands : "segments" or "smooth"
+    strands : one of :data:`STRAND_FORMS`
     head : Mesh or None
     folder : Path or None
         Where the files will live when rendered, if not ``directory`` (they are written to a
@@ -97,19 +117,18 @@ def write_scene(directory, groom, settings, *, template, view, shading="kajiya-k
         Extra geometry, appended to the hair include.
     """
     directory = Path(directory)
-    if shading not in SHADING_MODES:
-        raise ValueError(f"shading must be one of {SHADING_MODES}")
     if strands not in STRAND_FORMS:
-        raise ValueError(f"strands must be one of {STRAND_FORMS}")
+        raise ValueError(f"strands must be one of {STRAND_FORMS}, not {strands!r}")
+    if colors.rgb.shape != groom.points.shape:
+        raise ValueError(f"colors.rgb has shape {colors.rgb.shape}; the strands' points have {groom.points.shape}")
     write_scene_file(directory, template, folder or directory)
-    write_setup(directory / SETUP, groom, settings, view, shading=shading, has_head=head is not None)
+    write_setup(directory / SETUP, groom, setup, view, baked=colors.baked, has_head=head is not None)
     if head is not None:
         write_head(directory / HEAD, head)
     else:
         (directory / HEAD).write_text("// no head in this scene\n")
-    colors = strand_colors(groom, settings, shading)
     every = (groom.points.shape[1] - 1) // max(1, groom.stu.shape[1] - 1)  # samples per particle interval
-    write_hair(directory / HAIR, groom.points, groom.radius, colors, shading=shading, strands=strands,
+    write_hair(directory / HAIR, groom.points, groom.radius, colors.rgb, baked=colors.baked, strands=strands,
                every=max(1, every))
     if overlay is not None:
         write_overlay(directory / HAIR, overlay)
@@ -139,6 +158,7 @@ def scene_header(directory):
                           "control characters (it is written into the POV-Ray scene); choose another.")
     return [
         "// Generated by tsvpov: the includes of this render, then the template.",
+        "#version 3.7;",
         f'#declare TSV_SetupFile = "{folder}/{SETUP}";',
         f'#declare TSV_HeadFile = "{folder}/{HEAD}";',
         f'#declare TSV_HairFile = "{folder}/{HAIR}";',
@@ -150,46 +170,45 @@ HEADER_LINES = len(scene_header("/"))
 
 
 def write_scene_file(directory, template, folder):
-    text = Path(template).read_text(errors="replace")
-    Path(directory, SCENE).write_text("\n".join(scene_header(folder)) + "\n" + text)
+    Path(directory, SCENE).write_text("\n".join(scene_header(folder)) + "\n" + template.text)
 
 
-def strand_colors(groom, settings, shading):
-    """Colour per strand sample : (n, K, 3), in [0, 1].
+def write_setup(path, groom, setup, view, *, baked, has_head):
+    """``tsv_setup.inc``: the camera, lights and colours (see the module docstring).
 
-    ``kajiya-kay``: §4.3 shading baked in. ``povray``: the base colour darkened by the
-    TSV shadow; POV-Ray's lights and finish do the rest.
+    The camera vectors are written to full precision, so that POV-Ray finds them
+    perpendicular. The accumulation buffer's sub-pixel shift of the image plane is made
+    by turning the camera through the angle that moves the image centre by the shift: it
+    keeps the vectors perpendicular (a shifted ``direction`` would not be), and differs
+    from a true shift by a few hundredths of a pixel at the image's edge.
     """
-    if shading == "kajiya-kay":
-        rgb = kajiya_kay(groom.points, groom.color, groom.shadow, eye=settings.camera.location,
-                         lights=settings.lights, constants=settings.shading)
-    else:
-        rgb = groom.color[:, None, :] * groom.shadow[..., None]
-    return np.clip(rgb, 0.0, 1.0)
-
-
-def write_setup(path, groom, settings, view, *, shading, has_head):
-    loc, direction, right, up = camera_vectors(settings.camera, view)
-    lights = settings.lights
+    loc, direction, right, up = camera_vectors(setup.camera, view)
+    lights = setup.lights
     hair_color = groom.color.mean(axis=0) if groom.n_strands else np.zeros(3)
+    d, r, u = (float(np.linalg.norm(v)) for v in (direction, right, up))
     lines = [
         "// Generated by tsvpov: the camera, lights and colours of this render.",
         "// Edit the template (scene.pov), not this file.",
         "#ifndef (TSV_ShiftX) #declare TSV_ShiftX = 0; #end",
         "#ifndef (TSV_ShiftY) #declare TSV_ShiftY = 0; #end",
+        f"#local TSV_D = {_exact(direction / d)}; #local TSV_R = {_exact(right / r)}; #local TSV_U = {_exact(up / u)};",
+        f"#local TSV_A = atan2(TSV_ShiftX * {r / view.width!r}, {d!r});",
+        f"#local TSV_B = atan2(TSV_ShiftY * {u / view.height!r}, {d!r});",
+        "#local TSV_D1 = cos(TSV_A) * TSV_D + sin(TSV_A) * TSV_R;",
         "#declare TSV_Camera = camera { perspective",
-        f"  location {_vec(loc)} right {_vec(right)} up {_vec(up)}",
-        f"  direction {_vec(direction)} + TSV_ShiftX * {_vec(right / view.width)}"
-        f" - TSV_ShiftY * {_vec(up / view.height)}",
+        f"  location {_exact(loc)}",
+        f"  right {r!r} * (cos(TSV_A) * TSV_R - sin(TSV_A) * TSV_D)",
+        f"  up {u!r} * (cos(TSV_B) * TSV_U + sin(TSV_B) * TSV_D1)",
+        f"  direction {d!r} * (cos(TSV_B) * TSV_D1 - sin(TSV_B) * TSV_U)",
         "}",
-        f"#declare TSV_CameraLocation = {_vec(loc)};",
-        f"#declare TSV_Background = rgb {_vec(settings.background)};",
+        f"#declare TSV_CameraLocation = {_exact(loc)};",
+        f"#declare TSV_Background = rgb {_vec(setup.background)};",
         f"#declare TSV_LightCount = {len(lights)};",
         f"#declare TSV_LightPosition = array[{len(lights)}] {{ {', '.join(_vec(l.position) for l in lights)} }};",
         f"#declare TSV_LightColor = array[{len(lights)}] {{ {', '.join('rgb ' + _vec(l.color) for l in lights)} }};",
-        f"#declare TSV_KajiyaKay = {'true' if shading == 'kajiya-kay' else 'false'};",
+        f"#declare TSV_KajiyaKay = {'true' if baked else 'false'};",
         f"#declare TSV_HasHead = {'true' if has_head else 'false'};",
-        f"#declare TSV_HeadColor = rgb {_vec(settings.head_color)};",
+        f"#declare TSV_HeadColor = rgb {_vec(setup.head_color)};",
         f"#declare TSV_HairColor = rgb {_vec(hair_color)};",
     ]
     Path(path).write_text("\n".join(lines) + "\n")
@@ -212,7 +231,7 @@ def _mesh2(f, mesh):
     f.write("}\n}\n")
 
 
-def write_hair(path, points, radius, colors, *, shading, strands, every=1):
+def write_hair(path, points, radius, colors, *, baked, strands, every=1):
     """The strands, streamed chunk by chunk.
 
     Parameters
@@ -220,14 +239,17 @@ def write_hair(path, points, radius, colors, *, shading, strands, every=1):
     points : (n, K, 3) float64
     radius : (K,) float64
     colors : (n, K, 3) float64
+    baked : bool
+        The lighting is in ``colors``: an emission-only finish, so POV-Ray adds nothing.
     every : int
         For ``smooth``: take every ``every``-th sample as a b_spline control point (the
         samples that fall on particles, given ``samples_per_segment``).
     """
     n, K, _ = points.shape
     with open(path, "w") as f:
-        f.write(f"// Generated by tsvpov: {n} strands of {K} samples ({strands}, {shading} shading).\n")
-        if shading == "kajiya-kay":
+        f.write(f"// Generated by tsvpov: {n} strands of {K} samples ({strands}, "
+                f"{'baked' if baked else 'POV-Ray'} shading).\n")
+        if baked:
             # §4.3: shading is baked into the pigments; POV-Ray must add nothing on top.
             f.write("#declare TSV_HairFinish = finish { ambient 0 diffuse 0 specular 0 emission 1 }\n")
         else:
@@ -273,7 +295,7 @@ def _smooth(f, points, radius, colors):
     idx = np.concatenate([[0], np.arange(K), [K - 1]])
     root, tip = points[:, 0], points[:, -1]
     axis = tip - root
-    length = np.maximum(np.linalg.norm(axis, axis=1), 1e-9)
+    length = np.maximum(np.linalg.norm(axis, axis=1), MIN_STRAND_AXIS)
     unit = axis / length[:, None]
     along = np.einsum("nkd,nd->nk", points - root[:, None], unit) / length[:, None]
     along = np.maximum.accumulate(np.clip(along, 0.0, 1.0), axis=1)  # color_map keys must not decrease
@@ -301,3 +323,8 @@ def _rows(f, fmt, rows):
 
 def _vec(v):
     return "<" + ",".join(f"{float(x):.6g}" for x in v) + ">"
+
+
+def _exact(v):
+    """A vector to the last bit (``repr`` of a float round-trips)."""
+    return "<" + ",".join(repr(float(x)) for x in v) + ">"

@@ -1,0 +1,35 @@
+"""Optional dependencies, each imported through one helper that names the extra to install.
+
+The model (``tsvpov build``) needs only NumPy and click. Rendering needs OpenImageIO (images)
+and trimesh (head meshes), videos need imageio-ffmpeg, and Dask renders frames on a
+cluster; each is a ``pip install 'tsvpov[...]'`` extra (``[all]`` has every one, and
+``make setup`` installs that).
+"""
+
+import importlib
+
+from .errors import TsvpovError
+
+#: Import name → (extra, what it is for, the PyPI package).
+EXTRAS = {
+    "OpenImageIO": ("render", "reading and writing images", "openimageio"),
+    "trimesh": ("render", "head meshes", "trimesh"),
+    "imageio_ffmpeg": ("video", "MP4 video", "imageio-ffmpeg"),
+    "distributed": ("dask", "rendering on Dask", "dask[distributed]"),
+}
+
+
+class MissingExtra(TsvpovError):
+    """An optional dependency is not installed; the message says which extra brings it."""
+
+
+def require(module):
+    """Import an optional dependency by its import name, or say how to install it."""
+    extra, purpose, package = EXTRAS[module]
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise MissingExtra(
+            f"{purpose} needs the Python package {package}, which is not installed: "
+            f"pip install 'tsvpov[{extra}]' (or 'tsvpov[all]'; `make setup` installs every extra)."
+        ) from None

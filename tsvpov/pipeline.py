@@ -1,0 +1,104 @@
+"""The pipeline, composed in one place:
+
+    hairstyle ─▶ build (§2–4.2) ─▶ shade (§4.3) ─▶ scene ─▶ trace ─▶ image (─▶ sequence)
+
+Each arrow is one stage's function; this module only passes one stage's results to the
+next. The command line (stills, scene folders), :mod:`.plates` and :mod:`.sequence` (one
+frame per worker) all render through :func:`render_groom`, so a still and an animation
+frame are made the same way.
+"""
+
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from .build import build, build_from_particles
+from .errors import TsvpovError
+from .head import head_mesh
+from .image import require_images
+from .pov.povray import find_povray
+from .pov.scene import Setup
+from .render import RenderOptions, render, write_render_folder
+from .shading import shade
+
+
+def scene_setup(settings):
+    """The :class:`~tsvpov.pov.scene.Setup` of a hairstyle's ``[render]`` settings."""
+    return Setup(settings.camera, settings.lights, settings.background, settings.head_color)
+
+
+def shade_groom(groom, settings, mode):
+    """§4.3 for a built groom under a hairstyle's camera and lights : StrandColors."""
+    return shade(groom.points, groom.color, groom.shadow, mode, eye=settings.camera.location,
+                 lights=settings.lights, constants=settings.shading)
+
+
+def render_groom(groom, settings, output, options=RenderOptions(), *, template, head, frame=None, overlay=None,
+                 progress=None):
+    """Shade a built groom and render it into the image ``output``.
+
+    Returns
+    -------
+    dict
+        Seconds spent: ``shade``, ``emit``, ``povray``.
+    """
+    t0 = time.perf_counter()
+    colors = shade_groom(groom, settings, options.shading)
+    shaded = time.perf_counter() - t0
+    times = render(groom, colors, scene_setup(settings), output, options, template=template, head=head,
+                   frame=frame, overlay=overlay, progress=progress)
+    return {"shade": shaded, **times}
+
+
+def render_still(style, output, options=RenderOptions(), *, template, progress=None):
+    """``tsvpov render``: build ``style`` and render it into ``output``.
+
+    What can fail before the work (a missing OpenImageIO or POV-Ray, a bad head mesh)
+    fails first.
+
+    Returns
+    -------
+    dict
+        Seconds spent: ``build``, ``shade``, ``emit``, ``povray``, ``total``.
+    """
+    start = time.perf_counter()
+    require_images()
+    find_povray()
+    head = head_mesh(style.render.head)
+    groom = build(style, progress=progress)
+    built = time.perf_counter() - start
+    times = render_groom(groom, style.render, output, options, template=template, head=head, progress=progress)
+    return {"build": built, **times, "total": time.perf_counter() - start}
+
+
+def write_scene_folder(style, folder, options=RenderOptions(), *, template, progress=None):
+    """``tsvpov scene``: the scene files in ``folder`` (created if missing, files replaced).
+
+    They are written to a staging folder beside it and moved in once all are written.
+    """
+    folder = Path(folder).resolve()
+    if not folder.parent.is_dir():
+        raise TsvpovError(f"{folder}: the folder {folder.parent} does not exist; create it first.")
+    head = head_mesh(style.render.head)
+    groom = build(style, progress=progress)
+    colors = shade_groom(groom, style.render, options.shading)
+    with tempfile.TemporaryDirectory(dir=folder.parent, prefix=f".{folder.name}.") as staging:
+        write_render_folder(staging, groom, colors, scene_setup(style.render), options, template=template,
+                            head=head, folder=folder)
+        folder.mkdir(exist_ok=True)
+        for f in sorted(Path(staging).iterdir()):
+            os.replace(f, folder / f.name)
+
+
+def render_frame(frame, options, *, template, head):
+    """One animation frame, on whichever process runs this : the PNG's bytes.
+
+    ``frame`` (:class:`~tsvpov.animation.Frame`) carries the interpolated hairstyle and
+    particles; ``head`` is the head mesh already posed for it.
+    """
+    groom = build_from_particles(frame.style, list(frame.particles))
+    with tempfile.TemporaryDirectory(prefix="tsvpov-frame-") as tmp:
+        out = Path(tmp) / "frame.png"
+        render_groom(groom, frame.style.render, out, options, template=template, head=head, frame=frame.number)
+        return out.read_bytes()

@@ -1,0 +1,51 @@
+"""Rigid poses: a rotation about a centre, then a translation (§5: "deforming the
+reference surface" as a whole, a head turn). One pose moves the boundary curves' control
+points and the head mesh alike, so the hair stays on the head."""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Pose:
+    """``p ↦ R (p - center) + center + translate``.
+
+    Attributes
+    ----------
+    rotation : (3, 3) float64
+    center : (3,) float64
+    translate : (3,) float64
+    """
+
+    rotation: np.ndarray
+    center: np.ndarray
+    translate: np.ndarray
+
+    @classmethod
+    def identity(cls, center=(0.0, 0.0, 0.0)):
+        return cls(np.eye(3), np.asarray(center, dtype=np.float64), np.zeros(3))
+
+    @classmethod
+    def from_angles(cls, degrees, *, center, translate=(0.0, 0.0, 0.0)):
+        """Rotation by ``degrees`` about x, then y, then z (through ``center``)."""
+        return cls(rotation_matrix(np.radians(degrees)), np.asarray(center, dtype=np.float64),
+                   np.asarray(translate, dtype=np.float64))
+
+    def points(self, p):
+        """Posed positions : (..., 3) → (..., 3)."""
+        return (np.asarray(p, dtype=np.float64) - self.center) @ self.rotation.T + self.center + self.translate
+
+    def vectors(self, v):
+        """Posed directions (normals, tangents): rotated only : (..., 3) → (..., 3)."""
+        return np.asarray(v, dtype=np.float64) @ self.rotation.T
+
+
+def rotation_matrix(radians):
+    """``Rz · Ry · Rx`` for angles (x, y, z) in radians : (3, 3)."""
+    x, y, z = radians
+    rx = np.array([[1, 0, 0], [0, math.cos(x), -math.sin(x)], [0, math.sin(x), math.cos(x)]])
+    ry = np.array([[math.cos(y), 0, math.sin(y)], [0, 1, 0], [-math.sin(y), 0, math.cos(y)]])
+    rz = np.array([[math.cos(z), -math.sin(z), 0], [math.sin(z), math.cos(z), 0], [0, 0, 1]])
+    return rz @ ry @ rx

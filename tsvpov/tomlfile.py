@@ -1,0 +1,262 @@
+"""Checked TOML: the reader behind hairstyle and animation files.
+
+Every value is read through a :class:`Table`, whose getters check its type and range and,
+on any problem, raise :class:`~tsvpov.errors.HairstyleError` naming the file, the key path
+(``patch[2].comb[0].teeth``, indices from 0), what is wrong and what to do. Keys nobody
+asked for are rejected with a "did you mean", and so is a required key that is missing
+while a near spelling of it is present.
+
+:func:`read` also recognises the other files tsvpov makes or reads (``.npz``, ``.hair``,
+``.obj``, images) and the other kind of TOML file, so that passing the wrong file to a
+command says what the file is and which command takes it.
+"""
+
+import difflib
+import math
+import re
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from .errors import HairstyleError
+
+#: The default of a key that must be given.
+MISSING = object()
+
+#: A file named inside a hairstyle or animation file: a plain relative path. Files may
+#: come from strangers, so ``..`` is refused separately and the path stays in the folder.
+RELATIVE_PATH = re.compile(r"[A-Za-z0-9_.][A-Za-z0-9_./-]{0,200}")
+
+#: The two kinds of TOML file: the table only that kind has, and what takes it.
+KINDS = {
+    "hairstyle": ("patch", "`tsvpov render`, `build` and `check` take it, and an animation names it in a [[key]]"),
+    "animation": ("key", "`tsvpov animate` renders it"),
+}
+
+#: Binary files tsvpov writes or reads, by their first bytes.
+_MAGIC = (
+    (b"PK\x03\x04", "a NumPy .npz archive (strands written by `tsvpov build`); `tsvpov stats` reads it"),
+    (b"HAIR", "a .hair file of strands (Cem Yuksel's format, written by `tsvpov build` for other tools)"),
+    (b"\x89PNG", "a PNG image"),
+    (b"v/1\x01", "an OpenEXR image"),
+    (b"II*\x00", "a TIFF image"),
+    (b"MM\x00*", "a TIFF image"),
+    (b"GIF8", "a GIF image"),
+)
+_OBJ_LINE = re.compile(r"(v|vn|vt|f|l|g|o|usemtl|mtllib)\s")
+
+
+def read(path, *, kind):
+    """Read and parse a TOML file of ``kind`` ("hairstyle" or "animation") : Table."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise HairstyleError(path, "", f"cannot read the file ({e.strerror}).") from None
+    for magic, what in _MAGIC:
+        if raw.startswith(magic):
+            raise HairstyleError(path, "", f"is {what}, not {_a(kind)} file (TOML).")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise HairstyleError(path, "", f"is not UTF-8 text (byte {e.start}), so not {_a(kind)} file; "
+                                       "save it as UTF-8 TOML.") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        if _looks_like_obj(text):
+            raise HairstyleError(path, "", f"is a Wavefront OBJ file (strands from `tsvpov build`, or a mesh, "
+                                           f"which a hairstyle names as render.head), not {_a(kind)} file."
+                                 ) from None
+        raise HairstyleError(path, "", f"is not valid TOML: {e}. Fix the syntax there.") from None
+    own, _ = KINDS[kind]
+    for other, (table, takes) in KINDS.items():
+        if other != kind and table in data and own not in data:
+            raise HairstyleError(path, "", f"is {_a(other)} file (it has [[{table}]] tables and no "
+                                           f"[[{own}]]), not {_a(kind)} file; {takes}.")
+    return Table(str(path), "", data), text
+
+
+def loads(text, *, source):
+    """TOML text as a checked :class:`Table`."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise HairstyleError(source, "", f"is not valid TOML: {e}. Fix the syntax there.") from None
+    return Table(source, "", data)
+
+
+def _a(kind):
+    return f"an {kind}" if kind[0] in "aeiou" else f"a {kind}"
+
+
+def _looks_like_obj(text):
+    lines = [l for l in text.splitlines()[:50] if l.strip() and not l.startswith("#")]
+    return bool(lines) and all(_OBJ_LINE.match(l) for l in lines)
+
+
+class Table:
+    """A TOML table being read: typed getters that name the key path in errors.
+
+    Parameters
+    ----------
+    source : str
+        The file, for messages.
+    path : str
+        This table's key path in the file ("" for the top level).
+    data : dict
+    """
+
+    def __init__(self, source, path, data):
+        self.source, self.path, self.data = source, path, data
+        self.used = set()
+
+    @classmethod
+    def of_list(cls, source, path, items):
+        """A list read item by item, its items keyed by index: ``path[i]``."""
+        return cls(source, path, dict(enumerate(items)))
+
+    def key(self, name):
+        if isinstance(name, int):
+            return f"{self.path}[{name}]"
+        return f"{self.path}.{name}" if self.path else name
+
+    def fail(self, name, message):
+        raise HairstyleError(self.source, self.path if name in (None, "") else self.key(name), message)
+
+    def given(self, name):
+        """Whether the file gives ``name`` (it then counts as a known key)."""
+        self.used.add(name)
+        return name in self.data
+
+    def raw(self, name, default, expected):
+        """The value as written, or ``default``; a missing required key is an error that
+        points at a near spelling of it in the file, if there is one."""
+        self.used.add(name)
+        if name in self.data:
+            return self.data[name]
+        if default is MISSING:
+            strangers = [k for k in self.data if isinstance(k, str) and k not in self.used]
+            close = difflib.get_close_matches(name, strangers, n=1)
+            hint = f" The file has {close[0]!r}: did you mean {name!r}?" if close else ""
+            self.fail(name, f"is required: give {expected}.{hint}")
+        return default
+
+    def number(self, name, default=MISSING, *, lo=None, hi=None, lo_open=False, integer=False):
+        kind = "an integer" if integer else "a number"
+        value = self.raw(name, default, kind)
+        if name not in self.data:
+            return default
+        ok = isinstance(value, int) if integer else isinstance(value, (int, float))
+        if not ok or isinstance(value, bool):
+            self.fail(name, f"must be {kind}, not {describe(value)}.")
+        if not integer and not math.isfinite(value):
+            self.fail(name, f"must be finite, not {value}.")
+        if lo is not None and (value <= lo if lo_open else value < lo):
+            self.fail(name, f"must be {'>' if lo_open else '>='} {lo}, got {value}.")
+        if hi is not None and value > hi:
+            self.fail(name, f"must be <= {hi}, got {value}.")
+        return int(value) if integer else float(value)
+
+    def boolean(self, name, default):
+        value = self.raw(name, default, "true or false")
+        if not isinstance(value, bool):
+            self.fail(name, f"must be true or false, not {describe(value)}.")
+        return value
+
+    def string(self, name, default, pattern, explain):
+        value = self.raw(name, default, "a string")
+        if not isinstance(value, str):
+            self.fail(name, f"must be a string, not {describe(value)}.")
+        if not pattern.fullmatch(value):
+            self.fail(name, f"{value!r} is not allowed: {explain}.")
+        return value
+
+    def choice(self, name, default, choices):
+        value = self.raw(name, default, f"one of {', '.join(choices)}")
+        if not isinstance(value, str) or value not in choices:
+            self.fail(name, f"{value!r} is not one of {', '.join(choices)}.")
+        return value
+
+    def file(self, name, default=MISSING, *, owner, noun="file", suffixes=None, special=()):
+        """A file beside this table's file, named by a plain relative path : Path.
+
+        The file may come from a stranger, so the path must stay inside the folder of
+        :attr:`source` (the working directory for text without a file): relative, plain
+        characters, no ``..``. A value in ``special`` (such as "default") is returned as
+        the string it is. ``owner`` ("hairstyle") and ``noun`` ("mesh file") word the errors.
+        """
+        words = " or ".join([f'"{s}"' for s in special] + ["a relative path of letters, digits, "
+                                                            "'_', '-', '.' and '/'"])
+        value = self.string(name, default, RELATIVE_PATH, f"use {words}")
+        if value in special:
+            return value
+        rel = Path(value)
+        if ".." in rel.parts:
+            self.fail(name, f"{value!r} leaves the {owner}'s folder; put the {noun} beside the {owner} file.")
+        if suffixes is not None and rel.suffix.lower() not in suffixes:
+            self.fail(name, f"{value!r} is not a {noun} this reads; use one of {', '.join(suffixes)}.")
+        base = Path(self.source).parent if Path(self.source).is_file() else Path.cwd()
+        path = base / rel
+        if not path.is_file():
+            self.fail(name, f"{path} does not exist.")
+        return path
+
+    def vector(self, name, default, size, *, lo=None, hi=None, integer=False):
+        value = self.raw(name, default, f"a list of {size} numbers")
+        if name not in self.data:
+            return tuple(default)
+        if not isinstance(value, list) or len(value) != size:
+            self.fail(name, f"must be a list of {size} numbers, not {describe(value)}.")
+        items = Table.of_list(self.source, self.key(name), value)
+        return tuple(items.number(i, lo=lo, hi=hi, integer=integer) for i in range(size))
+
+    def points(self, name, dim, default=MISSING, *, min_count=2):
+        what = f"a list of at least {min_count} points, each [{', '.join('xyz'[:dim] if dim == 3 else 'st')}]"
+        value = self.raw(name, default, what)
+        if name not in self.data:
+            return np.asarray(default, dtype=np.float64)
+        if not isinstance(value, list) or len(value) < min_count:
+            self.fail(name, f"must be {what}, not {describe(value)}.")
+        out = np.empty((len(value), dim))
+        for i, p in enumerate(value):
+            if not isinstance(p, list) or len(p) != dim or not all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in p
+            ):
+                raise HairstyleError(
+                    self.source, f"{self.key(name)}[{i}]",
+                    f"must be a point of {dim} finite numbers, not {describe(p)}.",
+                )
+            out[i] = p
+        return out
+
+    def table(self, name):
+        value = self.raw(name, {}, "a table")
+        if not isinstance(value, dict):
+            self.fail(name, f"must be a table ([{self.key(name)}]), not {describe(value)}.")
+        return Table(self.source, self.key(name), value)
+
+    def tables(self, name, *, required=False):
+        value = self.raw(name, MISSING if required else [], f"one or more [[{self.key(name)}]] tables")
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            self.fail(name, f"must be an array of tables ([[{self.key(name)}]]), not {describe(value)}.")
+        if required and not value:
+            self.fail(name, f"needs at least one [[{self.key(name)}]] table.")
+        return [Table(self.source, f"{self.key(name)}[{i}]", v) for i, v in enumerate(value)]
+
+    def done(self):
+        """Reject keys nobody asked for: they are almost always typos."""
+        for name in self.data:
+            if name not in self.used:
+                close = difflib.get_close_matches(name, sorted(self.used), n=1)
+                hint = f" Did you mean {close[0]!r}?" if close else ""
+                self.fail(name, f"is not a known key here.{hint} Known keys: {', '.join(sorted(self.used))}.")
+
+
+def describe(value):
+    """A short description of a TOML value for messages: its kind and (part of) its text."""
+    kind = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+            list: "a list", dict: "a table"}.get(type(value), type(value).__name__)
+    text = repr(value)
+    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
