@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from tsvpov.animation import load_animation  # noqa: E402
+from tsvpov.pov.template import resolve_template  # noqa: E402
 from tsvpov.render import RenderOptions  # noqa: E402
 from tsvpov.sequence import animate  # noqa: E402
 
@@ -34,7 +35,8 @@ def main():
                                    ("Dask LocalCluster, 2 workers", 2, "local")):
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
-            outcome = animate(anim, out, frames=frames, options=OPTIONS, jobs=jobs, scheduler=scheduler)
+            outcome = animate(anim, out, template=resolve_template("default"), frames=frames, options=OPTIONS,
+                              jobs=jobs, scheduler=scheduler)
             wall = time.perf_counter() - t0
         assert not outcome.failed, outcome.failed
         fpm = len(frames) / wall * 60

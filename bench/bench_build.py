@@ -21,7 +21,7 @@ REPEATS = 3
 CHILD = r"""
 import json, resource, sys, time
 import numpy as np
-from tsvpov.build import build, _rng
+from tsvpov.build import build, stage_rng
 from tsvpov.comb import comb
 from tsvpov.hairstyle import load
 from tsvpov.particles import initial_strands
@@ -30,11 +30,11 @@ from tsvpov.shell import Grid
 style = load(sys.argv[1]).with_overrides(hairs=int(sys.argv[2]))
 patch = style.patches[0]
 grid = Grid(*style.resolution)
-stu = initial_strands(patch.hairs, grid.M, rng=_rng(0, 0))
+stu = initial_strands(patch.hairs, grid.M, rng=stage_rng(0, 0))
 best_comb = best_build = float("inf")
 for _ in range(int(sys.argv[3])):
     t0 = time.perf_counter()
-    comb(stu, patch.combs[0], grid, rng=_rng(0, 1))
+    comb(stu, patch.combs[0], grid, rng=stage_rng(0, 1))
     t1 = time.perf_counter()
     build(style)
     t2 = time.perf_counter()

@@ -22,8 +22,11 @@ import OpenImageIO as oiio  # noqa: E402
 
 from tsvpov.build import build  # noqa: E402
 from tsvpov.hairstyle import load  # noqa: E402
+from tsvpov.head import head_mesh  # noqa: E402
+from tsvpov.pipeline import scene_setup, shade_groom  # noqa: E402
 from tsvpov.pov import povray as pov  # noqa: E402
-from tsvpov.render import RenderOptions, write_scene_files  # noqa: E402
+from tsvpov.pov.template import resolve_template  # noqa: E402
+from tsvpov.render import RenderOptions, write_render_folder  # noqa: E402
 
 SCENE = ROOT / "scenes" / "plate2.toml"
 SIZE = 512
@@ -38,7 +41,9 @@ def one(style, groom, strands, work):
     folder = Path(work) / strands
     folder.mkdir()
     t0 = time.perf_counter()
-    write_scene_files(style, groom, folder, RenderOptions(width=SIZE, height=SIZE, strands=strands))
+    colors = shade_groom(groom, style.render, "kajiya-kay")
+    write_render_folder(folder, groom, colors, scene_setup(style.render), RenderOptions(width=SIZE, height=SIZE,
+                        strands=strands), template=resolve_template("default"), head=head_mesh(style.render.head))
     emit = time.perf_counter() - t0
     size = (folder / "tsv_hair.inc").stat().st_size / 1e6
     t0 = time.perf_counter()

@@ -11,15 +11,24 @@ The package follows the paper's pipeline, one module per stage::
     reconstruct.py §4.1: strands rebuilt through the particles and mapped to world space
     shadow.py     §4.2: probabilistic shadow
     shading.py    §4.3: Kajiya-Kay shading times the shadow
-    build.py      runs the stages for a hairstyle
-    render.py     §4.3, §6: POV-Ray stills, antialiasing (adaptive, accumulation buffer)
+    build.py      the model end to end: §3 for every patch, then §4.1–4.2 (NumPy only)
+    render.py     §4.3, §6, the render stage: shaded strands → scene → POV-Ray → image
+    pipeline.py   the composition: build → shade → scene → trace → image, in one place
     animation.py  §5, Plate 3: morphs and keyframed surfaces, per frame
+    pose.py       rigid poses, for surfaces and head alike
     sequence.py   many frames: parallel (process pool or Dask), manifest, resume
     video.py      frames into MP4 or GIF
-    pov/          what speaks POV-Ray: scene emission, running it in a sandbox
-    head.py, image.py, files.py, export.py
-                  head meshes, images in and out, atomic outputs, .npz/.hair/.obj
-    cli.py        the click command line
+    pov/          what speaks POV-Ray: scene emission, templates, running it in a sandbox
+    tomlfile.py   the checked-TOML reader of hairstyle and animation files
+    head.py, image.py, files.py, export.py, metrics.py, plates.py
+                  head meshes, images, atomic outputs, .npz/.hair/.obj, groom metrics,
+                  the paper's plates
+    extras.py, constants.py, errors.py
+                  optional dependencies, named numbers, errors for the user
+    cli.py        the click command line: parses, calls, reports
+
+Where the code follows a reading of the paper that is not literal, it cites
+``docs/paper-notes.md`` by note number.
 """
 
 __version__ = "0.1.0"

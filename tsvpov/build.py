@@ -68,7 +68,7 @@ class Groom:
                        combed=self.combed[:0])
 
 
-def _rng(seed, *key):
+def stage_rng(seed, *key):
     """The generator of one stage of one patch: independent of every other stage's draws."""
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
 
@@ -86,13 +86,13 @@ def comb_patch(patch, index, hairstyle, *, progress=None):
     """§3 for one patch: the initial hair and every comb pass, in order : Combed."""
     grid = Grid(*hairstyle.resolution)
     seed = hairstyle.seed
-    initial = initial_strands(patch.hairs, grid.M, rng=_rng(seed, index, STREAM_INITIAL))
+    initial = initial_strands(patch.hairs, grid.M, rng=stage_rng(seed, index, STREAM_INITIAL))
     stu = initial
     combed = np.zeros(patch.hairs, dtype=np.int32)
     for c, pass_ in enumerate(patch.combs):
         if progress:
             progress(f"{patch.name}: comb pass {c + 1}/{len(patch.combs)} ({pass_.teeth} teeth)")
-        result = comb(stu, pass_, grid, rng=_rng(seed, index, STREAM_COMB, c))
+        result = comb(stu, pass_, grid, rng=stage_rng(seed, index, STREAM_COMB, c))
         stu = result.stu
         combed += result.combed.any(axis=1)
     return Combed(initial, stu, combed)
@@ -111,7 +111,7 @@ def patch_strands(patch, index, hairstyle, stu):
     t, points = reconstruct(stu, patch.shell, hairstyle.look.samples_per_segment)
     phi = particle_shadow(
         stu, grid, grid.density(stu), th=hairstyle.shadow_th, noise=hairstyle.shadow_noise,
-        rng=_rng(hairstyle.seed, index, STREAM_SHADOW),
+        rng=stage_rng(hairstyle.seed, index, STREAM_SHADOW),
     )
     lit = np.clip(along_strands(attenuation(phi), particle_knots(stu), t), 0.0, 1.0)
     return t, points, lit
