@@ -85,3 +85,11 @@ def test_stats_command_reads_hairstyles_and_npz(run, tmp_path):
     bad.write_bytes(b"not a zip")
     result = run("stats", bad)
     assert result.exit_code == 1 and "not a .npz" in result.output
+
+
+def test_density_per_cell_averages_the_sub_columns(plate2):
+    (m,), g = plate2
+    per_cell = m.density_per_cell()
+    assert len(per_cell) == len(m.density) and all(len(row) == 20 for row in per_cell)
+    for fine, coarse in zip(m.density, per_cell):
+        np.testing.assert_allclose(coarse, np.asarray(fine).reshape(20, -1).mean(axis=1))

@@ -8,7 +8,6 @@ import time
 from pathlib import Path
 
 import click
-import numpy as np
 
 from . import __version__
 from .constants import MAX_HAIRS, MAX_SEED
@@ -439,7 +438,7 @@ def stats(source, as_json, seed, hairs):
     """
     import json
 
-    from .metrics import COLUMNS_PER_CELL, groom_metrics
+    from .metrics import groom_metrics
 
     if source.suffix.lower() == ".npz":
         from .export import read_npz
@@ -461,9 +460,8 @@ def stats(source, as_json, seed, hairs):
         click.echo(f"  clumpiness        {m.clumpiness_initial:.3f} before combing, {m.clumpiness:.3f} after")
         click.echo(f"  moved by the comb {m.moved:.1%} of particles")
         click.echo(f"  mean depth u      {m.u_moved:.3f} moved, {m.u_unmoved:.3f} not moved")
-        for t, row in zip(m.profile_t, m.density):
-            coarse = np.asarray(row).reshape(-1, COLUMNS_PER_CELL).mean(axis=1)  # one per grid column
-            click.echo(f"  density at t={t:.2f} " + " ".join(f"{x:.2f}" for x in coarse))
+        for t, row in zip(m.profile_t, m.density_per_cell()):
+            click.echo(f"  density at t={t:.2f} " + " ".join(f"{x:.2f}" for x in row))
 
 
 @main.command()

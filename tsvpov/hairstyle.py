@@ -7,7 +7,6 @@ the file and the key path (``patch[2].comb[0].teeth``, indices from 0) and says 
 import math
 import re
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 import numpy as np
 

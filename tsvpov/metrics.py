@@ -52,6 +52,12 @@ class PatchMetrics:
     def as_dict(self):
         return asdict(self)
 
+    def density_per_cell(self):
+        """The density profile with one value per grid column of s (the mean of its
+        :data:`COLUMNS_PER_CELL` sub-columns) : tuple of tuples, per profile layer."""
+        return tuple(tuple(float(x) for x in np.asarray(row).reshape(-1, COLUMNS_PER_CELL).mean(axis=1))
+                     for row in self.density)
+
 
 def column_counts(stu, bins, *, outer=False):
     """Particles per s column in each t layer : (M, bins) float64.
