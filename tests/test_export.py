@@ -1,9 +1,12 @@
+import errno
+
 import numpy as np
 import pytest
 
 from tsvpov import export
 from tsvpov.build import build
 from tsvpov.errors import TsvpovError
+from tsvpov.files import OutputError
 from tsvpov.hairstyle import loads
 
 
@@ -86,10 +89,10 @@ def test_a_failed_write_leaves_nothing(groom, tmp_path, monkeypatch):
     path = tmp_path / "hair.npz"
 
     def explode(*args, **kwargs):
-        raise OSError("disk full")
+        raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(np.lib.format, "write_array", explode)
-    with pytest.raises(OSError):
+    with pytest.raises(OutputError, match=f"cannot write {path}: the disk is full"):
         export.write(groom, path)
     assert list(tmp_path.iterdir()) == []
 
@@ -98,7 +101,7 @@ def test_an_existing_file_survives_a_failed_write(groom, tmp_path, monkeypatch):
     path = tmp_path / "hair.obj"
     path.write_text("old")
     monkeypatch.setattr(np, "savetxt", lambda *a, **k: (_ for _ in ()).throw(OSError("disk full")))
-    with pytest.raises(OSError):
+    with pytest.raises(OutputError, match="cannot write"):
         export.write(groom, path)
     assert path.read_text() == "old" and len(list(tmp_path.iterdir())) == 1
 

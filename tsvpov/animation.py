@@ -141,8 +141,8 @@ def _read_animation(top, text):
 def _increasing(top, name, frames):
     for i in range(1, len(frames)):
         if frames[i] <= frames[i - 1]:
-            top.fail(f"{name}[{i}].frame", f"is {frames[i]}, not after the previous {name}'s frame "
-                                           f"{frames[i - 1]}; list them in increasing frame order.")
+            raise HairstyleError(top.source, f"{name}[{i}].frame", f"is {frames[i]}, not after the previous "
+                                 f"{name}'s frame {frames[i - 1]}; list them in increasing frame order.")
 
 
 def _compatible(a, b):

@@ -59,6 +59,22 @@ TINY_LENGTH = 1e-300
 #: (smooth strands): a strand shorter than this is treated as this long.
 MIN_STRAND_AXIS = 1e-9
 
+#: The largest coordinate a file may give (points, camera, lights, centre, poses, head
+#: vertices), in world units: far beyond any head, and far from where float64 arithmetic
+#: on squares and cross products overflows or POV-Ray loses precision.
+MAX_COORDINATE = 1e6
+
+#: The smallest non-zero magnitude of a coordinate: below it, squares underflow and
+#: subnormal numbers make the geometry meaningless. Smaller values are refused.
+MIN_COORDINATE = 1e-9
+
+#: Head mesh files: bytes read at most, and triangles rendered at most.
+MAX_HEAD_BYTES = 256 * 2**20
+MAX_HEAD_FACES = 2_000_000
+
+#: The largest hairstyle or animation file read, in bytes: real ones are a few kilobytes.
+MAX_INPUT_BYTES = 4 * 2**20
+
 #: |forward · y| above which the camera looks (nearly) straight up or down, and "up" in
 #: the image is taken from -z instead of +y, whose cross product with forward vanishes.
 CAMERA_VERTICAL = 0.999

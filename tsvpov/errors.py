@@ -1,5 +1,24 @@
 """Errors that reach the user as one clear paragraph."""
 
+import re
+
+#: Key names printed as they are; others are quoted and escaped.
+_PLAIN_KEY = re.compile(r"[A-Za-z0-9_-]{1,64}")
+
+
+def shown(text, limit=80):
+    """A string from a user's file or command line, fit for a one-paragraph message:
+    control characters (terminal escapes, newlines) escaped, at most ``limit`` characters."""
+    text = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in str(text))
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+def key_part(name):
+    """One component of a key path as printed: plain names as they are, others quoted."""
+    if isinstance(name, int) or _PLAIN_KEY.fullmatch(str(name)):
+        return str(name)
+    return '"' + shown(name, 40).replace('"', '\\"') + '"'
+
 
 class TsvpovError(Exception):
     """A failure the user can act on; the CLI prints it without a traceback."""
@@ -26,5 +45,5 @@ class HairstyleError(TsvpovError):
         self.source = str(source)
         self.key = key
         self.message = message
-        where = f"{self.source}: {key}" if key else self.source
+        where = f"{shown(self.source, 300)}: {key}" if key else shown(self.source, 300)
         super().__init__(f"{where}: {message}")

@@ -1,9 +1,120 @@
-"""Outputs that appear whole or not at all."""
+"""Outputs that appear whole or not at all, and temporaries that do not outlive their run.
+
+Every temporary file or folder tsvpov makes carries the id of the process that made it.
+A run killed with ``kill -9`` cannot clean up after itself, so the next run removes what
+dead processes left: :func:`temporary_folder` sweeps the temporary folder, and
+:func:`atomic_path` the output's folder, for the target it writes.
+"""
 
 import contextlib
+import errno
 import os
+import re
+import shutil
 import tempfile
 from pathlib import Path
+
+from .errors import TsvpovError
+
+#: Paths POV-Ray can open: printable ASCII without quotes or backslashes (POV-Ray 3.7 opens
+#: no file whose path has other bytes, and the path is written into the scene language).
+POV_PATH = re.compile(r"[ !#-\[\]-~]+")
+#: The temporaries' names: ``tsvpov-KIND-PID-RANDOM``.
+_TEMPORARY = re.compile(r"tsvpov-[a-z]+-(\d+)-.*")
+
+
+class OutputError(TsvpovError):
+    """An output cannot be written: a missing, read-only or full folder, or a folder where
+    a file should go. Not a bug, and not bad input: exit status 1."""
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # another user's process
+    return True
+
+
+def _sweep(folder, pattern):
+    """Remove the entries of ``folder`` that ``pattern`` matches and whose process is dead."""
+    try:
+        entries = list(Path(folder).iterdir())
+    except OSError:
+        return
+    for entry in entries:
+        m = pattern.fullmatch(entry.name)
+        if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))):
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
+                with contextlib.suppress(OSError):
+                    entry.unlink()
+
+
+def temporary_base():
+    """Where temporary folders go: the system's temporary folder when POV-Ray can open paths
+    in it (plain ASCII), else ``/tmp`` or ``/var/tmp``."""
+    for base in (tempfile.gettempdir(), "/tmp", "/var/tmp"):
+        if POV_PATH.fullmatch(str(Path(base).resolve())) and os.access(base, os.W_OK | os.X_OK):
+            return str(Path(base).resolve())
+    raise OutputError(f"the temporary folder {tempfile.gettempdir()!r} has characters POV-Ray cannot open "
+                      "(it reads plain ASCII paths only), and neither /tmp nor /var/tmp is writable; set "
+                      "TMPDIR to a writable folder with a plain ASCII path.")
+
+
+@contextlib.contextmanager
+def temporary_folder(kind):
+    """A temporary folder ``tsvpov-KIND-PID-…`` that POV-Ray can open, removed afterwards.
+
+    Folders that dead tsvpov runs left behind are removed first.
+    """
+    base = temporary_base()
+    _sweep(base, _TEMPORARY)
+    with tempfile.TemporaryDirectory(prefix=f"tsvpov-{kind}-{os.getpid()}-", dir=base) as folder:
+        yield Path(folder)
+
+
+def check_output(path, *, kind="file"):
+    """Refuse, before any work, an output that cannot be written: its folder is missing or
+    not writable, or the path is a folder."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{path}: is a folder; give the path of the {kind} to write, inside it or elsewhere.")
+    parent = path.parent
+    if not parent.is_dir():
+        raise OutputError(f"{path}: the folder {parent} does not exist; create it first.")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{path}: the folder {parent} is not writable; choose another folder or change "
+                          "its permissions.")
+
+
+def describe_os_error(e, what):
+    """One sentence for an OSError met while writing ``what``."""
+    reasons = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exhausted",
+               errno.EACCES: "permission denied", errno.EPERM: "permission denied",
+               errno.EROFS: "the file system is read-only", errno.EISDIR: "it is a folder"}
+    reason = reasons.get(e.errno, e.strerror or str(e))
+    where = e.filename or what
+    return f"cannot write {where}: {reason}."
+
+
+@contextlib.contextmanager
+def staging_folder(folder):
+    """A temporary folder beside ``folder``, to fill and then move into it (stale ones of
+    dead runs are removed first)."""
+    folder = Path(folder)
+    _sweep(folder.parent, re.compile(rf"\.{re.escape(folder.name)}\.(\d+)\..*"))
+    try:
+        staging = tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.{os.getpid()}.")
+    except OSError as e:
+        raise OutputError(describe_os_error(e, folder)) from None
+    try:
+        yield Path(staging)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 @contextlib.contextmanager
@@ -11,15 +122,26 @@ def atomic_path(path):
     """A temporary path beside ``path``, renamed to ``path`` when the block succeeds.
 
     The temporary name keeps ``path``'s extension, for writers that choose the format by
-    it (OpenImageIO). On any failure, interruption included, it is removed.
+    it (OpenImageIO). On any failure, interruption included, it is removed; one left by a
+    killed run (its process dead) is removed by the next write of the same target.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    check_output(path)
+    stale = re.compile(rf"\.{re.escape(path.stem)}\.(\d+)\..*{re.escape(path.suffix)}")
+    _sweep(path.parent, stale)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.{os.getpid()}.", suffix=path.suffix)
+    except OSError as e:
+        raise OutputError(describe_os_error(e, path)) from None
     os.close(fd)
     try:
         yield Path(tmp)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
+    except OSError as e:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise OutputError(describe_os_error(e, path)) from None
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)

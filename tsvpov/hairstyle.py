@@ -214,7 +214,7 @@ def _read_hairstyle(top):
     names = [p.name for p in patches]
     for i, name in enumerate(names):
         if name in names[:i]:
-            top.fail(f"patch[{i}].name", f"{name!r} is already the name of patch[{names.index(name)}]; names must differ.")
+            raise HairstyleError(top.source, f"patch[{i}].name", f"{name!r} is already the name of patch[{names.index(name)}]; names must differ.")
     render = _read_render(top.table("render"), center)
     top.done()
     return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches, render)

@@ -1,11 +1,13 @@
 """The head the hair grows on: a mesh file read with trimesh, or the bundled default."""
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from .errors import TsvpovError
-from .extras import require
+from .constants import MAX_COORDINATE, MAX_HEAD_BYTES, MAX_HEAD_FACES
+from .errors import HairstyleError, TsvpovError, shown
+from .extras import MissingExtra, require
 
 
 @dataclass(frozen=True)
@@ -21,12 +23,23 @@ class Mesh:
         return Mesh(pose.points(self.vertices), pose.vectors(self.normals), self.faces)
 
 
-def head_mesh(setting):
+def head_mesh(setting, *, source="<hairstyle>"):
     """The head a hairstyle's ``render.head`` names: None (no head), "default" (the bust
-    below) or a mesh file's path : Mesh or None."""
+    below) or a mesh file's path : Mesh or None.
+
+    A mesh file that cannot be read is bad input: :class:`HairstyleError` naming the
+    hairstyle ``source`` and its key ``render.head``.
+    """
     if setting is None:
         return None
-    return default_head() if setting == "default" else load_head(setting)
+    if setting == "default":
+        return default_head()
+    try:
+        return load_head(setting)
+    except MissingExtra:
+        raise
+    except TsvpovError as e:
+        raise HairstyleError(source, "render.head", f"{e} Give a valid mesh file, \"default\" or \"none\".") from None
 
 
 def default_head():
@@ -46,14 +59,38 @@ def default_head():
 
 
 def load_head(path):
-    """Read a mesh file (OBJ, PLY, STL, GLB); a clear error when it cannot be read."""
+    """Read a mesh file (OBJ, PLY, STL, GLB); a clear error when it cannot be read.
+
+    The file may come from a stranger: it must be a regular file of at most
+    :data:`~tsvpov.constants.MAX_HEAD_BYTES`, with at most ``MAX_HEAD_FACES`` triangles and
+    finite vertices within ``MAX_COORDINATE`` of the origin.
+    """
     trimesh = require("trimesh")
+    path = Path(path)
+    if not path.is_file():
+        raise TsvpovError(f"{path}: the head mesh is not a regular file.")
+    if path.stat().st_size > MAX_HEAD_BYTES:
+        raise TsvpovError(f"{path}: the head mesh is {path.stat().st_size:,} bytes, more than the "
+                          f"{MAX_HEAD_BYTES:,} tsvpov reads; simplify it.")
     try:
         mesh = trimesh.load(str(path), force="mesh")
-    except Exception as e:  # trimesh raises many kinds for bad files
-        raise TsvpovError(f"{path}: cannot read the head mesh ({type(e).__name__}: {e}).") from None
-    if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+    except BaseException as e:  # trimesh raises anything for bad files, even assertions
+        if isinstance(e, (KeyboardInterrupt, SystemExit, MemoryError)):
+            raise
+        raise TsvpovError(f"{path}: cannot read the head mesh ({type(e).__name__}: {shown(str(e))}).") from None
+    faces = getattr(mesh, "faces", None)
+    if faces is None or len(faces) == 0:
         raise TsvpovError(f"{path}: the head mesh has no triangles.")
+    if len(faces) > MAX_HEAD_FACES:
+        raise TsvpovError(f"{path}: the head mesh has {len(faces):,} triangles, more than the {MAX_HEAD_FACES:,} "
+                          "tsvpov renders; simplify it.")
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    if not np.all(np.isfinite(vertices)) or np.abs(vertices).max() > MAX_COORDINATE:
+        raise TsvpovError(f"{path}: the head mesh has vertices that are not finite or lie farther than "
+                          f"{MAX_COORDINATE:g} from the origin.")
+    faces = np.asarray(faces, dtype=np.int64)
+    if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
+        raise TsvpovError(f"{path}: the head mesh's faces do not index its vertices.")
     return _mesh(mesh)
 
 

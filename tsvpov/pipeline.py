@@ -9,12 +9,12 @@ frame are made the same way.
 """
 
 import os
-import tempfile
 import time
 from pathlib import Path
 
 from .build import build, build_from_particles
 from .errors import TsvpovError
+from .files import POV_PATH, OutputError, describe_os_error, staging_folder, temporary_folder
 from .head import head_mesh
 from .image import require_images
 from .pov.povray import find_povray
@@ -65,7 +65,7 @@ def render_still(style, output, options=RenderOptions(), *, template, progress=N
     start = time.perf_counter()
     require_images()
     find_povray()
-    head = head_mesh(style.render.head)
+    head = head_mesh(style.render.head, source=style.source)
     groom = build(style, progress=progress)
     built = time.perf_counter() - start
     times = render_groom(groom, style.render, output, options, template=template, head=head, progress=progress)
@@ -79,16 +79,22 @@ def write_scene_folder(style, folder, options=RenderOptions(), *, template, prog
     """
     folder = Path(folder).resolve()
     if not folder.parent.is_dir():
-        raise TsvpovError(f"{folder}: the folder {folder.parent} does not exist; create it first.")
-    head = head_mesh(style.render.head)
+        raise OutputError(f"{folder}: the folder {folder.parent} does not exist; create it first.")
+    if not POV_PATH.fullmatch(str(folder)):
+        raise TsvpovError(f"{folder}: POV-Ray cannot open files in this folder: its path must be plain ASCII "
+                          "without quotes or backslashes (it is written into the scene). Choose another folder.")
+    head = head_mesh(style.render.head, source=style.source)
     groom = build(style, progress=progress)
     colors = shade_groom(groom, style.render, options.shading)
-    with tempfile.TemporaryDirectory(dir=folder.parent, prefix=f".{folder.name}.") as staging:
+    with staging_folder(folder) as staging:
         write_render_folder(staging, groom, colors, scene_setup(style.render), options, template=template,
                             head=head, folder=folder)
-        folder.mkdir(exist_ok=True)
-        for f in sorted(Path(staging).iterdir()):
-            os.replace(f, folder / f.name)
+        try:
+            folder.mkdir(exist_ok=True)
+            for f in sorted(staging.iterdir()):
+                os.replace(f, folder / f.name)
+        except OSError as e:
+            raise OutputError(describe_os_error(e, folder)) from None
 
 
 def render_frame(frame, options, *, template, head):
@@ -98,7 +104,7 @@ def render_frame(frame, options, *, template, head):
     particles; ``head`` is the head mesh already posed for it.
     """
     groom = build_from_particles(frame.style, list(frame.particles))
-    with tempfile.TemporaryDirectory(prefix="tsvpov-frame-") as tmp:
-        out = Path(tmp) / "frame.png"
+    with temporary_folder("frame") as tmp:
+        out = tmp / "frame.png"
         render_groom(groom, frame.style.render, out, options, template=template, head=head, frame=frame.number)
         return out.read_bytes()

@@ -128,7 +128,7 @@ def _panel(out, key, label, style, groom, options, *, overlay=None):
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{key}.png"
     render_groom(groom, style.render, path, options, template=resolve_template(TEMPLATE),
-                 head=head_mesh(style.render.head), overlay=overlay)
+                 head=head_mesh(style.render.head, source=style.source), overlay=overlay)
     return label, path
 
 

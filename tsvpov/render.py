@@ -18,7 +18,6 @@ Antialiasing, one of :data:`AA_MODES`:
 """
 
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,10 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from .constants import INV_GOLDEN
-from .errors import TsvpovError
+from .files import check_output, temporary_folder
 from .image import read_linear, require_images, write_image
 from .pov import povray as pov
-from .pov.scene import HEADER_LINES, STRAND_FORMS, View, write_scene
+from .pov.scene import HEADER_LINES, SCENE, STRAND_FORMS, View, write_scene
 from .shading import SHADING_MODES
 
 AA_MODES = ("adaptive", "accumulate", "off")
@@ -54,6 +53,10 @@ class RenderOptions:
         Renders averaged by ``accumulate``, 1 to :data:`MAX_SAMPLES`.
     shading : one of :data:`~tsvpov.shading.SHADING_MODES`
     strands : one of :data:`~tsvpov.pov.scene.STRAND_FORMS`
+    time_limit : float
+        Seconds one POV-Ray run may take before it is stopped; 0 for none.
+    memory_limit : int
+        Bytes of address space one POV-Ray run may use; 0 for no limit.
     """
 
     width: int = 512
@@ -64,6 +67,11 @@ class RenderOptions:
     samples: int = 8
     shading: str = "kajiya-kay"
     strands: str = "segments"
+    time_limit: float = pov.DEFAULT_TIME_LIMIT
+    memory_limit: int = pov.DEFAULT_MEMORY_LIMIT
+
+    #: Fields that change how a render runs, not the image it makes.
+    RUN_ONLY = ("threads", "time_limit", "memory_limit")
 
     def __post_init__(self):
         for name, choices in (("aa", AA_MODES), ("shading", SHADING_MODES), ("strands", STRAND_FORMS)):
@@ -75,6 +83,15 @@ class RenderOptions:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
                 raise ValueError(f"RenderOptions.{name} must be an integer from {lo} to {hi}, not {value!r}")
+        if not (isinstance(self.time_limit, (int, float)) and 0 <= self.time_limit < float("inf")):
+            raise ValueError(f"RenderOptions.time_limit must be a number of seconds >= 0, not {self.time_limit!r}")
+        if not (isinstance(self.memory_limit, int) and self.memory_limit >= 0):
+            raise ValueError(f"RenderOptions.memory_limit must be a number of bytes >= 0, not {self.memory_limit!r}")
+
+    @property
+    def limits(self):
+        """The :class:`~tsvpov.pov.povray.Limits` of each POV-Ray run."""
+        return pov.Limits(self.time_limit, self.memory_limit)
 
     @property
     def passes(self):
@@ -123,36 +140,48 @@ def render(groom, colors, setup, output, options=RenderOptions(), *, template, h
     """
     say = progress or (lambda message: None)
     output = Path(output)
-    if not output.parent.is_dir():
-        raise TsvpovError(f"{output}: the folder {output.parent} does not exist; create it first.")
+    check_output(output, kind="image")
     require_images()
     povray = pov.find_povray()
-    threads = options.threads or os.cpu_count() or 1
     times = {}
-    with tempfile.TemporaryDirectory(prefix="tsvpov-render-") as work:
+    with temporary_folder("render") as work:
         say(f"writing the POV-Ray scene ({groom.n_strands} strands, {options.strands})")
         t0 = time.perf_counter()
         write_render_folder(work, groom, colors, setup, options, template=template, head=head, overlay=overlay)
         times["emit"] = time.perf_counter() - t0
-        accumulate = options.aa == "accumulate" and not options.preview
-        shifts = subpixel_offsets(options.passes)
-        total = None
         t0 = time.perf_counter()
-        for k, (dx, dy) in enumerate(shifts):
-            if len(shifts) > 1:
-                say(f"POV-Ray pass {k + 1}/{len(shifts)} (accumulation buffer)")
-            else:
-                say(f"POV-Ray: {options.width}x{options.height}, antialiasing {'off' if options.preview else options.aa}")
-            name = f"pass{k:03d}.png"
-            declares = {"TSV_ShiftX": float(dx), "TSV_ShiftY": float(dy)} if accumulate else {}
-            if frame is not None:
-                declares["TSV_Frame"] = int(frame)
-            pov.render(povray, work, scene="scene.pov", output=name, width=options.width, height=options.height,
-                       threads=threads, antialias=options.aa == "adaptive" and not options.preview,
-                       quality=4 if options.preview else 9, source=template.path, line_offset=HEADER_LINES,
-                       declares=declares)
-            pixels = read_linear(Path(work) / name).astype(np.float64)
-            total = pixels if total is None else total + pixels
+        pixels = trace(povray, work / SCENE, options, source=template.path, line_offset=HEADER_LINES, frame=frame,
+                       progress=progress)
         times["povray"] = time.perf_counter() - t0
-        write_image(output, total / len(shifts))
+        write_image(output, pixels)
     return times
+
+
+def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(), progress=None):
+    """Trace a scene file with POV-Ray, every pass of ``options``' antialiasing : (h, w, c)
+    linear float64 pixels.
+
+    Each pass renders in a temporary folder of its own; ``scene``'s folder (and ``read``)
+    are readable, nothing else is.
+    """
+    say = progress or (lambda message: None)
+    threads = options.threads or os.cpu_count() or 1
+    accumulate = options.aa == "accumulate" and not options.preview
+    shifts = subpixel_offsets(options.passes)
+    total = None
+    for k, (dx, dy) in enumerate(shifts):
+        if len(shifts) > 1:
+            say(f"POV-Ray pass {k + 1}/{len(shifts)} (accumulation buffer)")
+        else:
+            say(f"POV-Ray: {options.width}x{options.height}, antialiasing {'off' if options.preview else options.aa}")
+        declares = {"TSV_ShiftX": float(dx), "TSV_ShiftY": float(dy)} if accumulate else {}
+        if frame is not None:
+            declares["TSV_Frame"] = int(frame)
+        with temporary_folder("pass") as out:
+            pov.render(povray, scene, out / "pass.png", width=options.width, height=options.height, threads=threads,
+                       antialias=options.aa == "adaptive" and not options.preview,
+                       quality=4 if options.preview else 9, source=source, line_offset=line_offset,
+                       declares=declares, limits=options.limits, read=read)
+            pixels = read_linear(out / "pass.png").astype(np.float64)
+        total = pixels if total is None else total + pixels
+    return total / len(shifts)

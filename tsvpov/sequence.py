@@ -84,7 +84,7 @@ def render_frame(job):
 def frame_hash(animation, number, options, template_text, head_digest, povray_version):
     """A hash of everything that determines one frame's image."""
     fields = dict(tsvpov=__version__, povray=list(povray_version), animation=animation.digest(), frame=number,
-                  options={k: v for k, v in asdict(options).items() if k != "threads"},
+                  options={k: v for k, v in asdict(options).items() if k not in options.RUN_ONLY},
                   template=hashlib.sha256(template_text.encode()).hexdigest(), head=head_digest)
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
 
@@ -129,7 +129,7 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
         stale.unlink()
     frames = frames or list(range(animation.first, animation.last + 1))
     base = animation.keys[0].hairstyle
-    mesh = head_mesh(base.render.head)
+    mesh = head_mesh(base.render.head, source=base.source)
     head_digest = hashlib.sha256(np.ascontiguousarray(mesh.vertices).tobytes()).hexdigest() if mesh else "none"
     manifest = _read_manifest(directory)
     hashes = {f: frame_hash(animation, f, options, template.text, head_digest, povray.version) for f in frames}

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import HairstyleError
+from .constants import MAX_COORDINATE, MAX_INPUT_BYTES, MIN_COORDINATE
+from .errors import HairstyleError, key_part, shown
 
 #: The default of a key that must be given.
 MISSING = object()
@@ -51,6 +52,12 @@ def read(path, *, kind):
     """Read and parse a TOML file of ``kind`` ("hairstyle" or "animation") : Table."""
     path = Path(path)
     try:
+        if not path.is_file():  # a FIFO or a device would hang or never end
+            what = "does not exist" if not path.exists() else "is not a regular file"
+            raise HairstyleError(path, "", f"cannot read the file: it {what}. Give {_a(kind)} file (TOML).")
+        if path.stat().st_size > MAX_INPUT_BYTES:
+            raise HairstyleError(path, "", f"is {path.stat().st_size:,} bytes; {_a(kind)} file is a few kilobytes "
+                                           f"of TOML, and at most {MAX_INPUT_BYTES:,} are read.")
         raw = path.read_bytes()
     except OSError as e:
         raise HairstyleError(path, "", f"cannot read the file ({e.strerror}).") from None
@@ -63,7 +70,7 @@ def read(path, *, kind):
         raise HairstyleError(path, "", f"is not UTF-8 text (byte {e.start}), so not {_a(kind)} file; "
                                        "save it as UTF-8 TOML.") from None
     try:
-        data = tomllib.loads(text)
+        data = _parse(text)
     except tomllib.TOMLDecodeError as e:
         if _looks_like_obj(text):
             raise HairstyleError(path, "", f"is a Wavefront OBJ file (strands from `tsvpov build`, or a mesh, "
@@ -81,10 +88,23 @@ def read(path, *, kind):
 def loads(text, *, source):
     """TOML text as a checked :class:`Table`."""
     try:
-        data = tomllib.loads(text)
+        data = _parse(text)
     except tomllib.TOMLDecodeError as e:
         raise HairstyleError(source, "", f"is not valid TOML: {e}. Fix the syntax there.") from None
     return Table(source, "", data)
+
+
+def _parse(text):
+    """``tomllib.loads``, with its failures on hostile input (nesting too deep for the
+    parser, integers too long to convert) as ordinary syntax errors."""
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise tomllib.TOMLDecodeError("arrays or tables are nested too deeply") from None
+    except ValueError as e:
+        if isinstance(e, tomllib.TOMLDecodeError):
+            raise
+        raise tomllib.TOMLDecodeError(f"a value cannot be read ({shown(e, 100)})") from None
 
 
 def _a(kind):
@@ -120,7 +140,7 @@ class Table:
     def key(self, name):
         if isinstance(name, int):
             return f"{self.path}[{name}]"
-        return f"{self.path}.{name}" if self.path else name
+        return f"{self.path}.{key_part(name)}" if self.path else key_part(name)
 
     def fail(self, name, message):
         raise HairstyleError(self.source, self.path if name in (None, "") else self.key(name), message)
@@ -139,7 +159,7 @@ class Table:
         if default is MISSING:
             strangers = [k for k in self.data if isinstance(k, str) and k not in self.used]
             close = difflib.get_close_matches(name, strangers, n=1)
-            hint = f" The file has {close[0]!r}: did you mean {name!r}?" if close else ""
+            hint = f" The file has {shown(repr(close[0]))}: did you mean {name!r}?" if close else ""
             self.fail(name, f"is required: give {expected}.{hint}")
         return default
 
@@ -151,13 +171,24 @@ class Table:
         ok = isinstance(value, int) if integer else isinstance(value, (int, float))
         if not ok or isinstance(value, bool):
             self.fail(name, f"must be {kind}, not {describe(value)}.")
-        if not integer and not math.isfinite(value):
-            self.fail(name, f"must be finite, not {value}.")
+        if not integer:
+            self._magnitude(name, value)
+        got = shown(_short_repr(value), 30)
         if lo is not None and (value <= lo if lo_open else value < lo):
-            self.fail(name, f"must be {'>' if lo_open else '>='} {lo}, got {value}.")
+            self.fail(name, f"must be {'>' if lo_open else '>='} {lo}, got {got}.")
         if hi is not None and value > hi:
-            self.fail(name, f"must be <= {hi}, got {value}.")
+            self.fail(name, f"must be <= {hi}, got {got}.")
         return int(value) if integer else float(value)
+
+    def _magnitude(self, name, value):
+        """Non-integer numbers must be finite, 0 or of a size geometry can work with."""
+        if isinstance(value, int) and abs(value) > MAX_COORDINATE:
+            self.fail(name, f"must be 0 or between {MIN_COORDINATE:g} and {MAX_COORDINATE:g} in size, "
+                            f"got {shown(_short_repr(value), 30)}.")
+        if not math.isfinite(value):
+            self.fail(name, f"must be finite, not {value}.")
+        if value != 0 and not MIN_COORDINATE <= abs(value) <= MAX_COORDINATE:
+            self.fail(name, f"must be 0 or between {MIN_COORDINATE:g} and {MAX_COORDINATE:g} in size, got {value:g}.")
 
     def boolean(self, name, default):
         value = self.raw(name, default, "true or false")
@@ -170,13 +201,13 @@ class Table:
         if not isinstance(value, str):
             self.fail(name, f"must be a string, not {describe(value)}.")
         if not pattern.fullmatch(value):
-            self.fail(name, f"{value!r} is not allowed: {explain}.")
+            self.fail(name, f"{shown(repr(value))} is not allowed: {explain}.")
         return value
 
     def choice(self, name, default, choices):
         value = self.raw(name, default, f"one of {', '.join(choices)}")
         if not isinstance(value, str) or value not in choices:
-            self.fail(name, f"{value!r} is not one of {', '.join(choices)}.")
+            self.fail(name, f"{shown(repr(value))} is not one of {', '.join(choices)}.")
         return value
 
     def file(self, name, default=MISSING, *, owner, noun="file", suffixes=None, special=()):
@@ -222,12 +253,18 @@ class Table:
         out = np.empty((len(value), dim))
         for i, p in enumerate(value):
             if not isinstance(p, list) or len(p) != dim or not all(
-                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in p
+                isinstance(c, (int, float)) and not isinstance(c, bool) for c in p
             ):
                 raise HairstyleError(
                     self.source, f"{self.key(name)}[{i}]",
                     f"must be a point of {dim} finite numbers, not {describe(p)}.",
                 )
+            point = Table.of_list(self.source, f"{self.key(name)}[{i}]", p)
+            for j, c in enumerate(p):
+                if isinstance(c, int) and abs(c) > MAX_COORDINATE:
+                    point.fail(j, f"must be at most {MAX_COORDINATE:g} in size, got {shown(c, 20)}.")
+                if isinstance(c, float):
+                    point._magnitude(j, c)
             out[i] = p
         return out
 
@@ -251,12 +288,28 @@ class Table:
             if name not in self.used:
                 close = difflib.get_close_matches(name, sorted(self.used), n=1)
                 hint = f" Did you mean {close[0]!r}?" if close else ""
-                self.fail(name, f"is not a known key here.{hint} Known keys: {', '.join(sorted(self.used))}.")
+                self.fail(name, f"is not a known key here.{hint} Known keys: "
+                                f"{', '.join(sorted(str(k) for k in self.used))}.")
 
 
 def describe(value):
     """A short description of a TOML value for messages: its kind and (part of) its text."""
     kind = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
             list: "a list", dict: "a table"}.get(type(value), type(value).__name__)
-    text = repr(value)
-    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
+    return f"{kind} {shown(_short_repr(value), 40)}"
+
+
+def _short_repr(value, depth=0):
+    """``repr`` of the start of a value: deeply nested or huge values are cut, not walked."""
+    if isinstance(value, (list, dict)):
+        if depth >= 3:
+            return "[…]" if isinstance(value, list) else "{…}"
+        if isinstance(value, dict):
+            inner = [f"{shown(k, 20)!r} = {_short_repr(v, depth + 1)}" for k, v in list(value.items())[:4]]
+        else:
+            inner = [_short_repr(v, depth + 1) for v in value[:4]]
+        text = ", ".join(inner) + (", …" if len(value) > 4 else "")
+        return "{" + text + "}" if isinstance(value, dict) else "[" + text + "]"
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
+        return "a very large integer"
+    return repr(value[:60]) if isinstance(value, str) else repr(value)

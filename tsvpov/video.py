@@ -3,14 +3,13 @@
 
 import os
 import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .errors import TsvpovError
 from .extras import require
-from .files import atomic_path
+from .files import atomic_path, temporary_folder
 
 VIDEO_FORMATS = (".mp4", ".gif")
 #: Frame rate of videos whose frames say none (no animation manifest beside them).
@@ -54,7 +53,7 @@ def gif_delay(fps):
 
 
 def _mp4(frames, output, fps):
-    with atomic_path(output) as tmp, tempfile.TemporaryDirectory(prefix="tsvpov-encode-") as seq:
+    with atomic_path(output) as tmp, temporary_folder("encode") as seq:
         # A numbered sequence of links: frames need not be numbered from 1 or without gaps.
         for i, f in enumerate(frames):
             os.symlink(f.resolve(), Path(seq) / f"{i:06d}.png")

@@ -1,13 +1,26 @@
 """Running POV-Ray: finding it, checking its version, and rendering in a sandbox.
 
-Scenes may be built from hairstyle files written by strangers, so POV-Ray never runs with
-more than the render's own folder. POV-Ray's own guard (``povray.conf``, ``[File I/O
-Security] restricted``) is written for every render, but Debian's POV-Ray 3.7.0.10 does
-not enforce it: its reader of that setting is broken (a ``!=`` for ``==``), and a scene can
-write anywhere the user can. The real guard is therefore the operating system's:
-bubblewrap (``bwrap``) runs POV-Ray with a read-only ``/usr``, the render folder as the only
-writable place, no network and no other process in sight. ``TSVPOV_SANDBOX=off`` runs it
-bare, for scenes you trust on machines without bubblewrap.
+Scenes may be built from hairstyle files and templates written by strangers, so POV-Ray
+never runs with more than its render's own folders. POV-Ray's own guard (``povray.conf``,
+``[File I/O Security] restricted``) is written for every render, but Debian's POV-Ray
+3.7.0.10 does not enforce it: its reader of that setting is broken (a ``!=`` for ``==``),
+and a scene can read and write anywhere the user can. The real guard is the operating
+system's: bubblewrap (``bwrap``) runs POV-Ray
+
+* with a read-only view of ``/usr`` (and ``/etc/povray``), and only the output's folder
+  writable; the scene's folders are read-only;
+* with no network, no other process in sight, and a new session (no terminal to inject
+  into);
+* as the unprivileged uid 65534 in a user namespace of its own, with every capability
+  dropped and no further user namespaces, so that even when tsvpov runs as root (containers,
+  CI, render workers) nothing inside can remount a read-only folder writable;
+* with an empty environment but ``HOME`` and ``PATH`` (no secrets passed in), a read-only
+  ``HOME`` and an empty read-only working folder, so that no ``povray.ini`` a scene writes
+  is read by a later pass;
+* under a time limit (the process is killed) and a memory limit (``RLIMIT_AS``).
+
+``TSVPOV_SANDBOX=off`` runs it bare (the limits and the clean environment still apply), for
+scenes you trust on machines without bubblewrap.
 """
 
 import functools
@@ -19,13 +32,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import TsvpovError
+from ..files import POV_PATH, temporary_folder
 
 MIN_VERSION = (3, 7)
 #: Adaptive supersampling, jitter off: the same image every time. Used by ``render`` and
 #: in the command ``tsvpov scene`` prints for rendering by hand.
 ADAPTIVE_AA = ("+A0.3", "+AM2", "+R3", "-J")
 
-#: Written as the render folder's ``$HOME/.povray/3.7/povray.conf``.
+#: Written as POV-Ray's ``$HOME/.povray/3.7/povray.conf``, for builds that honour it.
 POVRAY_CONF = """\
 [File I/O Security]
 restricted
@@ -33,8 +47,38 @@ restricted
 forbidden
 [Permitted Paths]
 read* = /usr/share/povray-3.7/include
-read+write = {directory}
+{paths}
 """
+#: The uid and gid POV-Ray runs as inside the sandbox ("nobody").
+SANDBOX_ID = "65534"
+#: One POV-Ray run's limits, by default: generous for a 512² still of 100k strands, small
+#: enough that a runaway template cannot take a shared machine down.
+DEFAULT_TIME_LIMIT = 1800.0
+DEFAULT_MEMORY_LIMIT = 8 * 2**30
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Limits on one POV-Ray run: ``seconds`` of wall time and ``memory`` bytes of address
+    space; 0 turns a limit off."""
+
+    seconds: float = DEFAULT_TIME_LIMIT
+    memory: int = DEFAULT_MEMORY_LIMIT
+
+
+def parse_size(text):
+    """``"8G"``, ``"512M"``, ``"1.5GiB"`` or a number of bytes : int. Raises ValueError."""
+    m = re.fullmatch(r"\s*(\d+(?:\.\d+)?)\s*([kmgt]?)(?:i?b)?\s*", str(text), re.IGNORECASE)
+    if not m:
+        raise ValueError(f"{text!r} is not a size like 8G, 512M or 1000000")
+    return int(float(m.group(1)) * 1024 ** "_kmgt".index(m.group(2).lower() or "_"))
+
+
+def format_size(n):
+    for unit, size in (("G", 2**30), ("M", 2**20), ("K", 2**10)):
+        if n >= size:
+            return f"{n / size:.3g}{unit}"
+    return f"{n}"
 
 
 class PovRayError(TsvpovError):
@@ -89,8 +133,12 @@ def hand_command(scene, *, width, height):
     return ["povray", f"+W{width}", f"+H{height}", "-D", *ADAPTIVE_AA, str(scene)]
 
 
-def sandbox(directory, binary):
-    """The command prefix that confines POV-Ray to ``directory`` (empty when sandboxing is off)."""
+def sandbox(binary, *, read, write, home, cwd):
+    """The command prefix that confines POV-Ray (empty when sandboxing is off).
+
+    ``read`` folders are visible read-only, ``write`` folders read-write; ``home`` and
+    ``cwd`` become its read-only ``HOME`` and working folder.
+    """
     mode = os.environ.get("TSVPOV_SANDBOX", "bwrap")
     if mode == "off":
         return []
@@ -101,7 +149,9 @@ def sandbox(directory, binary):
         raise PovRayError("bubblewrap (bwrap) is needed to run POV-Ray confined to the render folder. "
                           "Install it (Debian: apt-get install bubblewrap; `make setup` does it as root), "
                           "or set TSVPOV_SANDBOX=off to run POV-Ray unconfined, only for scenes you trust.")
-    prefix = [bwrap, "--unshare-all", "--die-with-parent", "--new-session", "--ro-bind", "/usr", "/usr"]
+    prefix = [bwrap, "--unshare-all", "--unshare-user", "--uid", SANDBOX_ID, "--gid", SANDBOX_ID,
+              "--disable-userns", "--cap-drop", "ALL", "--clearenv", "--die-with-parent", "--new-session",
+              "--ro-bind", "/usr", "/usr"]
     for top in ("/bin", "/sbin", "/lib", "/lib32", "/lib64"):
         p = Path(top)
         if p.is_symlink():
@@ -113,8 +163,19 @@ def sandbox(directory, binary):
             prefix += ["--ro-bind", extra, extra]
     prefix += ["--proc", "/proc", "--dev", "/dev"]
     _check_sandbox(tuple(prefix))
-    directory = str(Path(directory).resolve())
-    return prefix + ["--bind", directory, directory, "--chdir", directory, "--setenv", "HOME", directory]
+    for folder in read:
+        prefix += ["--ro-bind", str(folder), str(folder)]
+    for folder in write:
+        prefix += ["--bind", str(folder), str(folder)]
+    prefix += ["--ro-bind", str(home), str(home), "--ro-bind", str(cwd), str(cwd), "--chdir", str(cwd)]
+    for name, value in _environment(home).items():
+        prefix += ["--setenv", name, value]
+    return prefix
+
+
+def _environment(home):
+    """All of POV-Ray's environment: nothing of the caller's (no secrets) but a locale."""
+    return {"HOME": str(home), "PATH": "/usr/bin:/bin", "LC_ALL": "C"}
 
 
 @functools.lru_cache(maxsize=4)
@@ -131,9 +192,12 @@ def _check_sandbox(prefix):
                           "unconfined, only for scenes you trust.")
 
 
-def render(povray, directory, *, scene, output, width, height, threads, antialias, quality=9, declares=None,
-           source=None, line_offset=0):
-    """Render ``directory/scene`` to ``directory/output``, a linear 16-bit PNG.
+def render(povray, scene, output, *, width, height, threads, antialias, quality=9, declares=None,
+           source=None, line_offset=0, limits=Limits(), read=()):
+    """Render the scene file ``scene`` to ``output``, a linear 16-bit PNG.
+
+    The folder of ``output`` is the only one POV-Ray may write; the folder of ``scene`` and
+    those in ``read`` it may read. Paths must be absolute, in plain ASCII.
 
     Parameters
     ----------
@@ -146,6 +210,7 @@ def render(povray, directory, *, scene, output, width, height, threads, antialia
         What to call ``scene`` in error messages (the template it was made from).
     line_offset : int
         Lines of ``scene`` before the template's first, subtracted from POV-Ray's line numbers.
+    limits : Limits
 
     Returns
     -------
@@ -155,25 +220,48 @@ def render(povray, directory, *, scene, output, width, height, threads, antialia
     Raises
     ------
     PovRayError
-        With POV-Ray's own message (file and line) when it fails.
+        With POV-Ray's own message (file and line) when it fails, or the limit it broke.
     """
-    directory = Path(directory)
-    conf = directory / ".povray" / "3.7"
-    conf.mkdir(parents=True, exist_ok=True)
-    (conf / "povray.conf").write_text(POVRAY_CONF.format(directory=directory.resolve()))
+    scene, output = Path(scene).resolve(), Path(output).resolve()
+    write = [output.parent]
+    read = [f for f in dict.fromkeys([scene.parent, *(Path(r).resolve() for r in read)]) if f not in write]
+    for folder in (*read, *write):
+        if not POV_PATH.fullmatch(str(folder)):
+            raise PovRayError(f"{folder}: POV-Ray cannot open files in this folder: its path must be plain "
+                              "ASCII without quotes or backslashes. Move the scene or choose another folder.")
     args = [f"+I{scene}", f"+O{output}", "+FN16", "File_Gamma=1.0", f"+W{width}", f"+H{height}", "-D", "-P",
             f"+WT{max(1, threads)}", f"+Q{quality}"]
     args += list(ADAPTIVE_AA) if antialias else ["-A"]
     args += [f"Declare={k}={v!r}" for k, v in (declares or {}).items()]
-    cmd = [*sandbox(directory, povray.binary), povray.binary, *args]
-    try:
-        out = subprocess.run(cmd, cwd=directory, capture_output=True, text=True, errors="replace")
-    except OSError as e:
-        raise PovRayError(f"{povray.binary} could not be started ({e}).") from None
-    image = directory / output
-    if out.returncode != 0 or not image.is_file():
-        raise PovRayError(_failure(out.stdout + out.stderr, scene, source, line_offset))
-    return out.stdout + out.stderr
+    with temporary_folder("run") as run:
+        home, cwd = run / "home", run / "cwd"
+        conf = home / ".povray" / "3.7"
+        conf.mkdir(parents=True)
+        cwd.mkdir()
+        paths = [f"read* = {f}" for f in read] + [f"read+write = {f}" for f in write]
+        (conf / "povray.conf").write_text(POVRAY_CONF.format(paths="\n".join(paths)))
+        cmd = [*sandbox(povray.binary, read=read, write=write, home=home, cwd=cwd), povray.binary, *args]
+        if limits.memory:
+            # The address-space limit is set by a shell that then becomes the command.
+            cmd = ["/bin/sh", "-c", 'ulimit -v "$1" || exit 97; shift; exec "$@"', "sh",
+                   str(max(1, limits.memory // 1024)), *cmd]
+        try:
+            out = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, errors="replace",
+                                 env=_environment(home), timeout=limits.seconds or None)
+        except subprocess.TimeoutExpired:
+            raise PovRayError(f"POV-Ray was stopped after the time limit of {limits.seconds:g} s "
+                              f"({source or scene.name}); raise it with --time-limit, or look for a "
+                              "loop in the template that does not end.") from None
+        except OSError as e:
+            raise PovRayError(f"{povray.binary} could not be started ({e}).") from None
+    log = out.stdout + out.stderr
+    if out.returncode != 0 or not output.is_file():
+        message = _failure(log, scene.name, source, line_offset)
+        if limits.memory and re.search(r"bad_alloc|[Oo]ut of memory|[Cc]annot allocate", log):
+            message += (f" POV-Ray ran out of memory within the limit of {format_size(limits.memory)}; "
+                        "raise it with --memory-limit, or use fewer hairs.")
+        raise PovRayError(message)
+    return log
 
 
 def _failure(log, scene, source, line_offset=0):
