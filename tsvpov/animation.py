@@ -16,6 +16,7 @@ These readings of §5 are docs/paper-notes.md, note 19. The shadow noise is draw
 animation's seed, the same for every frame, so that it does not flicker.
 """
 
+import collections
 import hashlib
 from dataclasses import dataclass, replace
 
@@ -88,9 +89,18 @@ class Animation:
         return h.hexdigest()
 
 
-def load_animation(path):
-    """Read and check an animation file and the hairstyles it names : Animation."""
+def load_animation(path, *, limits=None):
+    """Read and check an animation file and the hairstyles it names : Animation.
+
+    ``limits`` (:class:`~tsvpov.budget.Limits`, default ones when None) bound the number of
+    keys before any key's hairstyle is read.
+    """
+    from .budget import Cost, Limits, check
+
     table, text = tomlfile.read(path, kind="animation")
+    keys = table.data.get("key")
+    if isinstance(keys, list):
+        check(table.source, [Cost("keys", len(keys), "key")], limits or Limits())
     return _read_animation(table, text)
 
 
@@ -189,23 +199,55 @@ class Interpolator:
 
     def __init__(self, animation):
         self.animation = animation
-        self._combed = {}
+        self._combed = collections.OrderedDict()
+
+    #: Combed keys kept: frames go in order, so a span's two keys and the next one suffice;
+    #: an animation of thousands of keys does not keep them all.
+    CACHED_KEYS = 3
 
     def combed(self, i):
-        if i not in self._combed:
+        """Key ``i``'s combed particles per patch (combed once while it stays cached)."""
+        if i in self._combed:
+            self._combed.move_to_end(i)
+        else:
             style = self.animation.keys[i].hairstyle
             self._combed[i] = [comb_patch(p, j, style) for j, p in enumerate(style.patches)]
+            while len(self._combed) > self.CACHED_KEYS:
+                self._combed.popitem(last=False)
         return self._combed[i]
 
     def frame(self, number):
+        """Everything frame ``number`` needs : Frame (combs the keys around it, once)."""
+        i, w, style, pose = self.style(number)
+        j = min(i + 1, len(self.animation.keys) - 1)
+        ca, cb = self.combed(i), self.combed(j)
+        particles = tuple(Combed(_mixv(x.initial, y.initial, w), _mixv(x.stu, y.stu, w),
+                                 np.maximum(x.combed, y.combed)) for x, y in zip(ca, cb))
+        return Frame(number, style, particles, pose)
+
+    def check(self, frames):
+        """Build every frame's posed surfaces, combing nothing, so that a pose that is only
+        invalid at some frame is found before any frame renders."""
+        for number in frames:
+            self.style(number)
+
+    def style(self, number):
+        """The key span, its weight, the interpolated and posed hairstyle and the pose of a
+        frame. A pose that folds or collapses a patch there is bad input in the animation."""
         anim = self.animation
         keys = anim.keys
         i, w = _span([k.frame for k in keys], [k.easing for k in keys], number)
         a, b = keys[i].hairstyle, keys[min(i + 1, len(keys) - 1)].hairstyle
-        ca, cb = self.combed(i), self.combed(min(i + 1, len(keys) - 1))
         pose, offsets = self.pose(number)
-        patches = tuple(_patch(p, q, w, offsets.get(p.name, {}), pose)
-                        for p, q in zip(a.patches, b.patches))
+        patches = []
+        for p, q in zip(a.patches, b.patches):
+            try:
+                patches.append(_patch(p, q, w, offsets.get(p.name, {}), pose))
+            except PatchError as e:
+                raise HairstyleError(anim.source, "pose" if anim.poses else "key",
+                                     f"at frame {number}, patch {p.name!r} is not a valid surface: {e}. Change "
+                                     "the poses (or keys) around that frame.") from None
+        patches = tuple(patches)
         style = replace(
             a, source=f"{anim.source} frame {number}", seed=anim.seed, patches=patches,
             shadow_th=_mix(a.shadow_th, b.shadow_th, w), shadow_noise=_mix(a.shadow_noise, b.shadow_noise, w),
@@ -214,9 +256,7 @@ class Interpolator:
                          color=_mixv(a.look.color, b.look.color, w)),
             render=_render(a.render, b.render, w),
         )
-        particles = tuple(Combed(_mixv(x.initial, y.initial, w), _mixv(x.stu, y.stu, w),
-                                 np.maximum(x.combed, y.combed)) for x, y in zip(ca, cb))
-        return Frame(number, style, particles, pose)
+        return i, w, style, pose
 
     def pose(self, number):
         """The rigid :class:`~tsvpov.pose.Pose` about the first hairstyle's ``center`` and
@@ -275,10 +315,7 @@ def _patch(p, q, w, offsets, pose):
         if c in offsets:
             pts = pts + offsets[c]
         curves[c] = pose.points(pts)
-    try:
-        surface = CoonsPatch.from_points(**curves)
-    except PatchError as e:
-        raise HairstyleError(p.name, "", f"the posed patch is not valid: {e}") from None
+    surface = CoonsPatch.from_points(**curves)  # PatchError: the caller knows the frame
     shell = Shell(surface, _mix(p.shell.thickness, q.shell.thickness, w), p.shell.flip)
     return replace(p, shell=shell, color=tuple(_mixv(p.color, q.color, w)))
 

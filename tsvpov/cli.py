@@ -100,10 +100,40 @@ def main(ctx, debug):
     ctx.obj = {"debug": debug}
 
 
-def _load(path, seed, hairs):
+def _limits_of(ctx):
+    from .budget import Limits
+
+    return ctx.meta.get("tsvpov.limits", Limits())
+
+
+def _limits(ctx, param, value):
+    """``--limit NAME=VALUE``: raise (or lower) a budget; kept for the command to use."""
+    from .budget import Limits
+
+    try:
+        ctx.meta["tsvpov.limits"] = Limits().with_overrides(value)
+    except ValueError as e:
+        raise click.BadParameter(str(e), ctx=ctx, param=param) from None
+
+
+def _size(ctx, param, value):
+    from .pov.povray import parse_size
+
+    try:
+        return parse_size(value)
+    except ValueError as e:
+        raise click.BadParameter(str(e), ctx=ctx, param=param) from None
+
+
+def _load(path, seed, hairs, options=None):
+    """Read a hairstyle, apply the command line's overrides, and check its budget (and,
+    given render options, POV-Ray's) before any work."""
+    from .budget import check_hairstyle
     from .hairstyle import load
 
-    return load(path).with_overrides(seed=seed, hairs=hairs)
+    style = load(path).with_overrides(seed=seed, hairs=hairs)
+    check_hairstyle(style, _limits_of(click.get_current_context()), options)
+    return style
 
 
 def _template(ctx, param, value):
@@ -135,6 +165,16 @@ _hairs_opt = click.option("--hairs", type=click.IntRange(1, MAX_HAIRS),
                           help="Override the total hair count; shared among the patches in "
                                "proportion to their own counts.")
 _quiet_opt = click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
+_limit_opt = click.option(
+    "--limit", multiple=True, metavar="NAME=VALUE", expose_value=False, callback=_limits, is_eager=True,
+    help="Raise a budget for bigger machines, e.g. --limit samples=2e8 (names: samples, comb, teeth, keys, "
+         "scene_memory, pixels; see the README). May be repeated.")
+_time_limit_opt = click.option(
+    "--time-limit", type=click.FloatRange(0, 10**7), default=1800, show_default=True, metavar="SECONDS",
+    help="Stop a POV-Ray run that takes longer; 0 for no limit.")
+_memory_limit_opt = click.option(
+    "--memory-limit", default="8G", show_default=True, metavar="SIZE", callback=_size,
+    help="The most memory (address space) a POV-Ray run may use, e.g. 8G or 512M; 0 for no limit.")
 
 
 @main.command()
@@ -145,6 +185,7 @@ _quiet_opt = click.option("-q", "--quiet", is_flag=True, help="Print nothing but
                    "(line segments). The format follows the extension.")
 @_seed_opt
 @_hairs_opt
+@_limit_opt
 @_quiet_opt
 @_reports_errors
 def build(hairstyle, output, seed, hairs, quiet):
@@ -172,16 +213,20 @@ def build(hairstyle, output, seed, hairs, quiet):
 @_hairstyle_arg
 @_seed_opt
 @_hairs_opt
+@_limit_opt
 @_reports_errors
 def check(hairstyle, seed, hairs):
     """Check HAIRSTYLE without building it, and describe it.
 
     Reports each patch's size, hair count, comb passes and whether its normals point
-    away from the head centre (set flip_normal where they do not).
+    away from the head centre (set flip_normal where they do not), and the estimated
+    cost of building it and of rendering it at 512x512 against the limits (see --limit).
     """
+    from .budget import hairstyle_costs, render_costs
+    from .render import RenderOptions
     from .shell import outward_fraction
 
-    style = _load(hairstyle, seed, hairs)
+    style = _load(hairstyle, seed, hairs, RenderOptions())
     L, M, N = style.resolution
     click.echo(f"{hairstyle}: valid; seed {style.seed}, TSV {L}x{M}x{N}, {style.hairs} hairs "
                f"in {len(style.patches)} patch(es)")
@@ -190,6 +235,10 @@ def check(hairstyle, seed, hairs):
         click.echo(f"  {p.name}: {p.hairs} hairs, thickness {p.shell.thickness:g}, "
                    f"{len(p.combs)} comb pass(es), normals outward {out:.0%}")
         click.echo(_orientation_warning(p.name, out), nl=False)
+    limits = _limits_of(click.get_current_context())
+    for cost in hairstyle_costs(style) + render_costs(style, RenderOptions()):
+        limit = getattr(limits, cost.name)
+        click.echo(f"  cost {cost.name:12s} {cost.value:>16,.0f} of at most {limit:,.0f} ({cost.value / limit:.1%})")
 
 
 _template_opt = click.option(
@@ -239,10 +288,13 @@ def _scene_options(command):
 @click.option("--threads", type=click.IntRange(0, 1024), default=0,
               help="POV-Ray render threads (default: one per core).")
 @click.option("--preview", is_flag=True, help="Fast and rough: no antialiasing, lower POV-Ray quality.")
+@_time_limit_opt
+@_memory_limit_opt
+@_limit_opt
 @_quiet_opt
 @_reports_errors
 def render(hairstyle, output, width, height, shading, strands, template, seed, hairs, aa, samples, threads,
-           preview, quiet):
+           preview, time_limit, memory_limit, quiet):
     """Render HAIRSTYLE to the image OUTPUT with POV-Ray.
 
     Runs the model, writes the POV-Ray scene into a temporary folder of its own, renders it
@@ -253,9 +305,10 @@ def render(hairstyle, output, width, height, shading, strands, template, seed, h
     from .pipeline import render_still
     from .render import RenderOptions
 
-    style = _load(hairstyle, seed, hairs)
     options = RenderOptions(width=width, height=height, threads=threads, preview=preview, aa=aa,
-                            samples=samples, shading=shading, strands=strands)
+                            samples=samples, shading=shading, strands=strands, time_limit=time_limit,
+                            memory_limit=memory_limit)
+    style = _load(hairstyle, seed, hairs, options)
     if not quiet:
         _warn_orientation(style)
     times = render_still(style, output, options, template=template, progress=_progress(quiet))
@@ -269,6 +322,7 @@ def render(hairstyle, output, width, height, shading, strands, template, seed, h
 @click.option("-o", "--output", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder for scene.pov and its includes; created if missing, files in it replaced.")
 @_scene_options
+@_limit_opt
 @_quiet_opt
 @_reports_errors
 def scene(hairstyle, output, width, height, shading, strands, template, seed, hairs, quiet):
@@ -284,8 +338,8 @@ def scene(hairstyle, output, width, height, shading, strands, template, seed, ha
     from .pov.povray import hand_command
     from .render import RenderOptions
 
-    style = _load(hairstyle, seed, hairs)
     options = RenderOptions(width=width, height=height, shading=shading, strands=strands)
+    style = _load(hairstyle, seed, hairs, options)
     if not quiet:
         _warn_orientation(style)
     write_scene_folder(style, output, options, template=template, progress=_progress(quiet))
@@ -353,10 +407,13 @@ def templates(name, output):
 @click.option("--video", type=click.Path(dir_okay=False, path_type=Path), callback=_suffix(VIDEO_FORMATS),
               help="Also assemble the frames into this .mp4 or .gif.")
 @click.option("--fps", type=click.FloatRange(0.1, 1000), help="Video frame rate (default: the animation's fps).")
+@_time_limit_opt
+@_memory_limit_opt
+@_limit_opt
 @_quiet_opt
 @_reports_errors
 def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, samples, shading, strands,
-            template, preview, overwrite, video, fps, quiet):
+            template, preview, overwrite, video, fps, time_limit, memory_limit, quiet):
     """Render the frames of ANIMATION into the folder OUTPUT.
 
     Re-running renders only frames that are missing or whose inputs changed (see
@@ -368,7 +425,10 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
     from .render import RenderOptions
     from .sequence import FrameRangeError, animate as run, existing_frames, parse_frames
 
-    anim = load_animation(animation)
+    from .budget import check_animation
+
+    limits = _limits_of(click.get_current_context())
+    anim = load_animation(animation, limits=limits)
     frames = None
     if frame_spec:
         try:
@@ -376,7 +436,8 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
         except FrameRangeError as e:
             raise click.BadParameter(str(e), param_hint="'--frames'") from None
     options = RenderOptions(width=width, height=height, preview=preview, aa=aa, samples=samples,
-                            shading=shading, strands=strands)
+                            shading=shading, strands=strands, time_limit=time_limit, memory_limit=memory_limit)
+    check_animation(anim, limits, options)
     if not quiet:
         for style in {k.hairstyle.source: k.hairstyle for k in anim.keys}.values():
             _warn_orientation(style)
@@ -427,6 +488,7 @@ def encode(folder, output, fps):
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
 @_seed_opt
 @_hairs_opt
+@_limit_opt
 @_reports_errors
 def stats(source, as_json, seed, hairs):
     """Groom metrics of SOURCE: a hairstyle (.toml, built first) or a .npz from `build`.

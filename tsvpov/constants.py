@@ -14,7 +14,7 @@ CORNER_TOLERANCE = 1e-6
 DEGENERATE_NORMAL = 1e-9
 
 #: Samples per parameter direction when a patch is checked for degeneracy.
-DEGENERACY_SAMPLES = 17
+DEGENERACY_SAMPLES = 33
 
 #: Samples along t when the gaps between tooth paths are checked.
 TOOTH_GAP_SAMPLES = 129

@@ -85,7 +85,8 @@ class CoonsPatch:
         g = np.linspace(0.0, 1.0, DEGENERACY_SAMPLES)
         s, t = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
         _, ds, dt = self.evaluate(s, t)
-        length = np.linalg.norm(np.cross(ds, dt), axis=1)
+        normal = np.cross(ds, dt)
+        length = np.linalg.norm(normal, axis=1)
         bad = length <= DEGENERATE_NORMAL * scale * scale
         if bad.all():
             raise PatchError("", "the patch is degenerate: it has zero area")
@@ -98,6 +99,20 @@ class CoonsPatch:
                 "(a collapsed edge or a fold). Give every boundary curve a length and "
                 "keep the patch free of folds.",
             )
+        # A fold can fall between the samples: the normal then turns over from one sample
+        # to the next, where a smooth surface's normals agree.
+        unit = (normal / length[:, None]).reshape(len(g), len(g), 3)
+        for axis, name in ((0, "s"), (1, "t")):
+            a, b = (np.take(unit, range(0, len(g) - 1), axis=axis), np.take(unit, range(1, len(g)), axis=axis))
+            turned = np.einsum("ijk,ijk->ij", a, b) <= 0.0
+            if turned.any():
+                i, j = np.argwhere(turned)[0]
+                raise PatchError(
+                    "",
+                    f"the surface folds over itself near (s, t) = ({g[i]:.3g}, {g[j]:.3g}): its normal turns "
+                    f"over between neighbouring points in {name}. Move the control points so that the "
+                    "boundary curves do not cross or double back.",
+                )
 
     def evaluate(self, s, t):
         """Points and partial derivatives of ``S``.

@@ -123,11 +123,13 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
 
     require_images()
     povray = find_povray()
+    frames = frames or list(range(animation.first, animation.last + 1))
+    interpolator = Interpolator(animation)
+    interpolator.check(frames)  # every frame's poses, before anything is written or rendered
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     for stale in directory.glob(".frame_*"):  # left by a run that was killed mid-write
         stale.unlink()
-    frames = frames or list(range(animation.first, animation.last + 1))
     base = animation.keys[0].hairstyle
     mesh = head_mesh(base.render.head, source=base.source)
     head_digest = hashlib.sha256(np.ascontiguousarray(mesh.vertices).tobytes()).hexdigest() if mesh else "none"
@@ -143,7 +145,6 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
     cores = os.cpu_count() or 1
     threads = options.threads or (max(1, cores // jobs) if scheduler is None or scheduler == "local" else 0)
     run_options = replace(options, threads=threads)
-    interpolator = Interpolator(animation)
 
     def job(number):
         frame = interpolator.frame(number)

@@ -232,7 +232,11 @@ class Table:
         path = base / rel
         if not path.is_file():
             self.fail(name, f"{path} does not exist.")
-        return path
+        real, root = path.resolve(), base.resolve()
+        if root not in real.parents:  # a link that leads out of the folder
+            self.fail(name, f"{value!r} is a link to {shown(real, 120)}, outside the {owner}'s folder; put the "
+                            f"{noun} itself beside the {owner} file.")
+        return real
 
     def vector(self, name, default, size, *, lo=None, hi=None, integer=False):
         value = self.raw(name, default, f"a list of {size} numbers")

@@ -1,0 +1,138 @@
+"""Budgets: the cost of a hairstyle, an animation and a render, estimated before any work.
+
+A small file can ask for a great deal: four patches of ten million hairs, ten thousand comb
+passes, ten thousand teeth, thousands of animation keys, an image of 8192² pixels. Each
+cost below is estimated from the file and the command line alone, in ``check`` and before
+any work, and a cost over its limit is refused as bad input (exit status 2) naming the key
+that asks for it. The limits suit a shared machine of a few cores and 16–32 GB; people with
+bigger machines raise them with ``--limit NAME=VALUE``.
+
+=================  ============================================================  ===========
+name               what is counted                                                default
+=================  ============================================================  ===========
+``samples``        strand samples of all patches together (memory of the model)  50 000 000
+``comb``           particles × comb passes, summed over patches (combing time)   1 000 000 000
+``teeth``          particles × teeth, summed over comb passes (tooth search)     20 000 000 000
+``keys``           key hairstyles of an animation (each is combed)               1 000
+``scene_memory``   POV-Ray's memory for the emitted strands, ~1.5 KB a segment   6 GiB
+``pixels``         width × height of one image                                   16 777 216
+=================  ============================================================  ===========
+"""
+
+from dataclasses import dataclass, fields, replace
+
+from .errors import HairstyleError
+
+#: POV-Ray's memory per emitted 2-point sphere sweep with its pigment (measured on Plate 2:
+#: 460 MB for 304,000 segments).
+BYTES_PER_SEGMENT = 1536
+
+
+class BudgetError(HairstyleError):
+    """A cost over its limit: bad input, exit status 2."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The most each cost may be (see the module docstring)."""
+
+    samples: float = 50_000_000
+    comb: float = 1_000_000_000
+    teeth: float = 20_000_000_000
+    keys: float = 1_000
+    scene_memory: float = 6 * 2**30
+    pixels: float = 4096 * 4096
+
+    @classmethod
+    def names(cls):
+        return tuple(f.name for f in fields(cls))
+
+    def with_overrides(self, pairs):
+        """The limits with ``NAME=VALUE`` texts applied (``--limit``). Raises ValueError."""
+        out = self
+        for pair in pairs:
+            name, sep, value = pair.partition("=")
+            name = name.strip().replace("-", "_")
+            if not sep or name not in self.names():
+                raise ValueError(f"{pair!r}: give NAME=VALUE with NAME one of {', '.join(self.names())}")
+            try:
+                number = _number(value)
+            except ValueError:
+                raise ValueError(f"{pair!r}: {value.strip()!r} is not a number (such as 2e9, 8G or 100000)") from None
+            out = replace(out, **{name: number})
+        return out
+
+
+def _number(text):
+    text = text.strip()
+    scale = {"k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}.get(text[-1:].lower(), 1)
+    value = float(text[:-1] if scale != 1 else text)
+    if not value >= 0 or value == float("inf"):
+        raise ValueError(text)
+    return value * scale
+
+
+@dataclass(frozen=True)
+class Cost:
+    """One estimated cost: its limit's ``name``, ``value``, and the ``key`` of the file
+    (or option) that asks for the most of it."""
+
+    name: str
+    value: float
+    key: str
+
+
+def hairstyle_costs(style):
+    """The model's costs of a hairstyle : list of Cost."""
+    L, M, N = style.resolution
+    K = (M - 1) * style.look.samples_per_segment + 1
+    samples = [p.hairs * K for p in style.patches]
+    comb = [p.hairs * M * len(p.combs) for p in style.patches]
+    teeth = [(i, j, p.hairs * M * c.teeth) for i, p in enumerate(style.patches) for j, c in enumerate(p.combs)]
+    big = max(range(len(samples)), key=samples.__getitem__)
+    busy = max(range(len(comb)), key=comb.__getitem__)
+    costs = [Cost("samples", sum(samples), f"patch[{big}].hairs"),
+             Cost("comb", sum(comb), f"patch[{busy}].comb")]
+    if teeth:
+        i, j, _ = max(teeth, key=lambda x: x[2])
+        costs.append(Cost("teeth", sum(x[2] for x in teeth), f"patch[{i}].comb[{j}].teeth"))
+    return costs
+
+
+def render_costs(style, options):
+    """POV-Ray's costs of rendering a hairstyle with ``options`` : list of Cost."""
+    L, M, N = style.resolution
+    K = (M - 1) * style.look.samples_per_segment + 1
+    per_strand = K - 1 if options.strands == "segments" else M + 2
+    hairs = [p.hairs for p in style.patches]
+    big = max(range(len(hairs)), key=hairs.__getitem__)
+    return [Cost("scene_memory", sum(hairs) * per_strand * BYTES_PER_SEGMENT, f"patch[{big}].hairs"),
+            Cost("pixels", options.width * options.height, "--width and --height")]
+
+
+def check(source, costs, limits):
+    """Refuse the first cost over its limit with :class:`BudgetError`."""
+    for cost in costs:
+        limit = getattr(limits, cost.name)
+        if cost.value > limit:
+            what = {"samples": "strand samples", "comb": "particle comb steps (particles × passes)",
+                    "teeth": "tooth tests (particles × teeth)", "keys": "key hairstyles",
+                    "scene_memory": "bytes of POV-Ray memory", "pixels": "pixels"}[cost.name]
+            raise BudgetError(source, cost.key, f"this asks for {cost.value:,.0f} {what}, more than the limit of "
+                                                f"{limit:,.0f} ('{cost.name}'). Ask for less here, or, if this "
+                                                f"machine can afford it, raise the limit with "
+                                                f"--limit {cost.name}=VALUE.")
+
+
+def check_hairstyle(style, limits, options=None):
+    """The model's budget of a hairstyle and, given render ``options``, POV-Ray's."""
+    check(style.source, hairstyle_costs(style), limits)
+    if options is not None:
+        check(style.source, render_costs(style, options), limits)
+
+
+def check_animation(animation, limits, options=None):
+    """Every key hairstyle's budget, and the number of keys."""
+    check(animation.source, [Cost("keys", len(animation.keys), "key")], limits)
+    for key in animation.keys:
+        check_hairstyle(key.hairstyle, limits, options)
