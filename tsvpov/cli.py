@@ -345,7 +345,48 @@ def scene(hairstyle, output, width, height, shading, strands, template, seed, ha
     write_scene_folder(style, output, options, template=template, progress=_progress(quiet))
     if not quiet:
         command = shlex.join(hand_command(output / "scene.pov", width=width, height=height))
-        click.echo(f"wrote {output}/scene.pov and its includes; render with: {command}")
+        click.echo(f"wrote {output}/scene.pov and its includes; render them with: "
+                   f"{shlex.join(['tsvpov', 'trace', str(output), '-o', str(output / 'image.png')])}")
+        click.echo(f"or, unconfined (only for hairstyles and templates you trust): {command}")
+
+
+@main.command()
+@click.argument("folder", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
+              callback=_suffix(IMAGE_FORMATS, IMAGE_FORMAT_HELP), help=f"The image: {IMAGE_FORMAT_HELP}.")
+@click.option("--width", type=click.IntRange(1, MAX_SIZE), help="Image width (default: the scene's).")
+@click.option("--height", type=click.IntRange(1, MAX_SIZE), help="Image height (default: the scene's).")
+@_aa_opt
+@_samples_opt
+@click.option("--threads", type=click.IntRange(0, 1024), default=0,
+              help="POV-Ray render threads (default: one per core).")
+@click.option("--preview", is_flag=True, help="Fast and rough: no antialiasing, lower POV-Ray quality.")
+@_time_limit_opt
+@_memory_limit_opt
+@_limit_opt
+@_quiet_opt
+@_reports_errors
+def trace(folder, output, width, height, aa, samples, threads, preview, time_limit, memory_limit, quiet):
+    """Render a scene FOLDER written by `tsvpov scene` into the image OUTPUT.
+
+    POV-Ray runs in the same sandbox, with the same options and limits, as for `render`:
+    the folder is read-only to it and nothing else of the machine is visible. This is
+    the safe way to render a scene folder; running povray on it by hand is not confined.
+    """
+    from .budget import Cost, check
+    from .pov.scene import framed_view
+    from .render import RenderOptions, trace_folder
+
+    view = framed_view(folder)
+    width = width or (view.width if view else 512)
+    height = height or (view.height if view else 512)
+    check("command line", [Cost("pixels", width * height, "--width and --height")],
+          _limits_of(click.get_current_context()))
+    options = RenderOptions(width=width, height=height, threads=threads, preview=preview, aa=aa, samples=samples,
+                            time_limit=time_limit, memory_limit=memory_limit)
+    times = trace_folder(folder, output, options, progress=_progress(quiet))
+    if not quiet:
+        click.echo(f"wrote {output} ({width}x{height}) in {times['povray']:.1f} s")
 
 
 @main.command()
@@ -451,10 +492,12 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
     if not quiet and outcome.skipped:
         click.echo(f"{len(outcome.skipped)} frame(s) were already up to date.", err=True)
     if video is not None and not outcome.failed:
+        from .sequence import check_frames
         from .video import encode
 
-        encode([p for n, p in existing_frames(output) if frames is None or n in frames], video,
-               fps=fps or anim.fps)
+        chosen = [(n, p) for n, p in existing_frames(output) if frames is None or n in frames]
+        check_frames(output, chosen)
+        encode([p for _, p in chosen], video, fps=fps or anim.fps)
     if not quiet:
         click.echo(f"{len(outcome.rendered)} frame(s) rendered into {output} in {time.perf_counter() - start:.1f} s"
                    + (f"; video {video}" if video is not None and not outcome.failed else ""))
@@ -474,13 +517,14 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
 @_reports_errors
 def encode(folder, output, fps):
     """Assemble the frames already in FOLDER (frame_0001.png, …) into a video."""
-    from .sequence import existing_frames, frames_fps
+    from .sequence import check_frames, existing_frames, frames_fps
     from .video import encode as run
 
     fps = fps or frames_fps(folder) or DEFAULT_FPS
-    frames = [p for _, p in existing_frames(folder)]
-    run(frames, output, fps=fps)
-    click.echo(f"wrote {output}: {len(frames)} frames at {fps:g} fps")
+    found = existing_frames(folder)
+    check_frames(folder, found)
+    run([p for _, p in found], output, fps=fps)
+    click.echo(f"wrote {output}: {len(found)} frames at {fps:g} fps")
 
 
 @main.command()

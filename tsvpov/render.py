@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .constants import INV_GOLDEN
+from .errors import TsvpovError
 from .files import check_output, temporary_folder
 from .image import read_linear, require_images, write_image
 from .pov import povray as pov
@@ -155,6 +156,30 @@ def render(groom, colors, setup, output, options=RenderOptions(), *, template, h
         times["povray"] = time.perf_counter() - t0
         write_image(output, pixels)
     return times
+
+
+def trace_folder(folder, output, options=RenderOptions(), *, progress=None):
+    """``tsvpov trace``: render a scene folder from ``tsvpov scene`` into the image ``output``,
+    in the same sandbox and with the same options as ``render``.
+
+    Returns
+    -------
+    dict
+        Seconds spent: ``povray``.
+    """
+    folder = Path(folder).resolve()
+    scene = folder / SCENE
+    if not scene.is_file():
+        raise TsvpovError(f"{folder}: has no {SCENE}; write a scene folder with `tsvpov scene HAIRSTYLE -o "
+                          f"{folder}` first.")
+    check_output(output, kind="image")
+    require_images()
+    povray = pov.find_povray()
+    t0 = time.perf_counter()
+    pixels = trace(povray, scene, options, source=str(scene), progress=progress)
+    seconds = time.perf_counter() - t0
+    write_image(output, pixels)
+    return {"povray": seconds}
 
 
 def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(), progress=None):

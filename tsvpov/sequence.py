@@ -4,19 +4,27 @@
   client as bytes (no shared file system needed) and is renamed into place whole.
 * ``DIR/manifest.json`` records, per frame, a hash of everything that determines it (the
   animation and hairstyle files, the render options, the template, the head mesh, the
-  versions of tsvpov and POV-Ray). A re-run renders only frames that are missing or whose
-  hash changed. An interrupted run leaves finished frames and no partial one.
+  versions of tsvpov and POV-Ray), and the size and SHA-256 of the frame file written. A
+  re-run renders only frames that are missing, whose inputs changed, or whose file is not
+  the one written (truncated, replaced, emptied). An interrupted run leaves finished
+  frames and no partial one.
+* One run at a time renders into a folder: it holds a lock on ``DIR/.lock``, and a
+  second run refuses with a message. Pool workers die with the run that started them.
 * Rendering goes through a ``concurrent.futures`` executor: a local process pool, or
   Dask distributed (``client.get_executor()``), so that the same loop drives both.
 * A failing frame is reported with POV-Ray's message; the others still render.
 """
 
 import concurrent.futures as cf
+import contextlib
+import ctypes
+import fcntl
 import hashlib
 import json
 import multiprocessing
 import os
 import re
+import signal
 import warnings
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -26,13 +34,15 @@ import numpy as np
 from . import __version__
 from .errors import TsvpovError
 from .extras import require
-from .files import atomic_output
+from .files import OutputError, atomic_output, describe_os_error
 from .head import head_mesh
 from .image import require_images
 from .pipeline import render_frame as render_one
 from .render import RenderOptions
 
 MANIFEST = "manifest.json"
+LOCK = ".lock"
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 FRAME_NAME = "frame_{:04d}.png"
 FRAME_PATTERN = re.compile(r"frame_(\d{4,})\.png")
 
@@ -127,7 +137,43 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
     interpolator = Interpolator(animation)
     interpolator.check(frames)  # every frame's poses, before anything is written or rendered
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(describe_os_error(e, directory)) from None
+    with _locked(directory):
+        return _animate(animation, directory, interpolator, povray, template=template, frames=frames,
+                        options=options, jobs=jobs, scheduler=scheduler, overwrite=overwrite, progress=progress)
+
+
+@contextlib.contextmanager
+def _locked(directory):
+    """Hold ``DIR/.lock`` for the run; refuse when another run holds it."""
+    path = directory / LOCK
+    try:
+        f = open(path, "a+")
+    except OSError as e:
+        raise OutputError(describe_os_error(e, path)) from None
+    with f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            owner = f.read().strip() or "another process"
+            raise TsvpovError(f"{directory}: another `tsvpov animate` ({owner}) is rendering into this folder; "
+                              "wait for it to finish, or render into another folder.") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"process {os.getpid()}\n")
+        f.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _animate(animation, directory, interpolator, povray, *, template, frames, options, jobs, scheduler, overwrite,
+             progress):
     for stale in directory.glob(".frame_*"):  # left by a run that was killed mid-write
         stale.unlink()
     base = animation.keys[0].hairstyle
@@ -135,8 +181,8 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
     head_digest = hashlib.sha256(np.ascontiguousarray(mesh.vertices).tobytes()).hexdigest() if mesh else "none"
     manifest = _read_manifest(directory)
     hashes = {f: frame_hash(animation, f, options, template.text, head_digest, povray.version) for f in frames}
-    todo = [f for f in frames if overwrite or not (directory / FRAME_NAME.format(f)).is_file()
-            or manifest.get(str(f)) != hashes[f]]
+    todo = [f for f in frames if overwrite or manifest.get(str(f), {}).get("inputs") != hashes[f]
+            or not _intact(directory / FRAME_NAME.format(f), manifest[str(f)])]
     outcome = Outcome([], [f for f in frames if f not in todo], {})
     if progress:
         progress(len(outcome.skipped), len(frames))
@@ -175,7 +221,8 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
                     else:
                         with atomic_output(directory / FRAME_NAME.format(number)) as f:
                             f.write(data)
-                        manifest[str(number)] = hashes[number]
+                        manifest[str(number)] = {"inputs": hashes[number], "size": len(data),
+                                                 "sha256": hashlib.sha256(data).hexdigest()}
                         _write_manifest(directory, manifest, animation.fps)
                         outcome.rendered.append(number)
                     done += 1
@@ -197,8 +244,8 @@ class _executor:
 
     def __enter__(self):
         if self.scheduler is None:
-            self.pool = cf.ProcessPoolExecutor(max_workers=self.jobs,
-                                               mp_context=multiprocessing.get_context("spawn"))
+            self.pool = cf.ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn"),
+                                               initializer=_die_with, initargs=(os.getpid(),))
             return self.pool
         distributed = require("distributed")
         Client, LocalCluster = distributed.Client, distributed.LocalCluster
@@ -227,12 +274,60 @@ class _executor:
         return False
 
 
+def _die_with(parent):
+    """A pool worker's first act: die when the run that started it dies (even by
+    ``kill -9``, which leaves no chance to shut the pool down)."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # it died before the line above
+        os._exit(1)
+
+
 def _read_manifest(directory):
-    data = _manifest(directory)
+    """Frame number (str) → its record: ``inputs`` hash, file ``size`` and ``sha256``.
+    Records of an older or unreadable manifest are dropped: those frames render again."""
+    frames = _manifest(directory).get("frames", {})
+    if not isinstance(frames, dict):
+        return {}
+    return {str(k): v for k, v in frames.items()
+            if isinstance(v, dict) and isinstance(v.get("inputs"), str) and isinstance(v.get("size"), int)
+            and isinstance(v.get("sha256"), str)}
+
+
+def _intact(path, record):
+    """Whether the frame file is the one written: the size and SHA-256 the manifest holds."""
     try:
-        return {str(k): str(v) for k, v in data.get("frames", {}).items()}
-    except AttributeError:
-        return {}  # unreadable: every frame is re-rendered, which is safe
+        if path.stat().st_size != record["size"]:
+            return False
+        return hashlib.sha256(path.read_bytes()).hexdigest() == record["sha256"]
+    except OSError:
+        return False
+
+
+def check_frames(directory, frames):
+    """Refuse to assemble frames that are not the ones ``animate`` wrote, or that do not
+    read as images where no manifest says what they should be."""
+    directory = Path(directory)
+    manifest = _read_manifest(directory)
+    bad = []
+    for number, path in frames:
+        record = manifest.get(str(number))
+        if record is not None:
+            ok = _intact(path, record)
+        else:
+            ok = _decodes(path)
+        if not ok:
+            bad.append(path.name)
+    if bad:
+        raise TsvpovError(f"{directory}: {len(bad)} frame(s) are damaged (truncated, emptied or not the image "
+                          f"that was rendered): {', '.join(bad[:10])}{' …' if len(bad) > 10 else ''}. Run "
+                          "`tsvpov animate` into this folder again to render them anew.")
+
+
+def _decodes(path):
+    oiio = require("OpenImageIO")
+    buf = oiio.ImageBuf(str(path))
+    return not buf.has_error and buf.get_pixels(oiio.UINT8) is not None and not buf.has_error
 
 
 def _manifest(directory):

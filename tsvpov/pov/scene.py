@@ -202,6 +202,7 @@ def write_setup(path, groom, setup, view, *, baked, has_head):
         f"  direction {d!r} * (cos(TSV_B) * TSV_D1 - sin(TSV_B) * TSV_U)",
         "}",
         f"#declare TSV_CameraLocation = {_exact(loc)};",
+        f"#declare TSV_ImageWidth = {int(view.width)}; #declare TSV_ImageHeight = {int(view.height)};",
         f"#declare TSV_Background = rgb {_vec(setup.background)};",
         f"#declare TSV_LightCount = {len(lights)};",
         f"#declare TSV_LightPosition = array[{len(lights)}] {{ {', '.join(_vec(l.position) for l in lights)} }};",
@@ -212,6 +213,17 @@ def write_setup(path, groom, setup, view, *, baked, has_head):
         f"#declare TSV_HairColor = rgb {_vec(hair_color)};",
     ]
     Path(path).write_text("\n".join(lines) + "\n")
+
+
+def framed_view(directory):
+    """The :class:`View` a scene folder was written for, read back from its setup include
+    (None when it does not say)."""
+    try:
+        text = (Path(directory) / SETUP).read_text(errors="replace")
+    except OSError:
+        return None
+    m = re.search(r"#declare TSV_ImageWidth = (\d+); #declare TSV_ImageHeight = (\d+);", text)
+    return View(int(m.group(1)), int(m.group(2))) if m else None
 
 
 def write_head(path, mesh):
