@@ -45,6 +45,12 @@ def _reports_errors(command):
             sys.exit(1)
         except TsvpovError as e:
             raise _Failure(e) from None
+        except OSError as e:
+            # The machine, not tsvpov: a full disk, a read-only or vanished folder.
+            from .files import describe_os_error
+
+            raise click.ClickException(describe_os_error(e, "a file") + " Free space or choose another "
+                                       "folder, and run again.") from None
         except MemoryError:
             raise click.ClickException("out of memory; use fewer hairs or a coarser resolution.") from None
         except Exception as e:
@@ -216,15 +222,31 @@ def build(hairstyle, output, seed, hairs, quiet):
 @_limit_opt
 @_reports_errors
 def check(hairstyle, seed, hairs):
-    """Check HAIRSTYLE without building it, and describe it.
+    """Check HAIRSTYLE (or an animation file) without building it, and describe it.
 
     Reports each patch's size, hair count, comb passes and whether its normals point
     away from the head centre (set flip_normal where they do not), and the estimated
     cost of building it and of rendering it at 512x512 against the limits (see --limit).
+    Given an animation, checks it, every key hairstyle and every frame's poses.
     """
     from .budget import hairstyle_costs, render_costs
     from .render import RenderOptions
     from .shell import outward_fraction
+    from .tomlfile import kind_of
+
+    if kind_of(hairstyle) == "animation":
+        if seed is not None or hairs is not None:
+            raise click.UsageError("--seed and --hairs apply to hairstyle files, not to an animation.")
+        from .animation import Interpolator, load_animation
+        from .budget import check_animation
+
+        limits = _limits_of(click.get_current_context())
+        anim = load_animation(hairstyle, limits=limits)
+        check_animation(anim, limits, RenderOptions())
+        Interpolator(anim).check(range(anim.first, anim.last + 1))
+        click.echo(f"{hairstyle}: valid animation; frames {anim.first}-{anim.last} at {anim.fps:g} fps, "
+                   f"{len(anim.keys)} key(s), {len(anim.poses)} pose(s)")
+        return
 
     style = _load(hairstyle, seed, hairs, RenderOptions())
     L, M, N = style.resolution

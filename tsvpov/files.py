@@ -28,6 +28,12 @@ class OutputError(TsvpovError):
     a file should go. Not a bug, and not bad input: exit status 1."""
 
 
+class UnsafePath(TsvpovError):
+    """A folder given on the command line whose path POV-Ray cannot open: bad input."""
+
+    exit_code = 2
+
+
 def _alive(pid):
     try:
         os.kill(pid, 0)

@@ -5,13 +5,14 @@ antialiasing) happens on those linear values; PNG and TIFF outputs are then enco
 EXR stays linear half float.
 """
 
+import shutil
 from pathlib import Path
 
 import numpy as np
 
 from .errors import TsvpovError
 from .extras import require
-from .files import atomic_path
+from .files import OutputError, atomic_path
 
 #: Image formats by extension, and the pixel type each is written in.
 FORMATS = {".png": "uint8", ".tif": "uint16", ".tiff": "uint16", ".exr": "half"}
@@ -58,8 +59,21 @@ def write_image(path, linear):
     with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None or not out.open(str(tmp), spec):
-            raise TsvpovError(f"{path}: cannot write the image ({oiio.geterror()}).")
+            raise OutputError(f"{path}: cannot write the image ({_why(oiio, path)}).")
         ok = out.write_image(pixels)
-        out.close()
+        ok = out.close() and ok
         if not ok:
-            raise TsvpovError(f"{path}: writing the image failed ({oiio.geterror()}).")
+            raise OutputError(f"{path}: writing the image failed ({_why(oiio, path, out)}).")
+
+
+def _why(oiio, path, out=None):
+    """OpenImageIO's reason, or the likely one when it gives none (it often does not for a
+    full disk)."""
+    reason = (out.geterror() if out is not None else "") or oiio.geterror()
+    if reason:
+        return reason
+    try:
+        free = shutil.disk_usage(Path(path).parent).free
+    except OSError:
+        return "no reason given"
+    return "the disk is full" if free < 64 * 2**20 else "no reason given; is the folder writable?"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .build import build, build_from_particles
 from .errors import TsvpovError
-from .files import POV_PATH, OutputError, describe_os_error, staging_folder, temporary_folder
+from .files import POV_PATH, OutputError, UnsafePath, describe_os_error, staging_folder, temporary_folder
 from .head import head_mesh
 from .image import require_images
 from .pov.povray import find_povray
@@ -81,7 +81,7 @@ def write_scene_folder(style, folder, options=RenderOptions(), *, template, prog
     if not folder.parent.is_dir():
         raise OutputError(f"{folder}: the folder {folder.parent} does not exist; create it first.")
     if not POV_PATH.fullmatch(str(folder)):
-        raise TsvpovError(f"{folder}: POV-Ray cannot open files in this folder: its path must be plain ASCII "
+        raise UnsafePath(f"{folder}: POV-Ray cannot open files in this folder: its path must be plain ASCII "
                           "without quotes or backslashes (it is written into the scene). Choose another folder.")
     head = head_mesh(style.render.head, source=style.source)
     groom = build(style, progress=progress)

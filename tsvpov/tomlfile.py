@@ -85,6 +85,19 @@ def read(path, *, kind):
     return Table(str(path), "", data), text
 
 
+def kind_of(path):
+    """"animation" for a readable TOML file with [[key]] tables and no [[patch]], else
+    "hairstyle" (whose reader then reports whatever else is wrong with the file)."""
+    try:
+        path = Path(path)
+        if not path.is_file() or path.stat().st_size > MAX_INPUT_BYTES:
+            return "hairstyle"
+        data = _parse(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return "hairstyle"
+    return "animation" if "key" in data and "patch" not in data else "hairstyle"
+
+
 def loads(text, *, source):
     """TOML text as a checked :class:`Table`."""
     try:
