@@ -63,15 +63,21 @@ def _paths(data, prefix=()):
 @st.composite
 def _mutated(draw, base):
     data = _copy(base)
-    for _ in range(draw(st.integers(1, 3))):
+    for _ in range(draw(st.sampled_from([1, 1, 1, 2, 3]))):
         places = [p for p in _paths(data) if p]
         place = draw(st.sampled_from(places))
         parent = data
         for k in place[:-1]:
             parent = parent[k]
-        action = draw(st.sampled_from(["replace", "replace", "replace", "delete", "add", "rename"]))
+        action = draw(st.sampled_from(["nudge", "nudge", "nudge", "replace", "replace", "delete", "add", "rename"]))
         last = place[-1]
-        if action == "replace":
+        value = parent[last]
+        if action == "nudge" and isinstance(value, (int, float)) and not isinstance(value, bool):
+            # near the valid: the same kind of number, scaled or shifted
+            factor = draw(st.sampled_from([0, 0.5, 0.9, 1.1, 2, 3, -1, 10, 100]))
+            nudged = value * factor + draw(st.sampled_from([0, 0, 1, -1]))
+            parent[last] = int(nudged) if isinstance(value, int) else float(nudged)
+        elif action == "replace" or action == "nudge":
             parent[last] = draw(_values)
         elif action == "delete" and isinstance(parent, dict):
             del parent[last]

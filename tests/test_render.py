@@ -126,7 +126,7 @@ def test_scene_folder_renders_by_hand_from_anywhere_without_warnings(run, tmp_pa
     assert sorted(p.name for p in folder.iterdir()) == ["scene.pov", "tsv_hair.inc", "tsv_head.inc",
                                                         "tsv_setup.inc"]
     # the printed command is render's: no preview window (-D), the same antialiasing
-    command = shlex.split(result.output.split("render with: ")[1])
+    command = shlex.split(result.output.split("templates you trust): ")[1])
     assert command[:3] == ["povray", "+W32", "+H32"] and "-D" in command
     assert {"+A0.3", "+AM2", "+R3", "-J"} <= set(command) and command[-1] == str(folder / "scene.pov")
     elsewhere = tmp_path / "elsewhere"
