@@ -88,10 +88,23 @@ def _mutated(draw, base):
         else:
             parent[last] = draw(_values)
     text = dumps(data)
-    if draw(st.integers(0, 9)) == 0:  # now and then, damaged bytes rather than values
+    roll = draw(st.integers(0, 9))
+    if roll == 0:  # now and then, damaged bytes rather than values
         cut = draw(st.integers(0, len(text)))
         text = text[:cut] + draw(st.sampled_from(["", "=", "[[", "\x00", "\"", "\n[patch]\n", "]]]"])) + text[cut:]
+    elif roll == 1:  # or a value no parser should choke on, in place of one line's value
+        lines = text.splitlines()
+        i = draw(st.integers(0, len(lines) - 1))
+        if " = " in lines[i]:
+            lines[i] = lines[i].split(" = ")[0] + " = " + draw(st.sampled_from(_HOSTILE))
+        text = "\n".join(lines) + "\n"
     return text
+
+
+#: Raw TOML values that broke earlier readers: deep nesting, integers too long to convert,
+#: extreme floats, and strings that are terminal escapes.
+_HOSTILE = ["[" * 1000 + "]" * 1000, "9" * 4301, "1e308", "-1e308", "5e-324", "1e150", "nan",
+            '"\u001b]0;x\u0007\u001b[2J"', "[[[[[[[[1]]]]]]]]", "{a = {b = {c = 1}}}"]
 
 
 def hairstyles():

@@ -226,8 +226,8 @@ def test_frames_without_a_manifest_must_decode(run, tmp_path):
         buf = oiio.ImageBuf(oiio.ImageSpec(8, 8, 3, "uint8"))
         buf.write(str(tmp_path / f"frame_{i + 1:04d}.png"))
     (tmp_path / "frame_0002.png").write_bytes(b"\x89PNG\r\n\x1a\nbroken")
-    result = run("encode", tmp_path, "-o", tmp_path / "v.gif")
-    assert result.exit_code == 1 and "frame_0002.png" in result.output
+    result = run("encode", tmp_path, "-o", tmp_path / "v.mp4")  # ffmpeg would drop the frame, not fail
+    assert result.exit_code == 1 and "frame_0002.png" in result.output and not (tmp_path / "v.mp4").exists()
 
 
 # --- 6. links out of the folder --------------------------------------------------------------
