@@ -23,6 +23,7 @@ The package follows the paper's pipeline, one module per stage::
     head.py, image.py, files.py, export.py, metrics.py, plates.py
                   head meshes, images, atomic outputs, .npz/.hair/.obj, groom metrics,
                   the paper's plates
+    budget.py     costs estimated before work, and their limits
     extras.py, constants.py, errors.py
                   optional dependencies, named numbers, errors for the user
     cli.py        the click command line: parses, calls, reports

@@ -49,8 +49,8 @@ def _reports_errors(command):
             # The machine, not tsvpov: a full disk, a read-only or vanished folder.
             from .files import describe_os_error
 
-            raise click.ClickException(describe_os_error(e, "a file") + " Free space or choose another "
-                                       "folder, and run again.") from None
+            raise click.ClickException(describe_os_error(e, "a file", "use") + " Free space, fix the "
+                                       "folder's permissions or choose another, and run again.") from None
         except MemoryError:
             raise click.ClickException("out of memory; use fewer hairs or a coarser resolution.") from None
         except Exception as e:
@@ -275,6 +275,28 @@ _samples_opt = click.option("--samples", type=click.IntRange(1, MAX_SAMPLES), de
                             help="Renders averaged by --aa accumulate.")
 
 
+_image_opt = click.option(
+    "-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
+    callback=_suffix(IMAGE_FORMATS, IMAGE_FORMAT_HELP), help=f"The image: {IMAGE_FORMAT_HELP}.")
+
+
+def _trace_options(command):
+    """Options shared by `render` and `trace`: how POV-Ray traces, and its limits."""
+    options = [
+        _aa_opt,
+        _samples_opt,
+        click.option("--threads", type=click.IntRange(0, 1024), default=0,
+                     help="POV-Ray render threads (default: one per core)."),
+        click.option("--preview", is_flag=True, help="Fast and rough: no antialiasing, lower POV-Ray quality."),
+        _time_limit_opt,
+        _memory_limit_opt,
+        _limit_opt,
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
 def _scene_options(command):
     """Options shared by `render` and `scene`: how the scene is made."""
     options = [
@@ -302,17 +324,9 @@ def _scene_options(command):
 
 @main.command()
 @_hairstyle_arg
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
-              callback=_suffix(IMAGE_FORMATS, IMAGE_FORMAT_HELP), help=f"The image: {IMAGE_FORMAT_HELP}.")
+@_image_opt
 @_scene_options
-@_aa_opt
-@_samples_opt
-@click.option("--threads", type=click.IntRange(0, 1024), default=0,
-              help="POV-Ray render threads (default: one per core).")
-@click.option("--preview", is_flag=True, help="Fast and rough: no antialiasing, lower POV-Ray quality.")
-@_time_limit_opt
-@_memory_limit_opt
-@_limit_opt
+@_trace_options
 @_quiet_opt
 @_reports_errors
 def render(hairstyle, output, width, height, shading, strands, template, seed, hairs, aa, samples, threads,
@@ -374,18 +388,10 @@ def scene(hairstyle, output, width, height, shading, strands, template, seed, ha
 
 @main.command()
 @click.argument("folder", type=click.Path(file_okay=False, exists=True, path_type=Path))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
-              callback=_suffix(IMAGE_FORMATS, IMAGE_FORMAT_HELP), help=f"The image: {IMAGE_FORMAT_HELP}.")
+@_image_opt
 @click.option("--width", type=click.IntRange(1, MAX_SIZE), help="Image width (default: the scene's).")
 @click.option("--height", type=click.IntRange(1, MAX_SIZE), help="Image height (default: the scene's).")
-@_aa_opt
-@_samples_opt
-@click.option("--threads", type=click.IntRange(0, 1024), default=0,
-              help="POV-Ray render threads (default: one per core).")
-@click.option("--preview", is_flag=True, help="Fast and rough: no antialiasing, lower POV-Ray quality.")
-@_time_limit_opt
-@_memory_limit_opt
-@_limit_opt
+@_trace_options
 @_quiet_opt
 @_reports_errors
 def trace(folder, output, width, height, aa, samples, threads, preview, time_limit, memory_limit, quiet):

@@ -97,14 +97,15 @@ def check_output(path, *, kind="file"):
                           "its permissions.")
 
 
-def describe_os_error(e, what):
-    """One sentence for an OSError met while writing ``what``."""
+def describe_os_error(e, what, verb="write"):
+    """One sentence for an OSError met while trying to ``verb`` ``what``."""
     reasons = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exhausted",
                errno.EACCES: "permission denied", errno.EPERM: "permission denied",
-               errno.EROFS: "the file system is read-only", errno.EISDIR: "it is a folder"}
+               errno.EROFS: "the file system is read-only", errno.EISDIR: "it is a folder",
+               errno.ENOENT: "no such file or folder"}
     reason = reasons.get(e.errno, e.strerror or str(e))
     where = e.filename or what
-    return f"cannot write {where}: {reason}."
+    return f"cannot {verb} {where}: {reason}."
 
 
 @contextlib.contextmanager

@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 
 from .build import build, build_from_particles
-from .errors import TsvpovError
 from .files import POV_PATH, OutputError, UnsafePath, describe_os_error, staging_folder, temporary_folder
 from .head import head_mesh
 from .image import require_images
