@@ -162,14 +162,47 @@ def test_vertical_motion_swaps_with_uncombed_particles_of_the_cell_above():
     u = np.array([0.1, 0.12, 0.3, 0.6, 0.9])
     stu = np.stack([np.full(5, 0.5), np.full(5, 0.5), u], axis=-1)[:, None, :]
     combed = np.array([True, True, False, False, True])[:, None]
-    new = vertical_motion(stu, combed, grid, np.random.default_rng(0)).ravel()
-    # one partner (0.3) in the cell above the two combed particles of layer 0: one swaps,
-    # the other is lifted by a cell height; the combed particle in the top layer is lifted
-    options = (np.sort([0.3, 0.12 + 0.25]), np.sort([0.1 + 0.25, 0.3]))
+    motion = vertical_motion(stu, combed, grid, np.random.default_rng(0))
+    new = motion.u.ravel()
+    # one partner (0.3) in the cell above the two combed particles of layer 0: one swaps;
+    # the other stays, since the cell above is not empty (the paper lifts only into an
+    # empty cell); the combed particle in the top layer is lifted
+    options = (np.sort([0.3, 0.12]), np.sort([0.1, 0.3]))
     assert any(np.allclose(np.sort(new[:2]), o) for o in options)
     assert new[2] in (0.1, 0.12)
     assert new[3] == 0.6
     assert new[4] == pytest.approx(1.15)  # reflected by comb() into [0, 1]
+    assert motion.lifted.ravel().tolist() == [False, False, False, False, True]
+
+
+def test_vertical_motion_lifts_only_into_an_empty_cell():
+    grid = Grid(1, 1, 4)
+    u = np.array([0.1, 0.6])  # layers 0 and 2: the cell above the combed particle is empty
+    stu = np.stack([np.full(2, 0.5), np.full(2, 0.5), u], axis=-1)[:, None, :]
+    motion = vertical_motion(stu, np.array([True, False])[:, None], grid, np.random.default_rng(0))
+    assert motion.u.ravel().tolist() == pytest.approx([0.35, 0.6]) and motion.lifted.ravel().tolist() == [True, False]
+
+
+def test_plate2_passes_keep_every_layer_and_lift_only_into_empty_cells():
+    # Acceptance of §3.4 (docs/paper-notes.md, note 6): six passes of Plate 2's comb keep
+    # every u-layer's count within 2%; below the top layer nothing is lifted while the cell
+    # above holds a particle; no combed particle ends below where it started.
+    from tsvpov.hairstyle import load
+
+    from conftest import SCENES
+
+    style = load(SCENES / "plate2.toml")
+    patch, grid = style.patches[0], Grid(*style.resolution)
+    stu = initial_strands(patch.hairs, grid.M, rng=np.random.default_rng(0))
+    before = np.bincount(grid.cells(stu)[..., 2].ravel(), minlength=grid.N)
+    rng = np.random.default_rng(1)
+    for _ in range(6):
+        out = comb(stu, patch.combs[0], grid, rng=rng)
+        layer0, after = grid.cells(stu)[..., 2], grid.cells(out.stu)[..., 2]
+        assert np.all(after[out.combed] >= layer0[out.combed])
+        stu = out.stu
+    now = np.bincount(grid.cells(stu)[..., 2].ravel(), minlength=grid.N)
+    assert np.all(np.abs(now / before - 1) < 0.02), now / before
 
 
 def test_repeated_passes_do_not_crowd_the_outer_layer():
@@ -187,13 +220,23 @@ def test_repeated_passes_do_not_crowd_the_outer_layer():
     assert top < 1.0 / GRID.N + 0.02
 
 
+def test_no_lift_while_the_cell_above_has_a_partner():
+    grid = Grid(5, 4, 5)
+    stu = initial_strands(4000, 4, rng=np.random.default_rng(3))  # ~200 particles a cell
+    combed = np.random.default_rng(4).random(stu.shape[:2]) < 0.3
+    motion = vertical_motion(stu, combed, grid, np.random.default_rng(5))
+    below_top = grid.cells(stu)[..., 2] < grid.N - 1
+    assert not (motion.lifted & below_top).any()
+    assert (motion.swapped & combed).sum() == (combed & below_top).sum()  # every one swapped
+
+
 def test_swaps_conserve_the_depth_distribution():
     # With partners everywhere, vertical motion permutes u: no crowding at the top (§3.4).
     grid = Grid(5, 4, 5)
     stu = initial_strands(2000, 4, rng=np.random.default_rng(0))
     combed = np.random.default_rng(1).random(stu.shape[:2]) < 0.2
     combed &= grid.cells(stu)[..., 2] < grid.N - 1
-    new = vertical_motion(stu, combed, grid, np.random.default_rng(2))
+    new = vertical_motion(stu, combed, grid, np.random.default_rng(2)).u
     np.testing.assert_array_equal(np.sort(new.ravel()), np.sort(stu[..., 2].ravel()))
 
 

@@ -13,11 +13,10 @@ One comb pass, vectorised over all particles:
    ``r = s'_j - C_k(t_j)`` (docs/paper-notes.md, note 5); every later particle of the strand within the
    stroke is placed at ``C_k(t_l) + r``, so the strand bends along tooth ``k``'s path.
 4. *Vertical motion* (§3.4). Each combed particle (first pick and swept ones) swaps ``u``
-   with a particle of the cell above, not-combed ones first (docs/paper-notes.md, note 6: "some (not
-   combed) particles should be pushed down too"). Partners are drawn at random and used
-   once; where the cell above has no particle left to swap with, or there is no cell
-   above, the particle is lifted by one cell height instead. Swaps keep every cell's
-   count, so repeated passes do not crowd the outer layer.
+   with a not-combed particle of the cell above (docs/paper-notes.md, note 6: "some (not
+   combed) particles should be pushed down too"), each partner pushed down once at most.
+   Only where the cell above is empty, or there is none, is it lifted by one cell height.
+   Swaps keep every cell's count, so repeated passes do not crowd the outer layer.
 5. Anything that leaves ``[0, 1]`` is reflected back inside (§3.4).
 """
 
@@ -212,34 +211,61 @@ def comb(stu, comb, grid, *, rng):
     stu[..., 0] = reflect(s)
 
     # §3.4: combed particles move up, by swapping or lifting.
-    stu[..., 2] = reflect(vertical_motion(stu, combed, grid, rng))
+    stu[..., 2] = reflect(vertical_motion(stu, combed, grid, rng).u)
     return CombResult(stu, picked, combed, first, tooth, paths)
 
 
-def vertical_motion(stu, combed, grid, rng):
-    """New u after §3.4's vertical motion (docs/paper-notes.md, note 6); see the module docstring.
+@dataclass(frozen=True)
+class VerticalMotion:
+    """What §3.4 did to one pass's particles.
 
-    Layers are visited from the top down. At layer k, every combed particle that has not
-    moved yet swaps u with a distinct particle of the cell above that has not moved up:
-    not-combed particles first, in random order, then combed ones. Partners pushed down to
-    k can be pushed further by the layer below, so uncombed hair sinks through combed hair
-    instead of running out. Only where the cell above has no partner left (or there is no
-    cell above) is a particle lifted by a cell height. Swaps leave every cell's count as
-    it was, which is what keeps repeated passes from crowding the outer layer.
+    Attributes
+    ----------
+    u : (n, M) float64
+        New depths (before :func:`reflect`).
+    swapped : (n, M) bool
+        Combed particles that exchanged u with a particle of the cell above, and their
+        partners.
+    lifted : (n, M) bool
+        Combed particles moved up by a cell height: the cell above was empty, or there was
+        none.
+    """
+
+    u: np.ndarray
+    swapped: np.ndarray
+    lifted: np.ndarray
+
+
+def vertical_motion(stu, combed, grid, rng):
+    """§3.4's vertical motion (docs/paper-notes.md, note 6) : VerticalMotion.
+
+    Layers are visited from the top down. At layer k, each combed particle that has not
+    moved yet exchanges u with a particle of the cell above that is not combed and has not
+    moved in this pass, drawn at random, so every partner is pushed down once at most.
+    Where the cell above holds no particle at all, or there is no cell above, the combed
+    particle is lifted by a cell height instead. Where the cell above holds particles but
+    none is left to partner (all combed, or all used), the combed particle stays: it is
+    not lifted into an occupied cell, and no combed particle is pushed below where it
+    started. Swaps keep every cell's count; only lifts into empty cells change one.
     """
     ijk = grid.cells(stu).reshape(-1, 3)
     column = ijk[:, 0] * grid.M + ijk[:, 1]  # s and t do not change here
     layer = ijk[:, 2].copy()
     u = stu[..., 2].ravel().copy()
     combed = combed.ravel()
-    moved = np.zeros(u.size, dtype=bool)  # moved up by a swap or a lift
+    moved = np.zeros(u.size, dtype=bool)
+    swapped = np.zeros(u.size, dtype=bool)
+    lifted = np.zeros(u.size, dtype=bool)
     lift = 1.0 / grid.N
+    columns = grid.L * grid.M
     for k in range(grid.N - 2, -1, -1):
         seekers = np.flatnonzero(combed & (layer == k) & ~moved)
         if seekers.size == 0:
             continue
-        pool = np.flatnonzero((layer == k + 1) & ~moved)
-        pool = pool[np.lexsort((rng.random(pool.size), combed[pool], column[pool]))]
+        above = layer == k + 1
+        occupied = np.bincount(column[above], minlength=columns) > 0
+        pool = np.flatnonzero(above & ~moved & ~combed)
+        pool = pool[np.lexsort((rng.random(pool.size), column[pool]))]
         seekers = seekers[np.lexsort((rng.random(seekers.size), column[seekers]))]
         target = column[seekers]
         rank = np.arange(seekers.size) - np.searchsorted(target, target, side="left")
@@ -249,10 +275,14 @@ def vertical_motion(stu, combed, grid, rng):
         a, b = seekers[swap], pool[lo[swap] + rank[swap]]
         u[a], u[b] = u[b], u[a].copy()
         layer[a], layer[b] = k + 1, k
-        lonely = seekers[~swap]
-        u[lonely] += lift
-        layer[lonely] = np.minimum((u[lonely] * grid.N).astype(np.intp), grid.N - 1)
-        moved[seekers] = True
+        swapped[a] = swapped[b] = True
+        up = seekers[~swap & ~occupied[target]]  # the cell above is empty: lift
+        u[up] += lift
+        layer[up] = np.minimum((u[up] * grid.N).astype(np.intp), grid.N - 1)
+        lifted[up] = True
+        moved[a] = moved[b] = moved[up] = True
     top = combed & ~moved & (layer == grid.N - 1)
     u[top] += lift  # no cell above: lift, and comb() reflects it back inside
-    return u.reshape(stu.shape[:2])
+    lifted[top] = True
+    shape = stu.shape[:2]
+    return VerticalMotion(u.reshape(shape), swapped.reshape(shape), lifted.reshape(shape))
