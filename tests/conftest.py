@@ -49,7 +49,7 @@ SMALL = textwrap.dedent("""\
     resolution = [10, 8, 5]
 
     [shadow]
-    th = 0.3
+    th = 0.05
     noise = 0.05
 
     [strands]

@@ -276,7 +276,7 @@ def test_keys_are_quoted_and_shortened_in_messages(run, write_style, small_text,
     (("u1 = [[0.0, 0.0, 0.0]", "u1 = [[1e150, 0.0, 0.0]"), "patch[0].u1[0][0]", "between"),
     (("u1 = [[0.0, 0.0, 0.0]", "u1 = [[5e-324, 0.0, 0.0]"), "patch[0].u1[0][0]", "between"),
     (("thickness = 0.1", "thickness = 1e308"), "patch[0].thickness", "between"),
-    (("th = 0.3", "th = " + "9" * 400), "shadow.th", "between"),
+    (("th = 0.05", "th = " + "9" * 400), "shadow.th", "between"),
 ])
 def test_hostile_values_are_bad_input(run, write_style, small_text, change, key, words):
     old, new = change

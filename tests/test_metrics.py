@@ -1,6 +1,7 @@
 """Groom metrics, and the paper's claims about combing checked with them on the bundled scenes."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -50,17 +51,29 @@ def test_combing_thins_the_hair_at_tooth_centres(plate2):
     assert after[layer[inside], cols[inside]].mean() < 0.6 * before[layer[inside], cols[inside]].mean()
 
 
+def _stratified(style):
+    return replace(style, look=replace(style.look, initial="stratified"))
+
+
 def test_combed_hair_lies_on_top_and_clumps(plate2):
     (m,), _ = plate2
     assert m.u_moved > m.u_unmoved + 0.2
-    assert m.clumpiness > 3 * m.clumpiness_initial
+    assert m.clumpiness > 1.2 * m.clumpiness_initial  # uniform hair is already Poisson-clumpy
     assert 0.2 < m.moved < 0.9
+    # from evenly spread (stratified) hair, combing at least triples clumpiness
+    g = build(_stratified(load(SCENES / "plate2.toml")))
+    (s,) = groom_metrics(g.stu_initial, g.stu, g.patch, g.patch_names, g.resolution)
+    assert s.clumpiness > 3 * s.clumpiness_initial
 
 
-def test_uncombed_hair_has_no_partings():
-    g = build(load(SCENES / "plate2.toml"))
+def test_uncombed_hair_has_no_partings(plate2):
+    # Stratified hair has none at all; uniform hair has chance gaps, far fewer than combing makes.
+    g = build(_stratified(load(SCENES / "plate2.toml")))
     m = patch_metrics("x", g.stu_initial, g.stu_initial, tuple(g.resolution))
     assert m.partings == 0 and m.moved == 0
+    (combed,), g = plate2
+    uniform = patch_metrics("x", g.stu_initial, g.stu_initial, tuple(g.resolution))
+    assert uniform.partings < combed.partings / 5 and uniform.moved == 0
 
 
 @pytest.mark.parametrize("variant", ["a", "b"])

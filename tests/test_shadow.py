@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -43,3 +44,21 @@ def test_particle_shadow_and_attenuation():
     # deeper particles are darker on average
     deep, top = lit[k == 0].mean(), lit[k == grid.N - 1].mean()
     assert deep < top
+
+
+def test_twice_the_hair_casts_twice_the_shadow():
+    # §4.2 (docs/paper-notes.md, note 11): ρ is proportional to the particle count, Th the
+    # optical thickness of each hair, so Φ at the innermost layer doubles with the hairs.
+    from conftest import SCENES
+    from tsvpov.hairstyle import load
+
+    style = load(SCENES / "plate2.toml")
+    grid = Grid(*style.resolution)
+
+    def inner_phi(hairs):
+        stu = initial_strands(hairs, grid.M, rng=np.random.default_rng(hairs))
+        phi = particle_shadow(stu, grid, grid.density(stu), th=style.shadow_th, noise=0.0,
+                              rng=np.random.default_rng(0))
+        return phi[grid.cells(stu)[..., 2] == 0].mean()
+
+    assert inner_phi(8000) / inner_phi(4000) == pytest.approx(2.0, rel=0.1)

@@ -86,7 +86,8 @@ def comb_patch(patch, index, hairstyle, *, progress=None):
     """§3 for one patch: the initial hair and every comb pass, in order : Combed."""
     grid = Grid(*hairstyle.resolution)
     seed = hairstyle.seed
-    initial = initial_strands(patch.hairs, grid.M, rng=stage_rng(seed, index, STREAM_INITIAL))
+    initial = initial_strands(patch.hairs, grid.M, rng=stage_rng(seed, index, STREAM_INITIAL),
+                              form=hairstyle.look.initial)
     stu = initial
     combed = np.zeros(patch.hairs, dtype=np.int32)
     for c, pass_ in enumerate(patch.combs):

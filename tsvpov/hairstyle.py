@@ -16,10 +16,13 @@ from .comb import Comb, repeated_paths, tooth_gaps
 from .constants import MAX_CELLS, MAX_HAIRS, MAX_SAMPLES_PER_PATCH, MAX_SEED
 from .errors import HairstyleError
 from .lagrange import Curve, lebesgue_constant
+from .particles import INITIAL_FORMS
 from .shading import Light, ShadingConstants
 from .shell import Shell
 
 DEFAULT_RESOLUTION = (20, 20, 10)  # §6: "20x20x10 for all the TSVs in our tests"
+#: §4.2's Th, the optical thickness of one hair: Plate 2's look (4000 hairs, 20 a cell).
+DEFAULT_TH = 0.0125
 MAX_RESOLUTION = 1000
 MAX_SAMPLES_PER_SEGMENT = 64
 #: Patch names reach file formats and, later, POV-Ray identifiers: keep them plain.
@@ -40,12 +43,15 @@ class StrandLook:
         Base colour, linear RGB in ``[0, 1]``.
     samples_per_segment : int
         Reconstruction samples per particle interval (§4.1).
+    initial : one of :data:`~tsvpov.particles.INITIAL_FORMS`
+        How the initial strands are spread over the cross-section (§3).
     """
 
     root_radius: float
     tip_radius: float
     color: tuple
     samples_per_segment: int
+    initial: str = "uniform"
 
 
 @dataclass(frozen=True)
@@ -195,7 +201,7 @@ def _read_hairstyle(top):
                                f"than the {MAX_CELLS:,} a TSV may have; use a coarser grid.")
 
     shadow = top.table("shadow")
-    th = shadow.number("th", 0.25, lo=0.0, hi=100.0)
+    th = shadow.number("th", DEFAULT_TH, lo=0.0, hi=100.0)
     noise = shadow.number("noise", 0.05, lo=0.0, hi=100.0)
     shadow.done()
 
@@ -207,6 +213,7 @@ def _read_hairstyle(top):
         samples_per_segment=strands.number(
             "samples_per_segment", 4, lo=1, hi=MAX_SAMPLES_PER_SEGMENT, integer=True
         ),
+        initial=strands.choice("initial", "uniform", INITIAL_FORMS),
     )
     strands.done()
 

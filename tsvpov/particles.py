@@ -3,9 +3,16 @@
 "Initially, we generate n uniformly distributed straight hairs. … each hair is associated
 with M particles that lie along its path. There are roughly n/(L×N) particles in each cell."
 
-Strand roots (docs/paper-notes.md, note 12) are spread over the ``(s, u)`` cross-section by a randomly shifted rank-1
-(Fibonacci) lattice with each point jittered inside its own ``1/n`` stratum in s: even at
-every scale, not clumpy like independent uniform draws, and without a grid's visible rows.
+Strand roots (docs/paper-notes.md, note 12) are spread over the ``(s, u)`` cross-section
+in one of :data:`INITIAL_FORMS`:
+
+``uniform`` (the default, as the paper says)
+    independent uniform draws of ``s`` and ``u`` for every strand;
+``stratified``
+    a randomly shifted rank-1 (Fibonacci) lattice, each point jittered inside its own
+    ``1/n`` stratum in s: even at every scale, but consecutive strands are not
+    independent (their ``u`` differ by ``1/φ``), which uncombed hair shows as a pattern.
+
 Particle ``j`` of every strand sits at ``t_j = j/(M-1)``: the root on the patch's root edge
 ``U1`` (t = 0), the tip on ``U2`` (t = 1). Since ``⌊M·j/(M-1)⌋ = j`` for ``j < M-1`` and the
 last particle falls in the last layer, each layer of cells holds exactly one particle per
@@ -16,6 +23,8 @@ import numpy as np
 
 from .constants import INV_GOLDEN
 
+INITIAL_FORMS = ("uniform", "stratified")
+
 
 def particle_t(M):
     """Parameters ``t_j`` of the ``M`` particles of every strand : (M,) float64."""
@@ -24,7 +33,7 @@ def particle_t(M):
     return np.arange(M) / (M - 1)
 
 
-def initial_strands(n, M, *, rng):
+def initial_strands(n, M, *, rng, form="uniform"):
     """Straight strands along t, spread evenly over s and u.
 
     Parameters
@@ -34,6 +43,7 @@ def initial_strands(n, M, *, rng):
     M : int
         Particles per strand (the grid's t resolution), >= 1.
     rng : numpy.random.Generator
+    form : one of :data:`INITIAL_FORMS`
 
     Returns
     -------
@@ -43,9 +53,14 @@ def initial_strands(n, M, *, rng):
     """
     if n < 1 or M < 1:
         raise ValueError(f"need n >= 1 and M >= 1, got n={n}, M={M}")
-    i = np.arange(n)
-    s = (i + rng.random(n)) / n
-    u = (i * INV_GOLDEN + rng.random()) % 1.0
+    if form == "uniform":
+        s, u = rng.random(n), rng.random(n)
+    elif form == "stratified":
+        i = np.arange(n)
+        s = (i + rng.random(n)) / n
+        u = (i * INV_GOLDEN + rng.random()) % 1.0
+    else:
+        raise ValueError(f"form must be one of {INITIAL_FORMS}, not {form!r}")
     stu = np.empty((n, M, 3))
     stu[:, :, 0] = s[:, None]
     stu[:, :, 1] = particle_t(M)[None, :]

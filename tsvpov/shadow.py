@@ -4,8 +4,8 @@
 paper prints the base case as ``k = L``; L is the s resolution and the outermost layer in
 depth is ``k = N`` (docs/paper-notes.md, note 7). Each particle takes its cell's ``Φ`` plus a uniform
 noise in ``[-noise, noise]`` (clipped at 0), and the shading multiplier is the attenuation
-``exp(-Φ)`` in ``(0, 1]``: 1 is fully lit, and a layer of average density (ρ = 1, see
-:meth:`Grid.density`) above a particle dims it by ``exp(-Th)``.
+``exp(-Φ)`` in ``(0, 1]``: 1 is fully lit, and each particle in the cells above a
+particle dims it by ``exp(-Th)`` (ρ is the particle count, :meth:`Grid.density`).
 """
 
 import numpy as np
@@ -19,7 +19,7 @@ def cell_shadow(density, th):
     density : (L, M, N) float64
         ρ per cell.
     th : float
-        ``Th``, the optical thickness of an average cell, >= 0.
+        ``Th``, the optical thickness of one hair (one particle), >= 0.
 
     Returns
     -------

@@ -117,22 +117,17 @@ class Grid:
         return np.bincount(flat, minlength=self.L * self.M * self.N).reshape(self.shape)
 
     def density(self, stu):
-        """The density ρ of §2.1: particles per cell relative to the mean.
+        """The density ρ of §2.1 and §4.2: the number of particles in each cell.
 
-        §4.2 only asks for ρ proportional to the particle count (docs/paper-notes.md,
-        note 11). Dividing by the mean
-        count per cell, ``n_particles / (L·M·N)``, makes ``ρ = 1`` an average cell, so the
-        shadow constant ``Th`` means the same at any hair count or resolution.
+        "ρ(V) is proportional to the number of the particles in the cell", and ``Th`` is
+        "the optical thickness of each hair" (docs/paper-notes.md, note 11): each particle
+        in a cell above adds ``Th`` to ``Φ``, so twice the hair casts twice the shadow.
 
         Returns
         -------
         (L, M, N) float64
         """
-        counts = self.counts(stu)
-        total = counts.sum()
-        if total == 0:
-            return np.zeros(self.shape)
-        return counts * (counts.size / total)
+        return self.counts(stu).astype(np.float64)
 
 
 def outward_fraction(shell, centre, samples=9):
