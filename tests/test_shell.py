@@ -52,3 +52,30 @@ def test_outward_fraction_tells_the_orientation(flat_shell):
     below = (0.5, 0.5, -1.0)
     assert outward_fraction(flat_shell, below) == 1.0
     assert outward_fraction(Shell(flat_shell.surface, 0.1, flip=True), below) == 0.0
+
+
+def test_the_outer_shell_does_not_step_at_knot_lines():
+    # §4.1 / App. A (docs/paper-notes.md, note 8): across every knot line of the bundled
+    # patches, the outer shell moves by less than 0.1% of its thickness.
+    from conftest import SCENES
+    from tsvpov.hairstyle import load
+    from tsvpov.tomlfile import kind_of
+
+    eps = 1e-7
+    along = np.linspace(0.0, 1.0, 41)
+    for path in sorted(SCENES.glob("*.toml")):
+        if kind_of(path) != "hairstyle":
+            continue
+        for patch in load(path).patches:
+            shell, surface = patch.shell, patch.shell.surface
+            for knots, in_s in ((surface.u1.knots, True), (surface.u2.knots, True),
+                                (surface.v1.knots, False), (surface.v2.knots, False)):
+                for k in knots[1:-1]:
+                    if in_s:
+                        a = shell.to_world(np.full(41, k - eps), along, np.ones(41))
+                        b = shell.to_world(np.full(41, k + eps), along, np.ones(41))
+                    else:
+                        a = shell.to_world(along[:, None], np.array([k - eps]), np.ones((41, 1)))
+                        b = shell.to_world(along[:, None], np.array([k + eps]), np.ones((41, 1)))
+                    step = np.linalg.norm(a - b, axis=-1).max()
+                    assert step < 1e-3 * shell.thickness, (path.name, patch.name, k, step / shell.thickness)

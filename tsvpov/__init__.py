@@ -3,7 +3,7 @@
 The package follows the paper's pipeline, one module per stage::
 
     hairstyle.py  the hairstyle file (TOML) → frozen dataclasses
-    lagrange.py   local Lagrange interpolation (boundary curves, tooth paths, strands)
+    lagrange.py   C¹ curves through points (boundary curves, tooth paths, strands)
     coons.py      Appendix A: Coons patches S(s, t), their derivatives and normals
     shell.py      §2.1–2.2: the thin shell volume, its grid and particle density
     particles.py  §3: the initial, straight, evenly spread hair

@@ -123,7 +123,7 @@ def repeated_paths(knots, offsets, teeth, s_range=(0.0, 1.0)):
     """Tooth paths for a comb of ``teeth`` equal teeth spread evenly across ``s_range``.
 
     Tooth ``k`` rests at ``s_k = a + (k + ½)(b - a)/teeth`` and follows
-    ``C_k(t) = s_k + offset(t)``, with ``offset`` the local Lagrange curve through
+    ``C_k(t) = s_k + offset(t)``, with ``offset`` the curve (:mod:`.lagrange`) through
     ``(knots, offsets)``.
     """
     a, b = s_range

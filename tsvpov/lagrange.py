@@ -1,11 +1,18 @@
-"""Local Lagrange interpolation (§4.1, §6 "Lagrange Interpolation Curve").
+"""Curves through control points (§4.1, §6 "Lagrange Interpolation Curve").
 
 A single Lagrange polynomial through all of a strand's particles oscillates wildly (Runge's
-phenomenon, docs/paper-notes.md, note 8). Every curve in tsvpov — boundary curves of the Coons patches,
-tooth paths, reconstructed strands — is therefore *local* Lagrange: on the knot interval
-``[x_i, x_i+1]`` the curve is the cubic through the four nearest knots ``i-1 … i+2`` (the
-window slides inward at the ends; with fewer knots the degree drops). It passes through
-every control point, which is what the paper asks of it.
+phenomenon), and local cubic Lagrange pieces meet with a kink at every knot, which makes the
+surface normal jump and the shell step along the knot lines (docs/paper-notes.md, note 8).
+Every curve in tsvpov — boundary curves of the Coons patches, tooth paths, reconstructed
+strands — is therefore a *C¹ cubic Hermite* curve with Lagrange tangents: on the knot
+interval ``[x_i, x_i+1]`` it is the cubic that takes the control values at both knots and,
+as its slopes there, the derivative of the quadratic Lagrange polynomial through each knot
+and its two neighbours (one-sided at the ends). On even knots this is the Catmull-Rom
+spline. It passes through every control point, as the paper asks, its tangent is
+continuous, and it reproduces quadratics exactly. Two knots make a straight line.
+
+:data:`LINEAR` weights (the piecewise linear interpolant) carry per-particle values that must
+not ring, such as the shadow, along the strands.
 """
 
 from dataclasses import dataclass
@@ -16,8 +23,28 @@ CUBIC = 4
 LINEAR = 2
 
 
+def tangent_matrix(knots):
+    """``D`` : (m, m), so that ``D @ values`` are the curve's slopes at the knots: the
+    derivative at each knot of the quadratic through it and its neighbours."""
+    x = np.asarray(knots, dtype=np.float64)
+    m = x.size
+    D = np.zeros((m, m))
+    if m == 2:
+        D[:, 0], D[:, 1] = -1.0 / (x[1] - x[0]), 1.0 / (x[1] - x[0])
+        return D
+    for i in range(m):
+        a = min(max(i - 1, 0), m - 3)  # the three knots a, a+1, a+2 around i
+        xa = x[a:a + 3]
+        for j in range(3):
+            others = [xa[k] for k in range(3) if k != j]
+            denom = np.prod([xa[j] - o for o in others])
+            # d/dx of prod_{k != j} (x - x_k) at x_i
+            D[i, a + j] = ((x[i] - others[0]) + (x[i] - others[1])) / denom
+    return D
+
+
 def weights(knots, x, *, order=CUBIC):
-    """Local Lagrange basis weights and their derivatives.
+    """Basis weights of the curve and their derivatives, over a window of knots.
 
     Parameters
     ----------
@@ -26,7 +53,8 @@ def weights(knots, x, *, order=CUBIC):
     x : (k,) float64
         Where to evaluate. Values outside the knot span extrapolate the end pieces.
     order : int
-        Number of knots in each local window (4 = cubic, 2 = linear).
+        :data:`CUBIC` for the C¹ Hermite curve (a window of 4 knots), :data:`LINEAR` for
+        the piecewise linear one (2 knots).
 
     Returns
     -------
@@ -45,26 +73,30 @@ def weights(knots, x, *, order=CUBIC):
         raise ValueError("knots must be strictly increasing")
     m = knots.size
     p = min(order, m)
-    interval = np.clip(np.searchsorted(knots, x, side="right") - 1, 0, m - 2)
-    start = np.clip(interval - (p - 1) // 2, 0, m - p)
-    # Rows (one per window knot) are contiguous: these arrays have one column per sample.
+    i = np.clip(np.searchsorted(knots, x, side="right") - 1, 0, m - 2)
+    start = np.clip(i - (p - 1) // 2, 0, m - p)
     index = start[None, :] + np.arange(p)[:, None]
-    diff = x[None, :] - knots[index]
-    # 1 / prod_{b != a} (x_a - x_b) depends only on the window: a table of m - p + 1 rows.
-    window = knots[np.arange(m - p + 1)[:, None] + np.arange(p)]
-    gaps = window[:, :, None] - window[:, None, :]
-    gaps[:, np.arange(p), np.arange(p)] = 1.0
-    inv = (1.0 / gaps.prod(axis=2)).T[:, start]
+    width = knots[i + 1] - knots[i]
+    t = (x - knots[i]) / width
+    if order == LINEAR or m == 2:
+        # the straight segment between knots i and i+1
+        w = np.stack([np.where(index[a] == i, 1.0 - t, 0.0) + np.where(index[a] == i + 1, t, 0.0)
+                      for a in range(p)])
+        dw = np.stack([(np.where(index[a] == i + 1, 1.0, 0.0) - np.where(index[a] == i, 1.0, 0.0)) / width
+                       for a in range(p)])
+        return index, w, dw
+    t2, t3 = t * t, t * t * t
+    h00, h10, h01, h11 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2
+    d00, d10, d01, d11 = 6 * t2 - 6 * t, 3 * t2 - 4 * t + 1, -6 * t2 + 6 * t, 3 * t2 - 2 * t
+    D = tangent_matrix(knots)
     w = np.empty((p, x.size))
     dw = np.empty((p, x.size))
     for a in range(p):
-        prod, dprod = np.ones(x.size), np.zeros(x.size)
-        for b in range(p):
-            if b != a:
-                dprod = dprod * diff[b] + prod  # product rule, one factor at a time
-                prod = prod * diff[b]
-        w[a] = prod * inv[a]
-        dw[a] = dprod * inv[a]
+        j = index[a]
+        at_i, at_next = (j == i).astype(np.float64), (j == i + 1).astype(np.float64)
+        slope_i, slope_next = D[i, j] * width, D[i + 1, j] * width
+        w[a] = h00 * at_i + h01 * at_next + h10 * slope_i + h11 * slope_next
+        dw[a] = (d00 * at_i + d01 * at_next + d10 * slope_i + d11 * slope_next) / width
     return index, w, dw
 
 
@@ -107,7 +139,7 @@ def matrix(knots, x, *, order=CUBIC):
 
 def lebesgue_constant(knots, *, order=CUBIC, samples=257):
     """``max_x Σ |w_a(x)|`` over the knot span: how far the curve can move when each
-    control value moves by at most 1. At least 1; about 1.63 for local cubics on even knots.
+    control value moves by at most 1. At least 1; 1.25 for Catmull-Rom on even knots.
     """
     knots = np.asarray(knots, dtype=np.float64)
     _, w, _ = weights(knots, np.linspace(knots[0], knots[-1], samples), order=order)
@@ -116,7 +148,7 @@ def lebesgue_constant(knots, *, order=CUBIC, samples=257):
 
 @dataclass(frozen=True)
 class Curve:
-    """A curve through control points by local Lagrange interpolation.
+    """A C¹ curve through control points (see the module docstring).
 
     Attributes
     ----------
