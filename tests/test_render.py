@@ -157,7 +157,8 @@ def test_hair_include_has_one_sweep_per_segment_with_tapering_radius(run, tmp_pa
     sweeps = [l for l in (folder / "tsv_hair.inc").read_text().splitlines() if l.startswith("sphere_sweep")]
     assert len(sweeps) == 10 * 76
     radii = [float(s.split(">,")[1].split(",")[0]) for s in sweeps[:76]]
-    assert radii[0] == pytest.approx(0.004, rel=1e-3) and radii[-1] < radii[0]
+    # 10 of the file's 4000 hairs: the radius scales by sqrt(4000 / 10) to keep the coverage
+    assert radii[0] == pytest.approx(0.004 * 20, rel=1e-3) and radii[-1] < radii[0]
     assert all(a >= b for a, b in zip(radii, radii[1:]))
 
 

@@ -8,11 +8,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .comb import comb
-from .constants import STREAM_COMB, STREAM_INITIAL, STREAM_SHADOW
+from .constants import STREAM_COMB, STREAM_INITIAL, STREAM_SHADOW, STREAM_VARIATION
 from .particles import initial_strands
 from .reconstruct import along_strands, particle_knots, reconstruct
 from .shadow import attenuation, particle_shadow
 from .shell import Grid
+from .variation import cut_strands, strand_ends, vary_colors
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,8 @@ class Groom:
         Number of comb passes that moved each strand.
     seed : int
         The seed it was built with.
+    length : (n_strands,) float64
+        Where each strand ends, as a fraction of its shell's length (1: on ``U2``).
     """
 
     stu_initial: np.ndarray
@@ -56,6 +59,11 @@ class Groom:
     patch_names: tuple
     combed: np.ndarray
     seed: int
+    length: np.ndarray = None
+
+    def __post_init__(self):
+        if self.length is None:
+            object.__setattr__(self, "length", np.ones(self.points.shape[0]))
 
     @property
     def n_strands(self):
@@ -65,7 +73,7 @@ class Groom:
         """The same groom with no strands (for figures of the surfaces alone)."""
         return replace(self, stu_initial=self.stu_initial[:0], stu=self.stu[:0], patch=self.patch[:0],
                        points=self.points[:0], shadow=self.shadow[:0], color=self.color[:0],
-                       combed=self.combed[:0])
+                       combed=self.combed[:0], length=self.length[:0])
 
 
 def stage_rng(seed, *key):
@@ -144,11 +152,22 @@ def build_from_particles(hairstyle, particles, *, progress=None):
     frame interpolates them; Plate 2 shows the hair before combing) : Groom."""
     if len(particles) != len(hairstyle.patches):
         raise ValueError(f"{len(particles)} sets of particles for {len(hairstyle.patches)} patches")
-    parts = []
+    parts, colors, lengths = [], [], []
+    variation = hairstyle.variation
     for i, (patch, c) in enumerate(zip(hairstyle.patches, particles)):
         if progress:
             progress(f"{patch.name}: reconstruction and shadow")
-        parts.append(patch_strands(patch, i, hairstyle, c.stu))
+        t, points, lit = patch_strands(patch, i, hairstyle, c.stu)
+        color = np.repeat(np.array([patch.color], dtype=np.float64), patch.hairs, axis=0)
+        ends = np.ones(patch.hairs)
+        if variation.any:  # the paper's hair draws nothing here: its bytes stay the same
+            rng = stage_rng(hairstyle.seed, i, STREAM_VARIATION)
+            ends = strand_ends(c.stu[:, 0, 0], variation, rng)
+            points = cut_strands(points, t, ends)
+            color = vary_colors(color, variation, rng)
+        parts.append((t, points, lit))
+        colors.append(color)
+        lengths.append(ends)
     t = parts[0][0]
     look = hairstyle.look
     frac = (t - t[0]) / (t[-1] - t[0]) if t.size > 1 else np.zeros_like(t)
@@ -161,9 +180,10 @@ def build_from_particles(hairstyle, particles, *, progress=None):
         points=np.concatenate([p[1] for p in parts]),
         shadow=np.concatenate([p[2] for p in parts]),
         radius=look.root_radius + frac * (look.tip_radius - look.root_radius),
-        color=np.repeat(np.array([p.color for p in hairstyle.patches]), counts, axis=0),
+        color=np.concatenate(colors),
         resolution=np.array(hairstyle.resolution, dtype=np.int64),
         patch_names=tuple(p.name for p in hairstyle.patches),
         combed=np.concatenate([c.combed for c in particles]),
         seed=hairstyle.seed,
+        length=np.concatenate(lengths),
     )

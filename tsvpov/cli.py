@@ -584,7 +584,7 @@ def stats(source, as_json, seed, hairs):
         from .build import build
 
         g = build(_load(source, seed, hairs))
-    result = groom_metrics(g.stu_initial, g.stu, g.patch, g.patch_names, g.resolution)
+    result = groom_metrics(g.stu_initial, g.stu, g.patch, g.patch_names, g.resolution, g.length)
     if as_json:
         click.echo(json.dumps([m.as_dict() for m in result], indent=1))
         return
@@ -594,6 +594,7 @@ def stats(source, as_json, seed, hairs):
         click.echo(f"  clumpiness        {m.clumpiness_initial:.3f} before combing, {m.clumpiness:.3f} after")
         click.echo(f"  moved by the comb {m.moved:.1%} of particles")
         click.echo(f"  mean depth u      {m.u_moved:.3f} moved, {m.u_unmoved:.3f} not moved")
+        click.echo(f"  tip spread        {m.tip_spread:.3f} of the length (0: a blunt cut)")
         for t, row in zip(m.profile_t, m.density_per_cell()):
             click.echo(f"  density at t={t:.2f} " + " ".join(f"{x:.2f}" for x in row))
 

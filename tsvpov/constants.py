@@ -24,6 +24,7 @@ TOOTH_GAP_SAMPLES = 129
 STREAM_INITIAL = 0
 STREAM_COMB = 1
 STREAM_SHADOW = 2
+STREAM_VARIATION = 3
 
 #: The largest number of segments one strand may have in a .hair file (uint16 count).
 HAIR_MAX_SEGMENTS = 65535

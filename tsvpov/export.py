@@ -35,7 +35,7 @@ def write(groom, path):
 
 #: The arrays of a ``.npz``, by name; each is a field of :class:`~tsvpov.build.Groom`.
 NPZ_ARRAYS = ("stu_initial", "stu", "patch", "points", "shadow", "resolution", "t", "radius", "color", "combed",
-              "patch_names", "seed")
+              "patch_names", "seed", "length")
 
 
 def npz_arrays(groom):
@@ -53,6 +53,7 @@ def npz_arrays(groom):
         "combed": groom.combed,
         "patch_names": np.array(groom.patch_names, dtype="U32"),
         "seed": np.array(groom.seed, dtype=np.uint64),
+        "length": groom.length,
     }
 
 
@@ -63,7 +64,7 @@ def read_npz(path):
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as d:
-            arrays = {name: d[name] for name in NPZ_ARRAYS}
+            arrays = {name: d[name] for name in NPZ_ARRAYS if name != "length" or name in d.files}
     except FileNotFoundError:
         raise TsvpovError(f"{path}: no such file.") from None
     except (OSError, KeyError, ValueError, zipfile.BadZipFile) as e:

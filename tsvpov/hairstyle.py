@@ -19,6 +19,7 @@ from .lagrange import Curve, lebesgue_constant
 from .particles import INITIAL_FORMS
 from .shading import Light, ShadingConstants
 from .shell import Shell
+from .variation import Variation
 
 DEFAULT_RESOLUTION = (20, 20, 10)  # §6: "20x20x10 for all the TSVs in our tests"
 #: §4.2's Th, the optical thickness of one hair: Plate 2's look (4000 hairs, 20 a cell).
@@ -45,6 +46,9 @@ class StrandLook:
         Reconstruction samples per particle interval (§4.1).
     initial : one of :data:`~tsvpov.particles.INITIAL_FORMS`
         How the initial strands are spread over the cross-section (§3).
+    fixed_radius : bool
+        Keep the radii when ``--hairs`` changes the hair count; otherwise they scale by
+        ``sqrt(old / new)``, so the hair covers about as much either way.
     """
 
     root_radius: float
@@ -52,6 +56,7 @@ class StrandLook:
     color: tuple
     samples_per_segment: int
     initial: str = "uniform"
+    fixed_radius: bool = False
 
 
 @dataclass(frozen=True)
@@ -121,6 +126,8 @@ class Hairstyle:
     look : StrandLook
     patches : tuple of Patch
     render : RenderSettings
+    variation : Variation
+        How strands differ from each other (:mod:`tsvpov.variation`).
     """
 
     source: str
@@ -132,6 +139,7 @@ class Hairstyle:
     look: StrandLook
     patches: tuple
     render: RenderSettings
+    variation: Variation = Variation()
 
     @property
     def hairs(self):
@@ -154,6 +162,10 @@ class Hairstyle:
                 )
             counts = _share(hairs, [p.hairs for p in self.patches])
             out = replace(out, patches=tuple(replace(p, hairs=c) for p, c in zip(self.patches, counts)))
+            if not self.look.fixed_radius:  # about the same coverage with more or fewer hairs
+                k = math.sqrt(self.hairs / hairs)
+                out = replace(out, look=replace(out.look, root_radius=out.look.root_radius * k,
+                                                tip_radius=out.look.tip_radius * k))
             for i, p in enumerate(out.patches):
                 _check_budget(out.source, f"patch[{i}]", p.hairs, out.resolution, out.look)
         return out
@@ -214,8 +226,10 @@ def _read_hairstyle(top):
             "samples_per_segment", 4, lo=1, hi=MAX_SAMPLES_PER_SEGMENT, integer=True
         ),
         initial=strands.choice("initial", "uniform", INITIAL_FORMS),
+        fixed_radius=strands.boolean("fixed_radius", False),
     )
     strands.done()
+    variation = _read_variation(top.table("variation"))
 
     patches = tuple(_read_patch(t, i, resolution, look) for i, t in enumerate(top.tables("patch", required=True)))
     names = [p.name for p in patches]
@@ -224,7 +238,24 @@ def _read_hairstyle(top):
             raise HairstyleError(top.source, f"patch[{i}].name", f"{name!r} is already the name of patch[{names.index(name)}]; names must differ.")
     render = _read_render(top.table("render"), center)
     top.done()
-    return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches, render)
+    return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches, render, variation)
+
+
+def _read_variation(v):
+    """``[variation]``: how strands differ (see :mod:`tsvpov.variation`)."""
+    cut = None
+    if v.given("cut"):
+        pts = v.points("cut", 2)
+        if np.any((pts < 0.0) | (pts > 1.0)) or np.any(pts[:, 1] < 0.05):
+            v.fail("cut", "each point is [s, t] with s in [0, 1] and t, how far along the shell the hair "
+                          "reaches there, in [0.05, 1].")
+        if np.unique(pts[:, 0]).size != len(pts):
+            v.fail("cut", "give each s once.")
+        cut = tuple(map(tuple, pts.tolist()))
+    out = Variation(length=v.number("length", 0.0, lo=0.0, hi=0.9), cut=cut,
+                    color=v.number("color", 0.0, lo=0.0, hi=1.0), hue=v.number("hue", 0.0, lo=0.0, hi=0.5))
+    v.done()
+    return out
 
 
 def _read_render(r, center):

@@ -17,6 +17,9 @@ All are per patch, from the normalised particles before (``stu_initial``) and af
     The fraction of particles the comb moved (changed in s or u).
 ``u_moved``, ``u_unmoved``
     Mean depth u of moved and of unmoved particles: combed hair should lie on top.
+``tip_spread``
+    How far apart the strands' tips lie along the hair: the 95th minus the 5th percentile
+    of where strands end, as a fraction of the shell's length (0: a blunt cut on ``U2``).
 
 :func:`patch_summaries` is the shorter account ``tsvpov build`` prints after a build.
 """
@@ -48,6 +51,7 @@ class PatchMetrics:
     u_unmoved: float
     profile_t: tuple
     density: tuple  # per profile layer, a tuple of column densities
+    tip_spread: float = 0.0
 
     def as_dict(self):
         return asdict(self)
@@ -90,8 +94,9 @@ def partings(counts, empty=EMPTY):
     return runs / counts.shape[0], float(width)
 
 
-def patch_metrics(name, initial, stu, resolution):
-    """Metrics of one patch; ``initial`` and ``stu`` : (n, M, 3)."""
+def patch_metrics(name, initial, stu, resolution, length=None):
+    """Metrics of one patch; ``initial`` and ``stu`` : (n, M, 3); ``length`` (n,) where
+    each strand ends (:attr:`Groom.length`), all 1 when None."""
     grid = Grid(*resolution)
     bins = COLUMNS_PER_CELL * grid.L
     outer = column_counts(stu, bins, outer=True)
@@ -114,6 +119,7 @@ def patch_metrics(name, initial, stu, resolution):
         u_unmoved=u_unmoved,
         profile_t=tuple(float(t) for t in stu[0, layers, 1]),
         density=tuple(tuple(float(x) for x in row) for row in density),
+        tip_spread=0.0 if length is None else float(np.percentile(length, 95) - np.percentile(length, 5)),
     )
 
 
@@ -174,7 +180,8 @@ def patch_summaries(groom, patches, center):
     return out
 
 
-def groom_metrics(stu_initial, stu, patch, patch_names, resolution):
+def groom_metrics(stu_initial, stu, patch, patch_names, resolution, length=None):
     """Metrics of every patch of a groom (the arrays of a ``.npz`` from ``tsvpov build``)."""
-    return [patch_metrics(name, stu_initial[patch == i], stu[patch == i], tuple(int(r) for r in resolution))
+    return [patch_metrics(name, stu_initial[patch == i], stu[patch == i], tuple(int(r) for r in resolution),
+                          None if length is None else length[patch == i])
             for i, name in enumerate(patch_names)]

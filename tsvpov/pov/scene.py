@@ -291,6 +291,8 @@ def _segments(f, points, radius, colors, finish="TSV_HairFinish"):
             p[:, :-1], np.broadcast_to(r0[None, :, None], (m, K - 1, 1)),
             p[:, 1:], np.broadcast_to(r1[None, :, None], (m, K - 1, 1)), c,
         ], axis=2).reshape(-1, 11)
+        # A strand cut short (tsvpov.variation) ends in zero-length segments: left out.
+        rows = rows[np.any(rows[:, 0:3] != rows[:, 4:7], axis=1)]
         _rows(f, fmt, rows)
 
 

@@ -1,0 +1,99 @@
+"""Strands that vary (tsvpov.variation): length, cut and colour, seeded, off for the plates."""
+
+import numpy as np
+import pytest
+
+from conftest import SCENES
+from tsvpov.build import build
+from tsvpov.errors import HairstyleError
+from tsvpov.export import write
+from tsvpov.hairstyle import load, loads
+from tsvpov.variation import Variation, cut_strands, strand_ends, vary_colors
+
+
+def with_variation(text, table):
+    return text + "\n[variation]\n" + table + "\n"
+
+
+def test_no_variation_is_the_papers_hair_to_the_byte(small_text, tmp_path):
+    a, b = build(loads(small_text)), build(loads(with_variation(small_text, "length = 0.0")))
+    write(a, tmp_path / "a.npz")
+    write(b, tmp_path / "b.npz")
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
+    assert np.all(a.length == 1.0)
+
+
+def test_length_variation_spreads_the_tips(small_text):
+    g = build(loads(with_variation(small_text, "length = 0.3")))
+    assert g.length.min() >= 0.7 - 1e-12 and g.length.max() <= 1.0
+    assert np.percentile(g.length, 95) - np.percentile(g.length, 5) > 0.05  # at least 5% of the length
+    # past its end, a strand's samples sit on its end point: zero-length segments
+    step = np.linalg.norm(np.diff(g.points, axis=1), axis=-1)
+    past = g.t[:-1][None, :] >= g.length[:, None]  # segments that start at or past the end
+    assert np.all(step[past] == 0.0) and np.all(step[~past] > 0.0)
+
+
+def test_a_cut_line_sets_where_the_hair_ends(small_text):
+    g = build(loads(with_variation(small_text, "cut = [[0.0, 1.0], [0.5, 0.6], [1.0, 1.0]]")))
+    s = g.stu[:, 0, 0]
+    middle, sides = g.length[np.abs(s - 0.5) < 0.05], g.length[np.abs(s - 0.5) > 0.45]
+    assert middle.max() < 0.7 and sides.min() > 0.9
+
+
+def test_cut_strands_ends_exactly_at_the_cut():
+    t = np.linspace(0.0, 1.0, 5)
+    points = np.stack([t, np.zeros(5), np.zeros(5)], axis=-1)[None].repeat(2, axis=0)
+    out = cut_strands(points, t, np.array([0.6, 1.0]))
+    np.testing.assert_allclose(out[0, :, 0], [0.0, 0.25, 0.5, 0.6, 0.6])
+    np.testing.assert_array_equal(out[1], points[1])
+
+
+def test_colour_variation_stays_near_the_base_and_in_range():
+    rng = np.random.default_rng(0)
+    base = np.tile([[0.3, 0.2, 0.1]], (5000, 1))
+    out = vary_colors(base, Variation(color=0.1, hue=0.02), rng)
+    assert np.all((out >= 0) & (out <= 1)) and not np.allclose(out, base)
+    np.testing.assert_allclose(out.mean(axis=0), base[0], atol=0.01)
+    ratio = out.sum(axis=1) / base.sum(axis=1)
+    assert 0.85 < ratio.min() and ratio.max() < 1.15
+
+
+def test_variation_is_seeded(small_text):
+    text = with_variation(small_text, "length = 0.2\ncolor = 0.1\nhue = 0.02")
+    a, b = build(loads(text)), build(loads(text))
+    c = build(loads(text).with_overrides(seed=8))
+    assert np.array_equal(a.points, b.points) and np.array_equal(a.color, b.color)
+    assert not np.array_equal(a.length, c.length)
+
+
+@pytest.mark.parametrize("table, key", [
+    ("length = 0.95", "variation.length"),
+    ("cut = [[0.0, 1.2], [1.0, 1.0]]", "variation.cut"),
+    ("cut = [[0.5, 1.0], [0.5, 0.8]]", "variation.cut"),
+    ("hue = 0.8", "variation.hue"),
+    ("colour = 0.1", "variation.colour"),
+])
+def test_bad_variation(small_text, table, key):
+    with pytest.raises(HairstyleError) as info:
+        loads(with_variation(small_text, table))
+    assert info.value.key == key
+
+
+def test_the_radius_follows_the_hair_count_unless_fixed():
+    style = load(SCENES / "plate2.toml")
+    quarter = style.with_overrides(hairs=1000)  # a quarter of the hair, twice as thick
+    assert quarter.look.root_radius == pytest.approx(2 * style.look.root_radius)
+    assert quarter.look.tip_radius == pytest.approx(2 * style.look.tip_radius)
+    text = (SCENES / "plate2.toml").read_text().replace("[strands]\n", "[strands]\nfixed_radius = true\n")
+    fixed = loads(text).with_overrides(hairs=1000)
+    assert fixed.look.root_radius == style.look.root_radius
+
+
+def test_plates_set_no_variation():
+    for path in sorted(SCENES.glob("plate*.toml")):
+        if "[[patch]]" in path.read_text():
+            assert not load(path).variation.any, path.name
+
+
+def test_strand_ends_without_variation_are_one():
+    assert np.all(strand_ends(np.linspace(0, 1, 7), Variation(), np.random.default_rng(0)) == 1.0)

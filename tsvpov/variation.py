@@ -1,0 +1,107 @@
+"""Strands that vary: length, cut and colour, strand by strand, after reconstruction.
+
+The paper's strands all run the full length of their shell and share their patch's colour,
+which reads as a moulded wig: a blunt cut along ``U2`` and hair of one flat tone. The
+``[variation]`` table of a hairstyle changes that, seeded, and leaves the comb and its
+partings untouched, since it acts on the rebuilt strands only. Every amount defaults to
+0 (the paper's hair), which the plate scenes keep.
+
+``length``
+    Each strand ends a uniformly random fraction in ``[0, length]`` of its length early:
+    the tips no longer all lie on one curve.
+``cut``
+    The cut line: ``[[s, t], …]``, the fraction of the shell's length the hair reaches at
+    each ``s`` across the patch (a curve through the points), e.g. longer at the sides.
+``color``, ``hue``
+    Each strand's base colour is scaled by a factor drawn in ``[1 - color, 1 + color]``
+    and its hue turned by an angle in ``[-hue, hue]`` turns (of 360°).
+
+A strand ends at ``t_end = cut(s_root) · (1 - length · ξ)``; its samples past ``t_end``
+all sit at the end point (zero-length segments, which the scene writer leaves out), so the
+arrays keep one shape for every strand.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .lagrange import Curve
+
+
+@dataclass(frozen=True)
+class Variation:
+    """The ``[variation]`` table (see the module docstring); all 0 or None: none."""
+
+    length: float = 0.0
+    cut: tuple = None  # ((s, t), …) or None
+    color: float = 0.0
+    hue: float = 0.0
+
+    @property
+    def any(self):
+        return bool(self.length or self.cut is not None or self.color or self.hue)
+
+
+def strand_ends(roots_s, variation, rng):
+    """``t_end`` per strand, in ``(0, 1]`` : (n,) float64.
+
+    ``roots_s`` : (n,) normalised ``s`` of each strand's root.
+    """
+    ends = np.ones(roots_s.shape)
+    if variation.cut is not None:
+        pts = np.asarray(variation.cut, dtype=np.float64)
+        order = np.argsort(pts[:, 0], kind="stable")
+        curve = Curve(pts[order, 0], pts[order, 1:])
+        ends = np.clip(curve(np.clip(roots_s, pts[:, 0].min(), pts[:, 0].max()))[:, 0], 0.05, 1.0)
+    if variation.length:
+        ends = ends * (1.0 - variation.length * rng.random(roots_s.shape))
+    return ends
+
+
+def cut_strands(points, t, ends):
+    """Strands ended at their own ``t_end``: every sample past it moved onto the end point.
+
+    Parameters
+    ----------
+    points : (n, K, 3) float64
+    t : (K,) float64
+        The shared sample parameters, increasing.
+    ends : (n,) float64
+
+    Returns
+    -------
+    (n, K, 3) float64
+    """
+    n, K, _ = points.shape
+    if K < 2:
+        return points.copy()
+    e = np.clip(ends, t[1], t[-1])  # at least one segment
+    k = np.clip(np.searchsorted(t, e, side="left"), 1, K - 1)  # t[k-1] < e <= t[k]
+    rows = np.arange(n)
+    frac = ((e - t[k - 1]) / (t[k] - t[k - 1]))[:, None]
+    end = points[rows, k - 1] + frac * (points[rows, k] - points[rows, k - 1])
+    out = points.copy()
+    past = np.arange(K)[None, :] >= k[:, None]
+    out[past] = np.broadcast_to(end[:, None, :], points.shape)[past]
+    return out
+
+
+def vary_colors(colors, variation, rng):
+    """Base colours per strand, varied in value and hue : (n, 3) float64 in [0, 1]."""
+    out = np.asarray(colors, dtype=np.float64).copy()
+    n = out.shape[0]
+    if variation.hue:
+        # Turn the chroma about the grey axis: YIQ's I and Q rotated by the angle.
+        yiq = out @ _RGB_TO_YIQ.T
+        angle = 2.0 * np.pi * variation.hue * rng.uniform(-1.0, 1.0, n)
+        c, s = np.cos(angle), np.sin(angle)
+        i, q = yiq[:, 1].copy(), yiq[:, 2].copy()
+        yiq[:, 1], yiq[:, 2] = c * i - s * q, s * i + c * q
+        out = yiq @ _YIQ_TO_RGB.T
+    if variation.color:
+        out *= (1.0 + variation.color * rng.uniform(-1.0, 1.0, n))[:, None]
+    return np.clip(out, 0.0, 1.0)
+
+
+_RGB_TO_YIQ = np.array([[0.299, 0.587, 0.114], [0.596, -0.274, -0.322], [0.211, -0.523, 0.312]])
+_YIQ_TO_RGB = np.linalg.inv(_RGB_TO_YIQ)
