@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from conftest import SCENES
 from tsvpov.errors import HairstyleError, TsvpovError
 from tsvpov.hairstyle import loads
 from tsvpov.head import default_head, load_head, vertex_normals
@@ -80,3 +81,34 @@ def test_bad_render_settings(small_text, text, key, words):
     with pytest.raises(HairstyleError, match=words) as info:
         loads(small_text + "\n[render]\n" + text + "\n")
     assert info.value.key == key
+
+
+def test_inside_agrees_with_the_default_heads_skull():
+    from tsvpov.head import inside
+
+    head = default_head()
+    p = np.random.default_rng(0).uniform(-1.2, 1.2, size=(20000, 3))
+    p = p[p[:, 1] > -0.2]  # above the neck: the skull alone
+    skull = ((p[:, 0] / 0.9) ** 2 + (p[:, 1] / 0.99) ** 2 + (p[:, 2] / 0.96) ** 2) < 1
+    assert np.mean(inside(head, p) == skull) > 0.995  # the mesh is an icosphere, not the ellipsoid
+    # inside the overlap of skull and neck still counts as inside (a winding number, not parity)
+    assert inside(head, np.array([[0.0, -0.8, -0.05], [0.0, -1.2, -0.05], [3.0, 0.0, 0.0]])).tolist() == \
+        [True, True, False]
+
+
+def test_hair_inside_the_head_is_reported_and_warned_about(run, write_style, small_text):
+    # a sheet through the middle of the default head: most of its hair is inside
+    text = small_text
+    curves = {"u1": "[[-0.5, 0.4, 0.0], [0.5, 0.4, 0.0]]", "u2": "[[-0.5, -0.4, 0.0], [0.5, -0.4, 0.0]]",
+              "v1": "[[-0.5, 0.4, 0.0], [-0.5, -0.4, 0.0]]", "v2": "[[0.5, 0.4, 0.0], [0.5, -0.4, 0.0]]"}
+    for name, pts in curves.items():
+        start = text.index(f"{name} = ")
+        text = text[:start] + f"{name} = {pts}" + text[text.index("\n", start):]
+    path = write_style(text.replace("seed = 7", "seed = 7\ncenter = [0.0, 0.0, -5.0]"))
+    checked = run("check", path)
+    assert checked.exit_code == 0 and "inside the head (uncombed estimate): sheet 100.0%" in checked.output
+    assert "warning: 100.0% of sheet's strand samples lie inside the head" in checked.output
+    built = run("build", path, "-o", path.with_suffix(".npz"))
+    assert built.exit_code == 0 and "inside the head: sheet" in built.output and "warning" in built.output
+    bundled = run("check", SCENES / "plate1.toml")
+    assert "inside the head (uncombed estimate): fringe 0.0%, right 0.0%, back 0.0%, left 0.0%" in bundled.output

@@ -93,7 +93,12 @@ def test_stats_command_reads_hairstyles_and_npz(run, tmp_path):
     assert run("build", SCENES / "plate2.toml", "-o", npz, "-q").exit_code == 0
     from_npz = json.loads(run("stats", npz, "--json").output)
     from_toml = json.loads(run("stats", SCENES / "plate2.toml", "--json").output)
+    # a .npz does not know its head; the hairstyle does, and none of Plate 2 is inside it
+    assert [m.pop("inside_head") for m in from_npz] == [None]
+    assert [m.pop("inside_head") for m in from_toml] == [0.0]
     assert from_npz == from_toml
+    layers = from_toml[0]
+    assert np.abs(np.subtract(layers["layers"], layers["layers_initial"])).max() < 0.002  # §3.4 keeps them
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
     result = run("stats", bad)

@@ -257,6 +257,14 @@ def check(hairstyle, seed, hairs):
         click.echo(f"  {p.name}: {p.hairs} hairs, thickness {p.shell.thickness:g}, "
                    f"{len(p.combs)} comb pass(es), normals outward {out:.0%}")
         click.echo(_orientation_warning(p.name, out), nl=False)
+    mesh = _head_or_none(style)
+    if mesh is not None:
+        from .metrics import quick_inside_head
+
+        fractions = quick_inside_head(style, mesh)
+        click.echo("  inside the head (uncombed estimate): "
+                   + ", ".join(f"{p.name} {f:.1%}" for p, f in zip(style.patches, fractions)))
+        _warn_inside(style, fractions)
     limits = _limits_of(click.get_current_context())
     for cost in hairstyle_costs(style) + render_costs(style, RenderOptions()):
         limit = getattr(limits, cost.name)
@@ -347,6 +355,7 @@ def render(hairstyle, output, width, height, shading, strands, template, seed, h
     style = _load(hairstyle, seed, hairs, options)
     if not quiet:
         _warn_orientation(style)
+        _warn_inside(style)
     times = render_still(style, output, options, template=template, progress=_progress(quiet))
     if not quiet:
         click.echo(f"wrote {output} ({width}x{height}) in {times['total']:.1f} s: model {times['build']:.2f} s, "
@@ -510,6 +519,7 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
     if not quiet:
         for style in {k.hairstyle.source: k.hairstyle for k in anim.keys}.values():
             _warn_orientation(style)
+            _warn_inside(style)
     total = len(frames) if frames else anim.last - anim.first + 1
     bar = (click.progressbar(length=total, label="frames", show_eta=True, show_pos=True, file=sys.stderr)
            if not quiet else contextlib.nullcontext())
@@ -583,8 +593,17 @@ def stats(source, as_json, seed, hairs):
     else:
         from .build import build
 
-        g = build(_load(source, seed, hairs))
+        style = _load(source, seed, hairs)
+        g = build(style)
     result = groom_metrics(g.stu_initial, g.stu, g.patch, g.patch_names, g.resolution, g.length)
+    if source.suffix.lower() != ".npz":
+        from dataclasses import replace
+
+        from .metrics import inside_head
+
+        mesh = _head_or_none(style)
+        if mesh is not None:
+            result = [replace(m, inside_head=f) for m, f in zip(result, inside_head(g, mesh))]
     if as_json:
         click.echo(json.dumps([m.as_dict() for m in result], indent=1))
         return
@@ -595,6 +614,10 @@ def stats(source, as_json, seed, hairs):
         click.echo(f"  moved by the comb {m.moved:.1%} of particles")
         click.echo(f"  mean depth u      {m.u_moved:.3f} moved, {m.u_unmoved:.3f} not moved")
         click.echo(f"  tip spread        {m.tip_spread:.3f} of the length (0: a blunt cut)")
+        if m.inside_head is not None:
+            click.echo(f"  inside the head   {m.inside_head:.2%} of strand samples")
+        click.echo("  u-layers          " + " ".join(f"{a:.3f}>{b:.3f}" for a, b in zip(m.layers_initial, m.layers))
+                   + " (share before > after combing, innermost first)")
         for t, row in zip(m.profile_t, m.density_per_cell()):
             click.echo(f"  density at t={t:.2f} " + " ".join(f"{x:.2f}" for x in row))
 
@@ -648,8 +671,34 @@ def _warn_orientation(style):
             click.echo(f"{style.source}:{warning.rstrip()}", err=True)
 
 
+def _head_or_none(style):
+    """The hairstyle's head mesh, or None when it has none or trimesh is not installed."""
+    from .extras import MissingExtra
+    from .head import head_mesh
+
+    try:
+        return head_mesh(style.render.head, source=style.source)
+    except MissingExtra:
+        return None
+
+
+def _warn_inside(style, fractions=None):
+    """Warn, on standard error, of patches with strand samples inside the head."""
+    from .metrics import INSIDE_WARNING, quick_inside_head
+
+    if fractions is None:
+        mesh = _head_or_none(style)
+        if mesh is None:
+            return
+        fractions = quick_inside_head(style, mesh)
+    for p, f in zip(style.patches, fractions):
+        if f > INSIDE_WARNING:
+            click.echo(f"{style.source}:  warning: {f:.1%} of {p.name}'s strand samples lie inside the head; "
+                       "move its reference surface (or its shell's normal) out of the head.", err=True)
+
+
 def _report_build(style, groom):
-    from .metrics import patch_summaries
+    from .metrics import inside_head, patch_summaries
 
     L, M, N = style.resolution
     n, K, _ = groom.points.shape
@@ -660,6 +709,11 @@ def _report_build(style, groom):
                    f"mean depth u {p.u_moved:.2f} moved / {p.u_unmoved:.2f} not moved, "
                    f"shadow {lo:.2f}-{hi:.2f} (mean {mean:.2f}), normals outward {p.outward:.0%}")
         click.echo(_orientation_warning(p.name, p.outward), nl=False)
+    mesh = _head_or_none(style)
+    if mesh is not None:
+        fractions = inside_head(groom, mesh)
+        click.echo("  inside the head: " + ", ".join(f"{p.name} {f:.1%}" for p, f in zip(style.patches, fractions)))
+        _warn_inside(style, fractions)
 
 
 if __name__ == "__main__":  # pragma: no cover

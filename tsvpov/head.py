@@ -109,3 +109,70 @@ def vertex_normals(vertices, faces):
         np.add.at(normals, faces[:, i], face)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+
+
+#: Buckets per side of the grid that sorts triangles for the inside test.
+_BUCKETS = 64
+
+
+def inside(mesh, points):
+    """Which points lie inside the head : (...,) bool.
+
+    The winding number along a ray in +z: each triangle the ray crosses counts +1 or -1 by
+    the sign of its normal's z, so a point inside any closed, outward-facing part of the
+    mesh (the default head is three overlapping ones) has a positive count. Triangles are
+    sorted into a grid of buckets over (x, y), and each bucket's points are tested against
+    its triangles only, vectorised.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    flat = pts.reshape(-1, 3)
+    out = np.zeros(len(flat), dtype=bool)
+    if len(flat) == 0:
+        return out.reshape(pts.shape[:-1])
+    tri = mesh.vertices[mesh.faces]  # (f, 3, 3)
+    lo, hi = mesh.vertices[:, :2].min(axis=0), mesh.vertices[:, :2].max(axis=0)
+    size = np.maximum(hi - lo, 1e-12) / _BUCKETS
+    candidates = np.all((flat[:, :2] >= lo) & (flat[:, :2] <= hi), axis=1) & (flat[:, 2] <= tri[..., 2].max())
+    index = np.flatnonzero(candidates)
+    if index.size == 0:
+        return out.reshape(pts.shape[:-1])
+    cell = np.minimum(((flat[index, :2] - lo) / size).astype(np.intp), _BUCKETS - 1)
+    key = cell[:, 0] * _BUCKETS + cell[:, 1]
+    order = np.argsort(key, kind="stable")
+    index, key = index[order], key[order]
+    # every triangle in each bucket its (x, y) bounding box covers
+    tlo = np.minimum(((tri[..., :2].min(axis=1) - lo) / size).astype(np.intp), _BUCKETS - 1)
+    thi = np.minimum(((tri[..., :2].max(axis=1) - lo) / size).astype(np.intp), _BUCKETS - 1)
+    sign = np.sign(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])[:, 2])
+    span = (thi - tlo + 1)
+    count = span[:, 0] * span[:, 1]
+    owner = np.repeat(np.arange(len(tri)), count)
+    offset = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    bx = tlo[owner, 0] + offset // span[owner, 1]
+    by = tlo[owner, 1] + offset % span[owner, 1]
+    bucket_of = bx * _BUCKETS + by
+    border = np.argsort(bucket_of, kind="stable")
+    bucket_of, owner = bucket_of[border], owner[border]
+    starts = np.searchsorted(bucket_of, np.arange(_BUCKETS * _BUCKETS + 1))
+    pstarts = np.searchsorted(key, np.arange(_BUCKETS * _BUCKETS + 1))
+    winding = np.zeros(len(index))
+    for b in np.unique(key):
+        faces = owner[starts[b]:starts[b + 1]]
+        if faces.size == 0:
+            continue
+        rows = slice(pstarts[b], pstarts[b + 1])
+        p = flat[index[rows]]
+        a, e1, e2 = tri[faces, 0], tri[faces, 1] - tri[faces, 0], tri[faces, 2] - tri[faces, 0]
+        # barycentric coordinates of the point's (x, y) in each triangle's projection
+        det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        ok = np.abs(det) > 1e-300
+        a, e1, e2, det, sg = a[ok], e1[ok], e2[ok], det[ok], sign[faces[ok]]
+        dx = p[:, None, 0] - a[None, :, 0]
+        dy = p[:, None, 1] - a[None, :, 1]
+        v = (dx * e2[None, :, 1] - dy * e2[None, :, 0]) / det
+        w = (e1[None, :, 0] * dy - e1[None, :, 1] * dx) / det
+        hit = (v >= 0) & (w >= 0) & (v + w < 1)
+        z = a[None, :, 2] + v * e1[None, :, 2] + w * e2[None, :, 2]
+        winding[rows] = np.sum(np.where(hit & (z > p[:, None, 2]), sg[None, :], 0.0), axis=1)
+    out[index] = winding > 0.5
+    return out.reshape(pts.shape[:-1])

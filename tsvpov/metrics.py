@@ -17,6 +17,11 @@ All are per patch, from the normalised particles before (``stu_initial``) and af
     The fraction of particles the comb moved (changed in s or u).
 ``u_moved``, ``u_unmoved``
     Mean depth u of moved and of unmoved particles: combed hair should lie on top.
+``layers_initial``, ``layers``
+    The share of particles in each u-layer of cells, innermost first, before and after
+    combing: §3.4's swaps keep them.
+``inside_head``
+    The fraction of strand samples inside the head mesh (hairstyles only, not a ``.npz``).
 ``tip_spread``
     How far apart the strands' tips lie along the hair: the 95th minus the 5th percentile
     of where strands end, as a fraction of the shell's length (0: a blunt cut on ``U2``).
@@ -52,6 +57,9 @@ class PatchMetrics:
     profile_t: tuple
     density: tuple  # per profile layer, a tuple of column densities
     tip_spread: float = 0.0
+    layers_initial: tuple = ()
+    layers: tuple = ()
+    inside_head: float = None
 
     def as_dict(self):
         return asdict(self)
@@ -120,7 +128,14 @@ def patch_metrics(name, initial, stu, resolution, length=None):
         profile_t=tuple(float(t) for t in stu[0, layers, 1]),
         density=tuple(tuple(float(x) for x in row) for row in density),
         tip_spread=0.0 if length is None else float(np.percentile(length, 95) - np.percentile(length, 5)),
+        layers_initial=_layer_shares(grid, initial),
+        layers=_layer_shares(grid, stu),
     )
+
+
+def _layer_shares(grid, stu):
+    counts = np.bincount(grid.cells(stu)[..., 2].ravel(), minlength=grid.N)
+    return tuple(float(x) for x in counts / max(1, counts.sum()))
 
 
 def moved_depths(initial, stu):
@@ -165,6 +180,32 @@ class PatchSummary:
     u_unmoved: float
     shadow: tuple
     outward: float
+
+
+#: A patch with more of its strand samples inside the head than this is warned about.
+INSIDE_WARNING = 0.005
+
+
+def inside_head(groom, mesh):
+    """The fraction of each patch's strand samples inside the head mesh : list of float."""
+    from .head import inside
+
+    hit = inside(mesh, groom.points)
+    return [float(hit[groom.patch == i].mean()) if np.any(groom.patch == i) else 0.0
+            for i in range(len(groom.patch_names))]
+
+
+def quick_inside_head(style, mesh, hairs=300):
+    """:func:`inside_head` of ``style``'s uncombed strands, ``hairs`` a patch: an estimate
+    that costs milliseconds, for ``check`` and before a render."""
+    from dataclasses import replace
+
+    from .build import Combed, build_from_particles, comb_all
+
+    few = style.with_overrides(hairs=min(style.hairs, hairs * len(style.patches)))
+    few = replace(few, patches=tuple(replace(p, combs=()) for p in few.patches))
+    particles = comb_all(few)
+    return inside_head(build_from_particles(few, [Combed(c.initial, c.initial, c.combed) for c in particles]), mesh)
 
 
 def patch_summaries(groom, patches, center):
