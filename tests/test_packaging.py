@@ -51,11 +51,14 @@ def test_build_needs_only_numpy_and_click(bare_python, tmp_path):
     assert result.returncode == 0, result.stderr
     assert "4000 strands" in result.stdout and (tmp_path / "x.npz").is_file()
     assert bare_python("-m", "tsvpov", "stats", "x.npz", cwd=tmp_path).returncode == 0
+    # the default head is made with NumPy too, so a scene folder needs no extra either
+    scene = bare_python("-m", "tsvpov", "scene", str(SCENES / "plate2.toml"), "-o", "scene", "--hairs", "50",
+                        cwd=tmp_path)
+    assert scene.returncode == 0 and (tmp_path / "scene" / "tsv_head.inc").stat().st_size > 1000, scene.stderr
 
 
 @pytest.mark.parametrize("command, extra", [
     (["render", str(SCENES / "plate2.toml"), "-o", "x.png"], "render"),
-    (["scene", str(SCENES / "plate2.toml"), "-o", "scene"], "render"),  # the default head needs trimesh
     (["animate", str(SCENES / "plate3.toml"), "-o", "frames"], "render"),
 ])
 def test_commands_that_need_an_extra_say_which(bare_python, tmp_path, command, extra):

@@ -11,6 +11,7 @@ The package follows the paper's pipeline, one module per stage::
     reconstruct.py §4.1: strands rebuilt through the particles and mapped to world space
     shadow.py     §4.2: probabilistic shadow
     variation.py  strands that differ: length, cut and colour, after reconstruction
+    rooting.py    hair rooted on the scalp: roots moved onto the head, growing into the shell
     shading.py    §4.3: Kajiya-Kay shading times the shadow
     build.py      the model end to end: §3 for every patch, then §4.1–4.2 (NumPy only)
     render.py     §4.3, §6, the render stage: shaded strands → scene → POV-Ray → image

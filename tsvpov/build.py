@@ -12,6 +12,7 @@ from .constants import STREAM_COMB, STREAM_INITIAL, STREAM_SHADOW, STREAM_VARIAT
 from .particles import initial_strands
 from .reconstruct import along_strands, particle_knots, reconstruct
 from .shadow import attenuation, particle_shadow
+from .rooting import root_on_scalp
 from .shell import Grid
 from .variation import cut_strands, strand_ends, vary_colors
 
@@ -126,17 +127,32 @@ def patch_strands(patch, index, hairstyle, stu):
     return t, points, lit
 
 
+def _scalp_head(hairstyle):
+    """The head scalp-rooted patches grow from: ``render.head``, which must name one."""
+    from .errors import HairstyleError
+    from .head import head_mesh
+
+    if hairstyle.render.head is None:
+        i = next(i for i, p in enumerate(hairstyle.patches) if p.root == "scalp")
+        raise HairstyleError(hairstyle.source, f"patch[{i}].root", "\"scalp\" roots the hair on the head, but "
+                             "render.head is \"none\"; name a head, or use root = \"surface\".")
+    return head_mesh(hairstyle.render.head, source=hairstyle.source)
+
+
 def comb_all(hairstyle, *, progress=None):
     """§3 for every patch : list of Combed, in patch order."""
     return [comb_patch(p, i, hairstyle, progress=progress) for i, p in enumerate(hairstyle.patches)]
 
 
-def build(hairstyle, *, progress=None):
+def build(hairstyle, *, head=None, progress=None):
     """Build every patch of a hairstyle: comb it (§3), then rebuild the strands (§4.1–4.2).
 
     Parameters
     ----------
     hairstyle : Hairstyle
+    head : Mesh or None
+        The head, for patches rooted on the scalp; read from ``render.head`` when they ask
+        for it and none is given (which needs trimesh).
     progress : callable(str) or None
         Called with a short message as each stage starts.
 
@@ -144,20 +160,27 @@ def build(hairstyle, *, progress=None):
     -------
     Groom
     """
-    return build_from_particles(hairstyle, comb_all(hairstyle, progress=progress), progress=progress)
+    return build_from_particles(hairstyle, comb_all(hairstyle, progress=progress), head=head, progress=progress)
 
 
-def build_from_particles(hairstyle, particles, *, progress=None):
+def build_from_particles(hairstyle, particles, *, head=None, progress=None):
     """§4.1–4.2 through given particles, one :class:`Combed` per patch (an animation
-    frame interpolates them; Plate 2 shows the hair before combing) : Groom."""
+    frame interpolates them; Plate 2 shows the hair before combing) : Groom.
+
+    ``head`` as for :func:`build`.
+    """
     if len(particles) != len(hairstyle.patches):
         raise ValueError(f"{len(particles)} sets of particles for {len(hairstyle.patches)} patches")
+    if head is None and any(p.root == "scalp" for p in hairstyle.patches):
+        head = _scalp_head(hairstyle)
     parts, colors, lengths = [], [], []
     variation = hairstyle.variation
     for i, (patch, c) in enumerate(zip(hairstyle.patches, particles)):
         if progress:
             progress(f"{patch.name}: reconstruction and shadow")
         t, points, lit = patch_strands(patch, i, hairstyle, c.stu)
+        if patch.root == "scalp":
+            points, _ = root_on_scalp(points, t, c.stu[:, 0, ::2], patch.shell, head, grow=patch.root_grow)
         color = np.repeat(np.array([patch.color], dtype=np.float64), patch.hairs, axis=0)
         ends = np.ones(patch.hairs)
         if variation.any:  # the paper's hair draws nothing here: its bytes stay the same

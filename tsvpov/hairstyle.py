@@ -29,6 +29,8 @@ MAX_SAMPLES_PER_SEGMENT = 64
 #: Patch names reach file formats and, later, POV-Ray identifiers: keep them plain.
 NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
 HEAD_FORMATS = (".obj", ".ply", ".stl", ".glb")
+#: Where a patch's strands start: on its shell (the paper), or on the head's scalp.
+ROOTS = ("surface", "scalp")
 MAX_LIGHTS = 8
 
 
@@ -61,13 +63,20 @@ class StrandLook:
 
 @dataclass(frozen=True)
 class Patch:
-    """One reference surface with its shell, hair count and comb passes."""
+    """One reference surface with its shell, hair count and comb passes.
+
+    ``root`` is "surface" (strands start on the shell, as in the paper) or "scalp" (they
+    start on the head and grow into the shell over the first ``root_grow`` of their
+    length, :mod:`tsvpov.rooting`).
+    """
 
     name: str
     shell: Shell
     hairs: int
     combs: tuple
     color: tuple
+    root: str = "surface"
+    root_grow: float = 0.15
 
 
 @dataclass(frozen=True)
@@ -305,6 +314,8 @@ def _read_patch(t, index, resolution, look):
     hairs = t.number("hairs", 1000, lo=1, hi=MAX_HAIRS, integer=True)
     thickness = t.number("thickness", lo=0.0, lo_open=True)
     flip = t.boolean("flip_normal", False)
+    root = t.choice("root", "surface", ROOTS)
+    root_grow = t.number("root_grow", 0.15, lo=0.01, hi=1.0)
     color = t.vector("color", look.color, 3, lo=0.0, hi=1.0)
     curves = {k: t.points(k, 3) for k in ("u1", "u2", "v1", "v2")}
     try:
@@ -315,7 +326,7 @@ def _read_patch(t, index, resolution, look):
     _check_budget(t.source, t.key("hairs"), hairs, resolution, look)
     combs = tuple(_read_comb(c) for c in t.tables("comb"))
     t.done()
-    return Patch(name, Shell(surface, thickness, flip), hairs, combs, color)
+    return Patch(name, Shell(surface, thickness, flip), hairs, combs, color, root, root_grow)
 
 
 def _read_comb(c):

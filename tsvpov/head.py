@@ -44,18 +44,71 @@ def head_mesh(setting, *, source="<hairstyle>"):
 
 def default_head():
     """A plain bust matching the bundled hairstyles: head of radius about 1 at the origin
-    (slightly narrower than deep), neck and shoulders, face towards +z. Made here rather than
-    shipped, so it costs no file and has no licence."""
-    trimesh = require("trimesh")
-    skull = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
-    skull.apply_scale([0.9, 0.99, 0.96])
-    neck = trimesh.creation.cylinder(radius=0.42, height=1.3, sections=48)
-    neck.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
-    neck.apply_translation([0.0, -1.2, -0.05])
-    shoulders = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
-    shoulders.apply_scale([1.45, 0.42, 0.7])
-    shoulders.apply_translation([0.0, -1.95, -0.05])
-    return _mesh(trimesh.util.concatenate([skull, neck, shoulders]))
+    (slightly narrower than deep), neck and shoulders, face towards +z. Made here, with
+    NumPy alone, rather than shipped: it costs no file, no licence and no dependency.
+
+    The skull is an icosphere (4 subdivisions) scaled to half-axes 0.9, 0.99, 0.96; the
+    neck a cylinder of radius 0.42 and length 1.3 (48 sides) along y, centred at
+    (0, -1.2, -0.05); the shoulders an icosphere (3 subdivisions) of half-axes 1.45, 0.42,
+    0.7 centred at (0, -1.95, -0.05). The three overlap: a closed, outward-facing mesh each.
+    """
+    parts = [
+        _icosphere(4) * [0.9, 0.99, 0.96],
+        _cylinder(0.42, 1.3, 48) + [0.0, -1.2, -0.05],
+        _icosphere(3) * [1.45, 0.42, 0.7] + [0.0, -1.95, -0.05],
+    ]
+    faces = [_icosphere.faces[4], _cylinder.faces[48], _icosphere.faces[3]]
+    offset = np.cumsum([0] + [len(v) for v in parts[:-1]])
+    vertices = np.concatenate(parts)
+    faces = np.concatenate([f + o for f, o in zip(faces, offset)])
+    return Mesh(vertices, vertex_normals(vertices, faces), faces)
+
+
+def _icosphere(subdivisions):
+    """Vertices of a unit icosphere; its faces are left in ``_icosphere.faces``."""
+    phi = (1.0 + 5.0 ** 0.5) / 2.0
+    v = np.array([[-1, phi, 0], [1, phi, 0], [-1, -phi, 0], [1, -phi, 0], [0, -1, phi], [0, 1, phi],
+                  [0, -1, -phi], [0, 1, -phi], [phi, 0, -1], [phi, 0, 1], [-phi, 0, -1], [-phi, 0, 1]],
+                 dtype=np.float64)
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+                  [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+                  [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]], dtype=np.int64)
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    for _ in range(subdivisions):
+        # split every edge once: midpoints shared by the two faces of an edge
+        edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+        unique, inverse = np.unique(edges, axis=0, return_inverse=True)
+        mid = v[unique[:, 0]] + v[unique[:, 1]]
+        mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+        m = inverse.reshape(3, -1) + len(v)  # midpoints of edges 01, 12, 20 of each face
+        a, b, c = f[:, 0], f[:, 1], f[:, 2]
+        f = np.concatenate([np.stack([a, m[0], m[2]], 1), np.stack([b, m[1], m[0]], 1),
+                            np.stack([c, m[2], m[1]], 1), np.stack([m[0], m[1], m[2]], 1)])
+        v = np.concatenate([v, mid])
+    _icosphere.faces[subdivisions] = f
+    return v
+
+
+_icosphere.faces = {}
+
+
+def _cylinder(radius, height, sections):
+    """Vertices of a closed cylinder along y centred at the origin; faces in ``_cylinder.faces``."""
+    angle = 2.0 * np.pi * np.arange(sections) / sections
+    ring = np.stack([radius * np.cos(angle), np.zeros(sections), radius * np.sin(angle)], axis=1)
+    top, bottom = ring + [0.0, height / 2, 0.0], ring - [0.0, height / 2, 0.0]
+    v = np.concatenate([top, bottom, [[0.0, height / 2, 0.0], [0.0, -height / 2, 0.0]]])
+    i = np.arange(sections)
+    j = (i + 1) % sections
+    ct, cb = 2 * sections, 2 * sections + 1
+    side = np.concatenate([np.stack([i, j, sections + i], 1), np.stack([j, sections + j, sections + i], 1)])
+    caps = np.concatenate([np.stack([np.full(sections, ct), j, i], 1),
+                           np.stack([np.full(sections, cb), sections + i, sections + j], 1)])
+    _cylinder.faces[sections] = np.concatenate([side, caps])
+    return v
+
+
+_cylinder.faces = {}
 
 
 def load_head(path):

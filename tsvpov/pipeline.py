@@ -65,7 +65,7 @@ def render_still(style, output, options=RenderOptions(), *, template, progress=N
     require_images()
     find_povray()
     head = head_mesh(style.render.head, source=style.source)
-    groom = build(style, progress=progress)
+    groom = build(style, head=head, progress=progress)
     built = time.perf_counter() - start
     times = render_groom(groom, style.render, output, options, template=template, head=head, progress=progress)
     return {"build": built, **times, "total": time.perf_counter() - start}
@@ -83,7 +83,7 @@ def write_scene_folder(style, folder, options=RenderOptions(), *, template, prog
         raise UnsafePath(f"{folder}: POV-Ray cannot open files in this folder: its path must be plain ASCII "
                           "without quotes or backslashes (it is written into the scene). Choose another folder.")
     head = head_mesh(style.render.head, source=style.source)
-    groom = build(style, progress=progress)
+    groom = build(style, head=head, progress=progress)
     colors = shade_groom(groom, style.render, options.shading)
     with staging_folder(folder) as staging:
         write_render_folder(staging, groom, colors, scene_setup(style.render), options, template=template,
@@ -102,7 +102,7 @@ def render_frame(frame, options, *, template, head):
     ``frame`` (:class:`~tsvpov.animation.Frame`) carries the interpolated hairstyle and
     particles; ``head`` is the head mesh already posed for it.
     """
-    groom = build_from_particles(frame.style, list(frame.particles))
+    groom = build_from_particles(frame.style, list(frame.particles), head=head)
     with temporary_folder("frame") as tmp:
         out = tmp / "frame.png"
         render_groom(groom, frame.style.render, out, options, template=template, head=head, frame=frame.number)
