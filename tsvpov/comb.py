@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .constants import TOOTH_EPSILON, TOOTH_GAP_SAMPLES
-from .lagrange import Curve
+from .lagrange import Curve, weights
 
 
 @dataclass(frozen=True)
@@ -141,7 +141,12 @@ def tooth_gaps(paths, t_range):
     if len(paths) < 2:
         return np.inf, -1
     t = np.linspace(t_range[0], t_range[1], TOOTH_GAP_SAMPLES)
-    centres = np.stack([p(t)[:, 0] for p in paths])
+    knots = paths[0].knots
+    if all(np.array_equal(p.knots, knots) for p in paths):  # one basis for every tooth
+        index, w, _ = weights(knots, t)
+        centres = np.einsum("kat,at->kt", np.stack([p.points[:, 0] for p in paths])[:, index], w)
+    else:
+        centres = np.stack([p(t)[:, 0] for p in paths])
     gaps = np.diff(centres, axis=0).min(axis=1)
     k = int(np.argmin(gaps))
     return float(gaps[k]), k

@@ -381,7 +381,7 @@ def _read_comb(c):
     # variation moves each control point by up to `variation`, which moves the path by up
     # to `variation` times the interpolant's Lebesgue constant.
     gap, k = tooth_gaps(paths, t_range)
-    shift = variation * max(lebesgue_constant(p.knots) for p in paths)
+    shift = variation * max(lebesgue_constant(np.array(k)) for k in {tuple(p.knots) for p in paths})
     need = max(z0, z1) + 2.0 * shift
     if gap < need:
         c.fail("teeth", f"teeth {k} and {k + 1} overlap: their paths come within {gap:.4g} in s, but "
