@@ -96,6 +96,8 @@ def test_stats_command_reads_hairstyles_and_npz(run, tmp_path):
     # a .npz does not know its head; the hairstyle does, and none of Plate 2 is inside it
     assert [m.pop("inside_head") for m in from_npz] == [None]
     assert [m.pop("inside_head") for m in from_toml] == [0.0]
+    assert [m.pop("root_to_scalp") for m in from_npz] == [None]
+    assert from_toml[0].pop("root_to_scalp") < 0.01  # Plate 2 is rooted on the scalp
     assert from_npz == from_toml
     layers = from_toml[0]
     assert np.abs(np.subtract(layers["layers"], layers["layers_initial"])).max() < 0.002  # §3.4 keeps them

@@ -599,11 +599,12 @@ def stats(source, as_json, seed, hairs):
     if source.suffix.lower() != ".npz":
         from dataclasses import replace
 
-        from .metrics import inside_head
+        from .metrics import inside_head, root_to_scalp
 
         mesh = _head_or_none(style)
         if mesh is not None:
-            result = [replace(m, inside_head=f) for m, f in zip(result, inside_head(g, mesh))]
+            result = [replace(m, inside_head=f, root_to_scalp=r) for m, f, r in
+                      zip(result, inside_head(g, mesh), root_to_scalp(g, style.patches, mesh))]
     if as_json:
         click.echo(json.dumps([m.as_dict() for m in result], indent=1))
         return
@@ -616,6 +617,7 @@ def stats(source, as_json, seed, hairs):
         click.echo(f"  tip spread        {m.tip_spread:.3f} of the length (0: a blunt cut)")
         if m.inside_head is not None:
             click.echo(f"  inside the head   {m.inside_head:.2%} of strand samples")
+            click.echo(f"  root to scalp     {m.root_to_scalp:.4f} at most")
         click.echo("  u-layers          " + " ".join(f"{a:.3f}>{b:.3f}" for a, b in zip(m.layers_initial, m.layers))
                    + " (share before > after combing, innermost first)")
         for t, row in zip(m.profile_t, m.density_per_cell()):

@@ -22,6 +22,10 @@ All are per patch, from the normalised particles before (``stu_initial``) and af
     combing: §3.4's swaps keep them.
 ``inside_head``
     The fraction of strand samples inside the head mesh (hairstyles only, not a ``.npz``).
+``root_to_scalp``
+    The largest distance from a strand's root to the head under it, along the shell's
+    normal (hairstyles only): about 0.15 for the paper's roots on ``U1``, under 0.01 for
+    ``root = "scalp"``.
 ``tip_spread``
     How far apart the strands' tips lie along the hair: the 95th minus the 5th percentile
     of where strands end, as a fraction of the shell's length (0: a blunt cut on ``U2``).
@@ -60,6 +64,7 @@ class PatchMetrics:
     layers_initial: tuple = ()
     layers: tuple = ()
     inside_head: float = None
+    root_to_scalp: float = None
 
     def as_dict(self):
         return asdict(self)
@@ -193,6 +198,23 @@ def inside_head(groom, mesh):
     hit = inside(mesh, groom.points)
     return [float(hit[groom.patch == i].mean()) if np.any(groom.patch == i) else 0.0
             for i in range(len(groom.patch_names))]
+
+
+def root_to_scalp(groom, patches, mesh):
+    """:attr:`PatchMetrics.root_to_scalp` of every patch : list of float (inf where the
+    shell's normal lines miss the head)."""
+    from .rooting import scalp_under_roots
+
+    out = []
+    for i, patch in enumerate(patches):
+        rows = groom.patch == i
+        s, scalp, _, missed = scalp_under_roots(patch.shell, mesh)
+        if missed.any() or not rows.any():
+            out.append(float("inf") if missed.any() else 0.0)
+            continue
+        under = np.stack([np.interp(groom.stu[rows, 0, 0], s, scalp[:, k]) for k in range(3)], axis=1)
+        out.append(float(np.linalg.norm(groom.points[rows, 0] - under, axis=1).max()))
+    return out
 
 
 def quick_inside_head(style, mesh, hairs=300):
