@@ -97,3 +97,30 @@ def test_plates_set_no_variation():
 
 def test_strand_ends_without_variation_are_one():
     assert np.all(strand_ends(np.linspace(0, 1, 7), Variation(), np.random.default_rng(0)) == 1.0)
+
+
+def test_frizz_and_strays_wander_smoothly_from_the_root(small_text):
+    plain = build(loads(small_text))
+    text = with_variation(small_text, "frizz = 0.01\nstrays = 0.1\nstray_reach = 0.2")
+    g = build(loads(text))
+    move = np.linalg.norm(g.points - plain.points, axis=-1)
+    assert np.all(move[:, 0] == 0.0)  # roots stay
+    assert move.max() <= 0.01 + 0.2 + 1e-9 and move[:, -1].mean() > 0.001
+    far = move[:, -1] > 0.02  # the flyaways reach past the frizz
+    assert 0.03 < far.mean() < 0.2
+    # smooth: the second difference along the strand is small next to the displacement
+    bend = np.linalg.norm(np.diff(g.points - plain.points, 2, axis=1), axis=-1)
+    assert bend.max() < 0.6 * move.max()  # white noise would bend about twice its size
+    assert np.array_equal(g.points, build(loads(text)).points)  # seeded
+
+
+def test_frizz_keeps_hair_out_of_the_head():
+    from tsvpov.head import default_head, inside
+
+    head = default_head()
+    style = load(SCENES / "plate2.toml").with_overrides(hairs=300)
+    text = (SCENES / "plate2.toml").read_text().replace("[[patch]]", "[variation]\nfrizz = 0.2\n\n[[patch]]", 1)
+    wild = loads(text).with_overrides(hairs=300)
+    g = build(wild, head=head)
+    assert not inside(head, g.points).any()
+    assert not np.allclose(g.points, build(style, head=head).points)

@@ -14,7 +14,7 @@ from .reconstruct import along_strands, particle_knots, reconstruct
 from .shadow import attenuation, particle_shadow
 from .rooting import root_on_scalp
 from .shell import Grid
-from .variation import cut_strands, strand_ends, vary_colors
+from .variation import cut_strands, strand_ends, vary_colors, wander
 
 
 @dataclass(frozen=True)
@@ -188,6 +188,8 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
             ends = strand_ends(c.stu[:, 0, 0], variation, rng)
             points = cut_strands(points, t, ends)
             color = vary_colors(color, variation, rng)
+            if variation.frizz or variation.strays:
+                points = wander(points, t, variation, rng, head=head)
         parts.append((t, points, lit))
         colors.append(color)
         lengths.append(ends)

@@ -262,7 +262,9 @@ def _read_variation(v):
             v.fail("cut", "give each s once.")
         cut = tuple(map(tuple, pts.tolist()))
     out = Variation(length=v.number("length", 0.0, lo=0.0, hi=0.9), cut=cut,
-                    color=v.number("color", 0.0, lo=0.0, hi=1.0), hue=v.number("hue", 0.0, lo=0.0, hi=0.5))
+                    color=v.number("color", 0.0, lo=0.0, hi=1.0), hue=v.number("hue", 0.0, lo=0.0, hi=0.5),
+                    frizz=v.number("frizz", 0.0, lo=0.0, hi=1.0), strays=v.number("strays", 0.0, lo=0.0, hi=1.0),
+                    stray_reach=v.number("stray_reach", 0.1, lo=0.0, hi=10.0))
     v.done()
     return out
 

@@ -15,6 +15,15 @@ partings untouched, since it acts on the rebuilt strands only. Every amount defa
 ``color``, ``hue``
     Each strand's base colour is scaled by a factor drawn in ``[1 - color, 1 + color]``
     and its hue turned by an angle in ``[-hue, hue]`` turns (of 360°).
+``frizz``
+    Every strand wanders off its path by up to ``frizz`` (world units), smoothly (a few
+    low-frequency waves of random phase and direction), not at the root and most at the
+    tip.
+``strays``, ``stray_reach``
+    A fraction ``strays`` of the strands are flyaways: they leave the shell by up to
+    ``stray_reach`` (world units), growing with the square of the distance from the root.
+
+Displacements that would put a sample inside the head are halved until it is outside.
 
 A strand ends at ``t_end = cut(s_root) · (1 - length · ξ)``; its samples past ``t_end``
 all sit at the end point (zero-length segments, which the scene writer leaves out), so the
@@ -36,10 +45,13 @@ class Variation:
     cut: tuple = None  # ((s, t), …) or None
     color: float = 0.0
     hue: float = 0.0
+    frizz: float = 0.0
+    strays: float = 0.0
+    stray_reach: float = 0.1
 
     @property
     def any(self):
-        return bool(self.length or self.cut is not None or self.color or self.hue)
+        return bool(self.length or self.cut is not None or self.color or self.hue or self.frizz or self.strays)
 
 
 def strand_ends(roots_s, variation, rng):
@@ -83,6 +95,44 @@ def cut_strands(points, t, ends):
     out = points.copy()
     past = np.arange(K)[None, :] >= k[:, None]
     out[past] = np.broadcast_to(end[:, None, :], points.shape)[past]
+    return out
+
+
+#: Waves summed for the frizz of one strand; their wavelengths run from two strand lengths
+#: down to about a third of it.
+_WAVES = 3
+
+
+def wander(points, t, variation, rng, *, head=None):
+    """Frizz and flyaways: strands displaced smoothly off their paths : (n, K, 3).
+
+    The displacement of strand i at parameter t is ``a_i · f(t) · Σ_w d_iw sin(2π ν_iw t +
+    φ_iw) / _WAVES``, with random unit directions ``d``, frequencies ``ν`` in [0.5, 3] per
+    strand length and phases ``φ``: ``f(t) = t`` and ``a = frizz`` for every strand, plus
+    ``f(t) = t²`` and ``a = stray_reach`` for the flyaways.
+    """
+    n, K, _ = points.shape
+    x = (t - t[0]) / max(t[-1] - t[0], 1e-12)
+    direction = rng.normal(size=(n, _WAVES, 3))
+    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
+    freq = rng.uniform(0.5, 3.0, (n, _WAVES))
+    phase = rng.uniform(0.0, 2.0 * np.pi, (n, _WAVES))
+    stray = rng.random(n) < variation.strays
+    waves = np.sin(2.0 * np.pi * freq[:, :, None] * x[None, None, :] + phase[:, :, None])  # (n, W, K)
+    shape = np.einsum("nwk,nwd->nkd", waves, direction) / _WAVES
+    amount = variation.frizz * x[None, :] + np.where(stray, variation.stray_reach, 0.0)[:, None] * x[None, :] ** 2
+    move = shape * amount[..., None]
+    out = points + move
+    if head is not None and (variation.frizz or variation.strays):
+        from .head import inside
+
+        scale = np.ones((n, K))
+        for _ in range(8):
+            sunk = inside(head, out)
+            if not sunk.any():
+                break
+            scale[sunk] *= 0.5
+            out[sunk] = points[sunk] + move[sunk] * scale[sunk][:, None]
     return out
 
 
