@@ -100,6 +100,7 @@ def test_strand_ends_without_variation_are_one():
 
 
 def test_frizz_and_strays_wander_smoothly_from_the_root(small_text):
+    small_text += '\n[render]\nhead = "none"\n'  # free wander: no head to keep out of
     plain = build(loads(small_text))
     text = with_variation(small_text, "frizz = 0.01\nstrays = 0.1\nstray_reach = 0.2")
     g = build(loads(text))
@@ -124,3 +125,14 @@ def test_frizz_keeps_hair_out_of_the_head():
     g = build(wild, head=head)
     assert not inside(head, g.points).any()
     assert not np.allclose(g.points, build(style, head=head).points)
+
+
+def test_build_finds_the_head_to_keep_frizz_out_of():
+    # Plate 2 rooted on its surface, with strong frizz, built without a head given: build
+    # reads render.head itself, and no sample sinks into it
+    from tsvpov.head import default_head, inside
+
+    text = (SCENES / "plate2.toml").read_text().replace("[[patch]]", "[variation]\nfrizz = 0.2\n\n[[patch]]", 1)
+    text = text.replace('root = "scalp"\n', "")
+    g = build(loads(text).with_overrides(hairs=200))  # no head given: build reads render.head
+    assert not inside(default_head(), g.points).any()

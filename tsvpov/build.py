@@ -151,8 +151,8 @@ def build(hairstyle, *, head=None, progress=None):
     ----------
     hairstyle : Hairstyle
     head : Mesh or None
-        The head, for patches rooted on the scalp; read from ``render.head`` when they ask
-        for it and none is given (which needs trimesh).
+        The head, for patches rooted on the scalp and to keep frizz out of; read from
+        ``render.head`` when needed and none is given (a mesh file needs trimesh).
     progress : callable(str) or None
         Called with a short message as each stage starts.
 
@@ -173,6 +173,9 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
         raise ValueError(f"{len(particles)} sets of particles for {len(hairstyle.patches)} patches")
     if head is None and any(p.root == "scalp" for p in hairstyle.patches):
         head = _scalp_head(hairstyle)
+    elif head is None and (hairstyle.variation.frizz or hairstyle.variation.strays) \
+            and hairstyle.render.head is not None:
+        head = _scalp_head(hairstyle)  # frizz and flyaways stay out of it
     parts, colors, lengths = [], [], []
     variation = hairstyle.variation
     for i, (patch, c) in enumerate(zip(hairstyle.patches, particles)):
