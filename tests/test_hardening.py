@@ -24,6 +24,14 @@ from tsvpov.pov.template import bundled_templates
 HAIR_ONLY = bundled_templates()["hair-only"].read_text()
 
 
+def tiny_render(run, tmp_path, template_text, *options):
+    """``render`` Plate 2 (10 hairs, 8×8) with a template of ``template_text`` : Result."""
+    template = tmp_path / "template.pov"
+    template.write_text(template_text)
+    return run("render", SCENES / "plate2.toml", "-o", tmp_path / "out.png", "--hairs", "10", "--width", "8",
+               "--height", "8", "--template", template, *options, "-q")
+
+
 def fake_povray(folder, body):
     """A stand-in POV-Ray: says it is 3.7 when asked, else runs ``body`` (sh)."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -132,21 +140,15 @@ def test_only_a_few_combed_keys_are_kept(tmp_path, write_style):
 
 @pytest.mark.povray
 def test_a_template_that_never_ends_is_stopped(run, tmp_path):
-    endless = tmp_path / "endless.pov"
-    endless.write_text(HAIR_ONLY + "\n#while (1) #end\n")
-    result = run("render", SCENES / "plate2.toml", "-o", tmp_path / "out.png", "--hairs", "10", "--width", "8",
-                 "--height", "8", "--template", endless, "--time-limit", "2", "-q")
+    result = tiny_render(run, tmp_path, HAIR_ONLY + "\n#while (1) #end\n", "--time-limit", "2")
     assert result.exit_code == 1 and "time limit of 2 s" in result.output
     assert not (tmp_path / "out.png").exists()
 
 
 @pytest.mark.povray
 def test_a_template_that_fills_memory_is_stopped(run, tmp_path):
-    greedy = tmp_path / "greedy.pov"
-    greedy.write_text(HAIR_ONLY + "\n#declare A = array[400000000];\n"
-                      "#for (I, 0, 399999999) #declare A[I] = <I, I, I>; #end\n")
-    result = run("render", SCENES / "plate2.toml", "-o", tmp_path / "out.png", "--hairs", "10", "--width", "8",
-                 "--height", "8", "--template", greedy, "--memory-limit", "600M", "--time-limit", "120", "-q")
+    greedy = HAIR_ONLY + "\n#declare A = array[400000000];\n#for (I, 0, 399999999) #declare A[I] = <I, I, I>; #end\n"
+    result = tiny_render(run, tmp_path, greedy, "--memory-limit", "600M", "--time-limit", "120")
     assert result.exit_code == 1 and "out of memory within the limit of 600M" in result.output
 
 
@@ -505,11 +507,8 @@ def test_a_scene_folder_povray_cannot_open_is_refused(run, tmp_path):
 
 @pytest.mark.povray
 def test_a_template_cannot_plant_a_povray_ini(run, tmp_path):
-    planting = tmp_path / "plant.pov"
-    planting.write_text(HAIR_ONLY + '\n#fopen F "povray.ini" write\n#write (F, "Width=13\\nHeight=13\\n")\n'
-                        '#fclose F\n')
-    result = run("render", SCENES / "plate2.toml", "-o", tmp_path / "out.png", "--hairs", "10", "--width", "8",
-                 "--height", "8", "--aa", "accumulate", "--samples", "2", "--template", planting, "-q")
+    planting = HAIR_ONLY + '\n#fopen F "povray.ini" write\n#write (F, "Width=13\\nHeight=13\\n")\n#fclose F\n'
+    result = tiny_render(run, tmp_path, planting, "--aa", "accumulate", "--samples", "2")
     assert result.exit_code == 1 and "povray.ini" in result.output  # its working folder is read-only
 
 

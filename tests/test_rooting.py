@@ -43,9 +43,13 @@ def test_bundled_scenes_root_on_the_scalp_with_no_hair_inside_the_head(head):
 
 
 def test_surface_roots_are_the_papers(small_text):
-    surface = build(loads(small_text))
-    np.testing.assert_allclose(surface.points[:, 0], build(loads(small_text)).points[:, 0])
-    assert loads(small_text).patches[0].root == "surface"
+    # root = "surface" (the default): every strand starts on the shell at U1, at its depth u
+    style = loads(small_text)
+    patch = style.patches[0]
+    assert patch.root == "surface"
+    g = build(style)
+    on_shell = patch.shell.to_world(g.stu[:, 0, 0], np.zeros(1), g.stu[:, 0, 2])
+    np.testing.assert_allclose(g.points[:, 0], on_shell, atol=1e-12)
 
 
 def test_scalp_roots_need_a_head(small_text):

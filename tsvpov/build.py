@@ -127,15 +127,19 @@ def patch_strands(patch, index, hairstyle, stu):
     return t, points, lit
 
 
-def _scalp_head(hairstyle):
-    """The head scalp-rooted patches grow from: ``render.head``, which must name one."""
+def _needed_head(hairstyle):
+    """The head the strands need, or None: patches rooted on the scalp must have one
+    (``render.head``), and frizz and flyaways are kept out of it when there is one."""
     from .errors import HairstyleError
     from .head import head_mesh
 
-    if hairstyle.render.head is None:
-        i = next(i for i, p in enumerate(hairstyle.patches) if p.root == "scalp")
-        raise HairstyleError(hairstyle.source, f"patch[{i}].root", "\"scalp\" roots the hair on the head, but "
-                             "render.head is \"none\"; name a head, or use root = \"surface\".")
+    scalp = [i for i, p in enumerate(hairstyle.patches) if p.root == "scalp"]
+    if scalp and hairstyle.render.head is None:
+        raise HairstyleError(hairstyle.source, f"patch[{scalp[0]}].root", "\"scalp\" roots the hair on the head, "
+                             "but render.head is \"none\"; name a head, or use root = \"surface\".")
+    wanders = hairstyle.variation.frizz or hairstyle.variation.strays
+    if not (scalp or wanders) or hairstyle.render.head is None:
+        return None
     return head_mesh(hairstyle.render.head, source=hairstyle.source)
 
 
@@ -171,11 +175,8 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
     """
     if len(particles) != len(hairstyle.patches):
         raise ValueError(f"{len(particles)} sets of particles for {len(hairstyle.patches)} patches")
-    if head is None and any(p.root == "scalp" for p in hairstyle.patches):
-        head = _scalp_head(hairstyle)
-    elif head is None and (hairstyle.variation.frizz or hairstyle.variation.strays) \
-            and hairstyle.render.head is not None:
-        head = _scalp_head(hairstyle)  # frizz and flyaways stay out of it
+    if head is None:
+        head = _needed_head(hairstyle)
     parts, colors, lengths = [], [], []
     variation = hairstyle.variation
     for i, (patch, c) in enumerate(zip(hairstyle.patches, particles)):

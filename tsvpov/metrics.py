@@ -222,12 +222,11 @@ def quick_inside_head(style, mesh, hairs=300):
     that costs milliseconds, for ``check`` and before a render."""
     from dataclasses import replace
 
-    from .build import Combed, build_from_particles, comb_all
+    from .build import build
 
     few = style.with_overrides(hairs=min(style.hairs, hairs * len(style.patches)))
     few = replace(few, patches=tuple(replace(p, combs=()) for p in few.patches))
-    particles = comb_all(few)
-    return inside_head(build_from_particles(few, [Combed(c.initial, c.initial, c.combed) for c in particles]), mesh)
+    return inside_head(build(few, head=mesh), mesh)
 
 
 def patch_summaries(groom, patches, center):
