@@ -8,7 +8,8 @@ from tsvpov.build import build
 from tsvpov.errors import HairstyleError
 from tsvpov.hairstyle import load, loads
 from tsvpov.head import default_head, inside
-from tsvpov.rooting import ray_mesh, scalp_under_roots
+from tsvpov.head import ray_mesh
+from tsvpov.rooting import scalp_under_roots
 from tsvpov.tomlfile import kind_of
 
 
@@ -57,3 +58,65 @@ def test_scalp_roots_need_a_head(small_text):
     with pytest.raises(HairstyleError, match='render.head is "none"') as info:
         build(loads(text))
     assert info.value.key == "patch[0].root"
+
+
+def sunk_plate2(extra_strands="", extra_patch="", hairs=400):
+    """Plate 2 with every control point pulled to 0.85 of its distance from the head's
+    centre: its reference surface sinks into the head (about a quarter of the samples)."""
+    import re
+
+    def pull(m):
+        return "[" + ", ".join(f"{0.85 * float(v):.4f}" for v in m.groups()) + "]"
+
+    text = re.sub(r"\[(-?\d+\.\d+), (-?\d+\.\d+), (-?\d+\.\d+)\]", pull, (SCENES / "plate2.toml").read_text())
+    text = text.replace("samples_per_segment = 4", "samples_per_segment = 4\n" + extra_strands + "\n")
+    text = text.replace('root = "scalp"\n', 'root = "scalp"\n' + extra_patch + "\n")
+    return loads(text).with_overrides(hairs=hairs)
+
+
+def test_push_out_moves_every_sample_out_of_the_head_and_keeps_lengths(head):
+    plain, pushed = build(sunk_plate2(), head=head), build(sunk_plate2("push_out = true"), head=head)
+    sunk = inside(head, plain.points)
+    assert sunk.mean() > 0.1  # the case this is for
+    assert not inside(head, pushed.points).any()
+    # each strand keeps its length (a last push may stretch a segment a little)
+    length = [np.linalg.norm(np.diff(g.points, axis=1), axis=-1).sum(axis=1) for g in (plain, pushed)]
+    np.testing.assert_allclose(length[1], length[0], rtol=0.01)
+    # strands that were outside are untouched; the roots stay on the scalp
+    clean = ~sunk.any(axis=1)
+    assert clean.any()
+    np.testing.assert_array_equal(pushed.points[clean], plain.points[clean])
+    np.testing.assert_allclose(pushed.points[:, 0], plain.points[:, 0], atol=0.01)
+    # pushed samples sit just outside: near the surface they crossed, not flung away
+    moved = np.linalg.norm(pushed.points - plain.points, axis=-1)
+    assert moved.max() < 0.3
+
+
+def test_out_of_leaves_a_convex_solid_by_the_clearance(head):
+    from tsvpov.head import out_of
+
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(500, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d[:, 1] = 0.2 + np.abs(d[:, 1])  # the upper skull, away from the neck
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    pts = d * rng.uniform(0.6, 0.88, (500, 1))  # as deep as a sunk strand's samples
+    assert inside(head, pts).all()
+    out = out_of(head, pts, 0.01)
+    assert not inside(head, out).any()
+    # to just outside the skull (an ellipsoid of half-axes 0.9, 0.99, 0.96), about radially
+    q = np.linalg.norm(out / [0.9, 0.99, 0.96], axis=1)
+    assert np.all((q > 1.0) & (q < 1.03))
+    cos = np.einsum("pk,pk->p", out / np.linalg.norm(out, axis=1)[:, None], d)
+    assert cos.min() > 0.95
+
+
+def test_push_out_and_hug_need_a_head(small_text):
+    text = small_text.replace("samples_per_segment = 3", "samples_per_segment = 3\npush_out = true")
+    with pytest.raises(HairstyleError, match='render.head is "none"') as info:
+        build(loads(text + '\n[render]\nhead = "none"\n'))
+    assert info.value.key == "strands.push_out"
+    text = small_text.replace("thickness = 0.1", "hug = 0.05\nthickness = 0.1")
+    with pytest.raises(HairstyleError, match='render.head is "none"') as info:
+        build(loads(text + '\n[render]\nhead = "none"\n'))
+    assert info.value.key == "patch[0].hug"

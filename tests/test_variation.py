@@ -136,3 +136,56 @@ def test_build_finds_the_head_to_keep_frizz_out_of():
     text = text.replace('root = "scalp"\n', "")
     g = build(loads(text).with_overrides(hairs=200))  # no head given: build reads render.head
     assert not inside(default_head(), g.points).any()
+
+
+def with_gradient(text, strands="tip_color = [0.8, 0.6, 0.3]\ntip_start = 0.4", patch=""):
+    text = text.replace("samples_per_segment = 3", "samples_per_segment = 3\n" + strands)
+    return text.replace("thickness = 0.1", patch + "\nthickness = 0.1")
+
+
+def test_a_gradient_turns_the_colour_towards_the_tips(small_text, tmp_path):
+    from tsvpov.export import read_npz
+
+    plain, g = build(loads(small_text)), build(loads(with_gradient(small_text)))
+    root = np.array(loads(small_text).look.color)
+    base = g.base_colors()
+    frac = (g.t - g.t[0]) / (g.t[-1] - g.t[0])
+    np.testing.assert_array_equal(base[:, frac <= 0.4], np.broadcast_to(root, base[:, frac <= 0.4].shape))
+    np.testing.assert_allclose(base[:, -1], np.broadcast_to([0.8, 0.6, 0.3], base[:, -1].shape))
+    assert np.all(np.diff(base[..., 0], axis=1) >= 0.0)  # red rises steadily to the tip
+    # the geometry is the paper's; without a gradient the base colour is the patch's, per sample
+    np.testing.assert_array_equal(g.points, plain.points)
+    np.testing.assert_array_equal(plain.base_colors(), np.broadcast_to(plain.color[:, None], base.shape))
+    # carried through the .npz
+    write(g, tmp_path / "g.npz")
+    back = read_npz(tmp_path / "g.npz")
+    np.testing.assert_array_equal(back.base_colors(), base)
+
+
+def test_a_patch_sets_its_own_tip_colour_and_variation_turns_both_ends_alike(small_text):
+    text = with_variation(with_gradient(small_text, strands="", patch="color = [0.2, 0.1, 0.05]\n"
+                                        "tip_color = [0.4, 0.2, 0.1]"), "color = 0.2")
+    g = build(loads(text))
+    np.testing.assert_allclose(g.tip_color, 2.0 * g.color)  # each strand scaled alike at both ends
+    assert g.color[:, 0].std() > 0.01
+
+
+def test_a_gradient_is_used_by_the_shading(small_text):
+    from tsvpov.pipeline import shade_groom
+
+    style = loads(with_gradient(small_text))
+    a, b = shade_groom(build(loads(small_text)), style.render, "povray"), shade_groom(build(style), style.render, "povray")
+    np.testing.assert_array_equal(a.rgb[:, :2], b.rgb[:, :2])
+    assert np.all(b.rgb[:, -1, 0] > a.rgb[:, -1, 0])
+
+
+@pytest.mark.parametrize("strands, key", [
+    ("tip_color = [1.2, 0.5, 0.5]", "strands.tip_color[0]"),
+    ("tip_start = 1.0", "strands.tip_start"),
+    ("tip_colour = [0.5, 0.5, 0.5]", "strands.tip_colour"),
+    ("push_out = 1", "strands.push_out"),
+])
+def test_bad_gradient_keys(small_text, strands, key):
+    with pytest.raises(HairstyleError) as info:
+        loads(with_gradient(small_text, strands=strands))
+    assert info.value.key == key

@@ -253,7 +253,8 @@ class Interpolator:
             shadow_th=_mix(a.shadow_th, b.shadow_th, w), shadow_noise=_mix(a.shadow_noise, b.shadow_noise, w),
             look=replace(a.look, root_radius=_mix(a.look.root_radius, b.look.root_radius, w),
                          tip_radius=_mix(a.look.tip_radius, b.look.tip_radius, w),
-                         color=_mixv(a.look.color, b.look.color, w)),
+                         color=_mixv(a.look.color, b.look.color, w),
+                         tip_start=_mix(a.look.tip_start, b.look.tip_start, w)),
             render=_render(a.render, b.render, w),
         )
         return i, w, style, pose
@@ -317,7 +318,9 @@ def _patch(p, q, w, offsets, pose):
         curves[c] = pose.points(pts)
     surface = CoonsPatch.from_points(**curves)  # PatchError: the caller knows the frame
     shell = Shell(surface, _mix(p.shell.thickness, q.shell.thickness, w), p.shell.flip)
-    return replace(p, shell=shell, color=tuple(_mixv(p.color, q.color, w)))
+    color = tuple(_mixv(p.color, q.color, w))
+    tips = tuple(_mixv(p.tips, q.tips, w))
+    return replace(p, shell=shell, color=color, tip_color=None if tips == color else tips, hug=_mix(p.hug, q.hug, w))
 
 
 def _render(a, b, w):

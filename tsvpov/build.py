@@ -12,7 +12,8 @@ from .constants import STREAM_COMB, STREAM_INITIAL, STREAM_SHADOW, STREAM_VARIAT
 from .particles import initial_strands
 from .reconstruct import along_strands, particle_knots, reconstruct
 from .shadow import attenuation, particle_shadow
-from .rooting import root_on_scalp
+from .guides import hugged
+from .rooting import ROOT_CLEARANCE, push_out, root_on_scalp
 from .shell import Grid
 from .variation import cut_strands, strand_ends, vary_colors, wander
 
@@ -36,7 +37,7 @@ class Groom:
     radius : (K,) float64
         Strand radius per sample, root to tip.
     color : (n_strands, 3) float64
-        Base colour per strand.
+        Base colour per strand, at the root.
     resolution : (3,) int64
         ``(L, M, N)``.
     patch_names : tuple of str
@@ -46,6 +47,10 @@ class Groom:
         The seed it was built with.
     length : (n_strands,) float64
         Where each strand ends, as a fraction of its shell's length (1: on ``U2``).
+    tip_color : (n_strands, 3) float64
+        The colour each strand turns to towards its tip (``color`` when there is no gradient).
+    tip_blend : (K,) float64
+        How much of ``tip_color`` each sample has, 0 at the root.
     """
 
     stu_initial: np.ndarray
@@ -61,10 +66,21 @@ class Groom:
     combed: np.ndarray
     seed: int
     length: np.ndarray = None
+    tip_color: np.ndarray = None
+    tip_blend: np.ndarray = None
 
     def __post_init__(self):
         if self.length is None:
             object.__setattr__(self, "length", np.ones(self.points.shape[0]))
+        if self.tip_color is None:
+            object.__setattr__(self, "tip_color", self.color)
+        if self.tip_blend is None:
+            object.__setattr__(self, "tip_blend", np.zeros(self.t.shape))
+
+    def base_colors(self):
+        """The base colour of every sample, root colour to tip colour : (n, K, 3) float64."""
+        root = self.color[:, None, :]
+        return root + self.tip_blend[None, :, None] * (self.tip_color - self.color)[:, None, :]
 
     @property
     def n_strands(self):
@@ -74,7 +90,7 @@ class Groom:
         """The same groom with no strands (for figures of the surfaces alone)."""
         return replace(self, stu_initial=self.stu_initial[:0], stu=self.stu[:0], patch=self.patch[:0],
                        points=self.points[:0], shadow=self.shadow[:0], color=self.color[:0],
-                       combed=self.combed[:0], length=self.length[:0])
+                       combed=self.combed[:0], length=self.length[:0], tip_color=self.tip_color[:0])
 
 
 def stage_rng(seed, *key):
@@ -108,8 +124,8 @@ def comb_patch(patch, index, hairstyle, *, progress=None):
     return Combed(initial, stu, combed)
 
 
-def patch_strands(patch, index, hairstyle, stu):
-    """§4.1–4.2 for one patch: strands through the particles and their shadow.
+def patch_strands(shell, index, hairstyle, stu):
+    """§4.1–4.2 for one patch (its ``shell``): strands through the particles and their shadow.
 
     Returns
     -------
@@ -118,7 +134,7 @@ def patch_strands(patch, index, hairstyle, stu):
     shadow : (n, K) float64
     """
     grid = Grid(*hairstyle.resolution)
-    t, points = reconstruct(stu, patch.shell, hairstyle.look.samples_per_segment)
+    t, points = reconstruct(stu, shell, hairstyle.look.samples_per_segment)
     phi = particle_shadow(
         stu, grid, grid.density(stu), th=hairstyle.shadow_th, noise=hairstyle.shadow_noise,
         rng=stage_rng(hairstyle.seed, index, STREAM_SHADOW),
@@ -128,17 +144,23 @@ def patch_strands(patch, index, hairstyle, stu):
 
 
 def _needed_head(hairstyle):
-    """The head the strands need, or None: patches rooted on the scalp must have one
-    (``render.head``), and frizz and flyaways are kept out of it when there is one."""
+    """The head the strands need, or None: patches rooted on the scalp or hugging the head
+    and ``strands.push_out`` must have one (``render.head``), and frizz and flyaways are
+    kept out of it when there is one."""
     from .errors import HairstyleError
     from .head import head_mesh
 
-    scalp = [i for i, p in enumerate(hairstyle.patches) if p.root == "scalp"]
-    if scalp and hairstyle.render.head is None:
-        raise HairstyleError(hairstyle.source, f"patch[{scalp[0]}].root", "\"scalp\" roots the hair on the head, "
-                             "but render.head is \"none\"; name a head, or use root = \"surface\".")
+    needs = [(f"patch[{i}].root", "\"scalp\" roots the hair on the head", "use root = \"surface\"")
+             for i, p in enumerate(hairstyle.patches) if p.root == "scalp"]
+    needs += [(f"patch[{i}].hug", "hug keeps the surface off the head", "use hug = 0")
+              for i, p in enumerate(hairstyle.patches) if p.hug]
+    if hairstyle.look.push_out:
+        needs.append(("strands.push_out", "push_out moves hair out of the head", "use push_out = false"))
+    if needs and hairstyle.render.head is None:
+        key, what, instead = needs[0]
+        raise HairstyleError(hairstyle.source, key, f"{what}, but render.head is \"none\"; name a head, or {instead}.")
     wanders = hairstyle.variation.frizz or hairstyle.variation.strays
-    if not (scalp or wanders) or hairstyle.render.head is None:
+    if not (needs or wanders) or hairstyle.render.head is None:
         return None
     return head_mesh(hairstyle.render.head, source=hairstyle.source)
 
@@ -178,14 +200,15 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
     if head is None:
         head = _needed_head(hairstyle)
     parts, colors, lengths = [], [], []
-    variation = hairstyle.variation
+    variation, look = hairstyle.variation, hairstyle.look
     for i, (patch, c) in enumerate(zip(hairstyle.patches, particles)):
         if progress:
             progress(f"{patch.name}: reconstruction and shadow")
-        t, points, lit = patch_strands(patch, i, hairstyle, c.stu)
+        shell = hugged(patch.shell, head, patch.hug) if patch.hug else patch.shell
+        t, points, lit = patch_strands(shell, i, hairstyle, c.stu)
         if patch.root == "scalp":
-            points, _ = root_on_scalp(points, t, c.stu[:, 0, ::2], patch.shell, head, grow=patch.root_grow)
-        color = np.repeat(np.array([patch.color], dtype=np.float64), patch.hairs, axis=0)
+            points, _ = root_on_scalp(points, t, c.stu[:, 0, ::2], shell, head, grow=patch.root_grow)
+        color = np.repeat(np.array([[patch.color, patch.tips]], dtype=np.float64), patch.hairs, axis=0)
         ends = np.ones(patch.hairs)
         if variation.any:  # the paper's hair draws nothing here: its bytes stay the same
             rng = stage_rng(hairstyle.seed, i, STREAM_VARIATION)
@@ -194,12 +217,15 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
             color = vary_colors(color, variation, rng)
             if variation.frizz or variation.strays:
                 points = wander(points, t, variation, rng, head=head)
+        if look.push_out:
+            points, _ = push_out(points, head, ROOT_CLEARANCE + look.root_radius)
         parts.append((t, points, lit))
         colors.append(color)
         lengths.append(ends)
     t = parts[0][0]
-    look = hairstyle.look
     frac = (t - t[0]) / (t[-1] - t[0]) if t.size > 1 else np.zeros_like(t)
+    x = np.clip((frac - look.tip_start) / (1.0 - look.tip_start), 0.0, 1.0)
+    colors = np.concatenate(colors)
     counts = [p.hairs for p in hairstyle.patches]
     return Groom(
         stu_initial=np.concatenate([c.initial for c in particles]),
@@ -209,10 +235,12 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
         points=np.concatenate([p[1] for p in parts]),
         shadow=np.concatenate([p[2] for p in parts]),
         radius=look.root_radius + frac * (look.tip_radius - look.root_radius),
-        color=np.concatenate(colors),
+        color=colors[:, 0],
         resolution=np.array(hairstyle.resolution, dtype=np.int64),
         patch_names=tuple(p.name for p in hairstyle.patches),
         combed=np.concatenate([c.combed for c in particles]),
         seed=hairstyle.seed,
         length=np.concatenate(lengths),
+        tip_color=colors[:, 1],
+        tip_blend=x * x * (3.0 - 2.0 * x),
     )

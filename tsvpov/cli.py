@@ -696,7 +696,8 @@ def _warn_inside(style, fractions=None):
     for p, f in zip(style.patches, fractions):
         if f > INSIDE_WARNING:
             click.echo(f"{style.source}:  warning: {f:.1%} of {p.name}'s strand samples lie inside the head; "
-                       "move its reference surface (or its shell's normal) out of the head.", err=True)
+                       "move its reference surface (or its shell's normal) out of the head, let the patch hug the head "
+                       "(hug = 0.05), or push the hair out (strands.push_out = true).", err=True)
 
 
 def _report_build(style, groom):

@@ -35,7 +35,9 @@ def write(groom, path):
 
 #: The arrays of a ``.npz``, by name; each is a field of :class:`~tsvpov.build.Groom`.
 NPZ_ARRAYS = ("stu_initial", "stu", "patch", "points", "shadow", "resolution", "t", "radius", "color", "combed",
-              "patch_names", "seed", "length")
+              "patch_names", "seed", "length", "tip_color", "tip_blend")
+#: Arrays older ``.npz`` files may lack; the groom's defaults stand in for them.
+NPZ_OPTIONAL = ("length", "tip_color", "tip_blend")
 
 
 def npz_arrays(groom):
@@ -54,6 +56,8 @@ def npz_arrays(groom):
         "patch_names": np.array(groom.patch_names, dtype="U32"),
         "seed": np.array(groom.seed, dtype=np.uint64),
         "length": groom.length,
+        "tip_color": groom.tip_color,
+        "tip_blend": groom.tip_blend,
     }
 
 
@@ -64,7 +68,7 @@ def read_npz(path):
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as d:
-            arrays = {name: d[name] for name in NPZ_ARRAYS if name != "length" or name in d.files}
+            arrays = {name: d[name] for name in NPZ_ARRAYS if name not in NPZ_OPTIONAL or name in d.files}
     except FileNotFoundError:
         raise TsvpovError(f"{path}: no such file.") from None
     except (OSError, KeyError, ValueError, zipfile.BadZipFile) as e:
@@ -134,7 +138,7 @@ def write_hair(groom, path):
     """Cem Yuksel's binary HAIR format.
 
     Thickness is the strand diameter (twice the radius); the colour is the base colour
-    darkened by the TSV shadow, so viewers that show it see the §4.2 shadow.
+    (root to tip) darkened by the TSV shadow, so viewers that show it see the §4.2 shadow.
     """
     n, K, _ = groom.points.shape
     if K - 1 > HAIR_MAX_SEGMENTS:
@@ -149,7 +153,7 @@ def write_hair(groom, path):
         *(float(c) for c in groom.color[0]) if n else (0.0, 0.0, 0.0), info,
     )
     thickness = np.broadcast_to(2.0 * groom.radius, (n, K))
-    color = groom.color[:, None, :] * groom.shadow[..., None]
+    color = groom.base_colors() * groom.shadow[..., None]
     with atomic_output(path) as f:
         f.write(header)
         for array in (groom.points, thickness, color):

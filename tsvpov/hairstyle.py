@@ -51,6 +51,14 @@ class StrandLook:
     fixed_radius : bool
         Keep the radii when ``--hairs`` changes the hair count; otherwise they scale by
         ``sqrt(old / new)``, so the hair covers about as much either way.
+    tip_color : (3,) tuple of float or None
+        The colour the strands turn to towards their tips (None: no gradient).
+    tip_start : float
+        Where along the shell the turn to ``tip_color`` starts, in ``[0, 0.95]``; a
+        smoothstep from there to the tip.
+    push_out : bool
+        Move strand samples that end up inside the head out of it
+        (:func:`tsvpov.rooting.push_out`).
     """
 
     root_radius: float
@@ -59,6 +67,9 @@ class StrandLook:
     samples_per_segment: int
     initial: str = "uniform"
     fixed_radius: bool = False
+    tip_color: tuple = None
+    tip_start: float = 0.0
+    push_out: bool = False
 
 
 @dataclass(frozen=True)
@@ -67,7 +78,9 @@ class Patch:
 
     ``root`` is "surface" (strands start on the shell, as in the paper) or "scalp" (they
     start on the head and grow into the shell over the first ``root_grow`` of their
-    length, :mod:`tsvpov.rooting`).
+    length, :mod:`tsvpov.rooting`). ``tip_color`` is the colour its strands turn to
+    towards the tips (the patch's own ``color`` for none). ``hug`` > 0 keeps the interior
+    of the reference surface at least that far from the head (:mod:`tsvpov.guides`).
     """
 
     name: str
@@ -77,6 +90,13 @@ class Patch:
     color: tuple
     root: str = "surface"
     root_grow: float = 0.15
+    tip_color: tuple = None
+    hug: float = 0.0
+
+    @property
+    def tips(self):
+        """The colour at the tips : (3,) tuple."""
+        return self.color if self.tip_color is None else self.tip_color
 
 
 @dataclass(frozen=True)
@@ -236,6 +256,9 @@ def _read_hairstyle(top):
         ),
         initial=strands.choice("initial", "uniform", INITIAL_FORMS),
         fixed_radius=strands.boolean("fixed_radius", False),
+        tip_color=strands.vector("tip_color", None, 3, lo=0.0, hi=1.0) if strands.given("tip_color") else None,
+        tip_start=strands.number("tip_start", 0.0, lo=0.0, hi=0.95),
+        push_out=strands.boolean("push_out", False),
     )
     strands.done()
     variation = _read_variation(top.table("variation"))
@@ -319,6 +342,8 @@ def _read_patch(t, index, resolution, look):
     root = t.choice("root", "surface", ROOTS)
     root_grow = t.number("root_grow", 0.15, lo=0.01, hi=1.0)
     color = t.vector("color", look.color, 3, lo=0.0, hi=1.0)
+    tip_color = t.vector("tip_color", look.tip_color or color, 3, lo=0.0, hi=1.0)
+    hug = t.number("hug", 0.0, lo=0.0, hi=10.0)
     curves = {k: t.points(k, 3) for k in ("u1", "u2", "v1", "v2")}
     try:
         surface = CoonsPatch.from_points(**curves)
@@ -328,7 +353,8 @@ def _read_patch(t, index, resolution, look):
     _check_budget(t.source, t.key("hairs"), hairs, resolution, look)
     combs = tuple(_read_comb(c) for c in t.tables("comb"))
     t.done()
-    return Patch(name, Shell(surface, thickness, flip), hairs, combs, color, root, root_grow)
+    return Patch(name, Shell(surface, thickness, flip), hairs, combs, color, root, root_grow,
+                 tip_color=None if tip_color == color else tip_color, hug=hug)
 
 
 def _read_comb(c):

@@ -229,3 +229,114 @@ def inside(mesh, points):
         winding[rows] = np.sum(np.where(hit & (z > p[:, None, 2]), sg[None, :], 0.0), axis=1)
     out[index] = winding > 0.5
     return out.reshape(pts.shape[:-1])
+
+
+#: Rays tested against every triangle at once, in blocks of this many (memory).
+_RAYS_PER_BLOCK = 32
+
+
+def ray_mesh(mesh, origins, directions, *, ahead=False):
+    """The signed distance along each (unit) direction to the nearest triangle of ``mesh``
+    on the line through each origin : (r,) float64, ``inf`` where the line misses.
+
+    ``ahead``: only hits in front of the origin (distance > 0) count, the first surface a
+    ray meets. Möller–Trumbore, vectorised over triangles, in blocks of rays.
+    """
+    tri = mesh.vertices[mesh.faces]
+    a, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    out = np.full(len(origins), np.inf)
+    for i in range(0, len(origins), _RAYS_PER_BLOCK):
+        o, d = origins[i:i + _RAYS_PER_BLOCK, None, :], directions[i:i + _RAYS_PER_BLOCK, None, :]
+        p = np.cross(d, e2[None])
+        det = np.einsum("rfk,fk->rf", p, e1)
+        ok = np.abs(det) > 1e-14
+        inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
+        s = o - a[None]
+        u = np.einsum("rfk,rfk->rf", s, p) * inv
+        q = np.cross(s, e1[None])
+        v = np.einsum("rfk,rfk->rf", d, q) * inv
+        dist = np.einsum("fk,rfk->rf", e2, q) * inv
+        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1)
+        if ahead:
+            hit &= dist > 0.0
+        dist = np.where(hit, dist, np.inf)
+        nearest = np.argmin(np.abs(dist), axis=1)
+        out[i:i + _RAYS_PER_BLOCK] = dist[np.arange(dist.shape[0]), nearest]
+    return out
+
+
+#: Points compared with every face centre at once, in blocks of this many (memory).
+_POINTS_PER_BLOCK = 1024
+#: How many nearby faces are candidates for the nearest face plane of a point.
+_CANDIDATE_FACES = 16
+
+
+def face_normals(mesh):
+    """Unit outward normal of every face : (f, 3) float64 (zero for a degenerate face)."""
+    tri = mesh.vertices[mesh.faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def out_of(mesh, points, clearance):
+    """Points inside the head moved out through the nearest face plane, to ``clearance``
+    in front of it : (p, 3) float64.
+
+    Of the ``_CANDIDATE_FACES`` faces whose centres are nearest a point, the one whose
+    plane the point lies least deep behind is where it leaves. For a convex part of the
+    head (the default head is three) that is exact: the moved point is outside that part,
+    by ``clearance`` at least. Where the nearest faces belong to a part the point is not
+    in (deep in the skull, near the neck's cap), every face is a candidate. Elsewhere it
+    is a good first step, to be checked with :func:`inside` again.
+
+    Points are sorted into cells and taken in blocks of neighbours, each compared with the
+    faces near its block only; a point whose candidates are not certainly its nearest is
+    compared with every face.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    out = pts.copy()
+    if len(pts) == 0:
+        return out.reshape(np.shape(points))
+    tri = mesh.vertices[mesh.faces]
+    centre = tri.mean(axis=1)
+    normal = face_normals(mesh)
+    offset = np.einsum("fk,fk->f", normal, tri[:, 0])  # plane: normal · x = offset
+    k = min(_CANDIDATE_FACES, len(centre))
+    margin = 3.0 * float(np.median(np.linalg.norm(tri[:, 1] - tri[:, 0], axis=1))) + 1e-12
+    cell = np.floor((pts - pts.min(axis=0)) / margin).astype(np.int64)
+    order = np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))
+
+    def nearest_faces(p, faces):
+        d2 = np.einsum("fk,fk->f", centre[faces], centre[faces])[None, :] - 2.0 * p @ centre[faces].T
+        d2 += np.einsum("pk,pk->p", p, p)[:, None]
+        part = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < len(faces) else np.broadcast_to(
+            np.arange(len(faces)), (len(p), len(faces)))
+        far = np.take_along_axis(d2, part, axis=1).max(axis=1)
+        return faces[part], far
+
+    for i in range(0, len(pts), _POINTS_PER_BLOCK):
+        rows = order[i:i + _POINTS_PER_BLOCK]
+        p = pts[rows]
+        lo, hi = p.min(axis=0) - margin, p.max(axis=0) + margin
+        local = np.flatnonzero(np.all((centre >= lo) & (centre <= hi), axis=1))
+        if local.size >= k:
+            near, far = nearest_faces(p, local)
+            unsure = far > margin * margin  # a face outside the box might be nearer
+        else:
+            near, unsure = None, np.ones(len(p), dtype=bool)
+        if unsure.any():
+            everywhere, _ = nearest_faces(p[unsure], np.arange(len(centre)))
+            near = everywhere if near is None else near
+            near[unsure] = everywhere
+        height = np.einsum("pk,pck->pc", p, normal[near]) - offset[near]  # < 0 behind the plane
+        # a face of another part the point is already in front of is no way out
+        behind = np.where(height <= 0.0, height, -np.inf)
+        best = near[np.arange(len(p)), np.argmax(behind, axis=1)]
+        lost = ~np.isfinite(behind).any(axis=1)  # near another part's faces only: any face
+        if lost.any():
+            every = p[lost] @ normal.T - offset[None, :]
+            best[lost] = np.argmax(np.where(every <= 0.0, every, -np.inf), axis=1)
+        depth = np.einsum("pk,pk->p", p, normal[best]) - offset[best]
+        out[rows] = p + np.maximum(clearance - depth, 0.0)[:, None] * normal[best]
+    return out.reshape(np.shape(points))

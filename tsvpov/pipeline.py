@@ -29,7 +29,7 @@ def scene_setup(settings):
 
 def shade_groom(groom, settings, mode):
     """§4.3 for a built groom under a hairstyle's camera and lights : StrandColors."""
-    return shade(groom.points, groom.color, groom.shadow, mode, eye=settings.camera.location,
+    return shade(groom.points, groom.base_colors(), groom.shadow, mode, eye=settings.camera.location,
                  lights=settings.lights, constants=settings.shading)
 
 

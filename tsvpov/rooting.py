@@ -1,4 +1,4 @@
-"""Hair rooted on the scalp.
+"""Hair on the head: rooted on the scalp, and (on request) kept out of it.
 
 A patch's root curve ``U1`` is drawn by hand near the head, and its shell starts there: in
 the bundled scenes 0.12–0.17 above the scalp, so the hair floats. A patch with
@@ -7,11 +7,17 @@ the line through ``S(s, 0)`` along the shell's normal meets the head mesh (the n
 inwards or outwards), raised by a hair's breadth more for deeper ``u`` so that roots keep
 their order (``ROOT_CLEARANCE`` to ``ROOT_CLEARANCE + ROOT_LIFT``), and the move fades out along the first ``grow`` of
 the strand (a smoothstep), so the hair grows out of the scalp into its combed path.
+
+A hairstyle with ``strands.push_out = true`` has every strand sample that ends up inside
+the head moved out of it (:func:`push_out`): through the nearest face plane to a clearance
+in front of it, then each strand walked from root to tip so that its segments keep their
+lengths, a few rounds of both, and a last push that may stretch a segment a little rather
+than leave a sample inside.
 """
 
 import numpy as np
 
-from .head import inside
+from .head import inside, out_of, ray_mesh
 
 #: How far above the scalp roots sit: the innermost strand's ``ROOT_CLEARANCE``, the
 #: outermost's ``ROOT_CLEARANCE + ROOT_LIFT`` (world units; the bundled head is 1 across).
@@ -19,35 +25,6 @@ ROOT_CLEARANCE = 0.002
 ROOT_LIFT = 0.005
 #: Rays are cast at this many points of ``s`` along the root curve and interpolated.
 ROOT_SAMPLES = 129
-#: Rays tested against every triangle at once, in blocks of this many (memory).
-_RAYS_PER_BLOCK = 8
-
-
-def ray_mesh(mesh, origins, directions):
-    """The signed distance along each (unit) direction to the nearest triangle of ``mesh``
-    on the line through each origin : (r,) float64, ``inf`` where the line misses.
-
-    Möller–Trumbore, vectorised over triangles, in blocks of rays.
-    """
-    tri = mesh.vertices[mesh.faces]
-    a, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    out = np.full(len(origins), np.inf)
-    for i in range(0, len(origins), _RAYS_PER_BLOCK):
-        o, d = origins[i:i + _RAYS_PER_BLOCK, None, :], directions[i:i + _RAYS_PER_BLOCK, None, :]
-        p = np.cross(d, e2[None])
-        det = np.einsum("rfk,fk->rf", p, e1)
-        ok = np.abs(det) > 1e-14
-        inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
-        s = o - a[None]
-        u = np.einsum("rfk,rfk->rf", s, p) * inv
-        q = np.cross(s, e1[None])
-        v = np.einsum("rfk,rfk->rf", d, q) * inv
-        dist = np.einsum("fk,rfk->rf", e2, q) * inv
-        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1)
-        dist = np.where(hit, dist, np.inf)
-        nearest = np.argmin(np.abs(dist), axis=1)
-        out[i:i + _RAYS_PER_BLOCK] = dist[np.arange(dist.shape[0]), nearest]
-    return out
 
 
 def scalp_under_roots(shell, mesh, samples=ROOT_SAMPLES):
@@ -115,3 +92,47 @@ def root_on_scalp(points, t, roots, shell, mesh, *, grow):
         fade[sunk] *= 0.5
         out[sunk] = points[sunk] + move[np.nonzero(sunk)[0]] * fade[sunk][:, None]
     return out, float(miss.mean())
+
+
+#: Rounds of "push out, then restore the segment lengths" before the last push.
+PUSH_ROUNDS = 4
+
+
+def push_out(points, mesh, clearance):
+    """Strands with no sample inside the head, each keeping its length where it can.
+
+    Parameters
+    ----------
+    points : (n, K, 3) float64
+    mesh : Mesh
+    clearance : float
+        How far in front of the head's surface a pushed sample is put (world units).
+
+    Returns
+    -------
+    points : (n, K, 3) float64
+        A new array; strands with no sample inside are unchanged.
+    moved : float
+        The fraction of samples that were inside the head.
+    """
+    sunk = inside(mesh, points)
+    if not sunk.any():
+        return points, 0.0
+    out = points.copy()
+    rows = np.flatnonzero(sunk.any(axis=1))
+    p = out[rows]
+    length = np.linalg.norm(np.diff(p, axis=1), axis=-1)  # (m, K-1): cut strands keep their zeros
+    s = sunk[rows]
+    for _ in range(PUSH_ROUNDS):
+        p[s] = out_of(mesh, p[s], clearance)
+        for k in range(1, p.shape[1]):  # root to tip, every strand at once
+            d = p[:, k] - p[:, k - 1]
+            norm = np.linalg.norm(d, axis=-1, keepdims=True)
+            p[:, k] = p[:, k - 1] + np.divide(d, norm, out=np.zeros_like(d), where=norm > 0) * length[:, k - 1, None]
+        s = inside(mesh, p)
+        if not s.any():
+            break
+    else:
+        p[s] = out_of(mesh, p[s], clearance)
+    out[rows] = p
+    return out, float(sunk.mean())

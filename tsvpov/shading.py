@@ -71,7 +71,7 @@ def shade(points, base, shadow, mode, *, eye, lights, constants):
     if mode == "kajiya-kay":
         rgb = kajiya_kay(points, base, shadow, eye=eye, lights=lights, constants=constants)
     elif mode == "povray":
-        rgb = np.asarray(base, dtype=np.float64)[:, None, :] * np.asarray(shadow, dtype=np.float64)[..., None]
+        rgb = _per_sample(base) * np.asarray(shadow, dtype=np.float64)[..., None]
     else:
         raise ValueError(f"shading mode must be one of {SHADING_MODES}, not {mode!r}")
     return StrandColors(np.clip(rgb, 0.0, 1.0), baked=mode == "kajiya-kay")
@@ -91,8 +91,8 @@ def kajiya_kay(points, base, shadow, *, eye, lights, constants):
     ----------
     points : (n, K, 3) float64
         World-space strand samples.
-    base : (n, 3) float64
-        Base colour per strand.
+    base : (n, 3) or (n, K, 3) float64
+        Base colour per strand, or per sample (a root-to-tip gradient).
     shadow : (n, K) float64
         §4.2 attenuation per sample, in [0, 1].
     eye : (3,) float
@@ -119,9 +119,15 @@ def kajiya_kay(points, base, shadow, *, eye, lights, constants):
         diffuse += (constants.diffuse * sin_tl)[..., None] * color
         cone = np.maximum(sin_tl * sin_te - tl * te, 0.0)
         specular += (constants.specular * cone ** constants.exponent)[..., None] * color
-    rgb = np.asarray(base, dtype=np.float64)[:, None, :] * (constants.ambient + diffuse) + specular
+    rgb = _per_sample(base) * (constants.ambient + diffuse) + specular
     rgb *= np.asarray(shadow, dtype=np.float64)[..., None]
     return rgb
+
+
+def _per_sample(base):
+    """Base colours broadcastable against (n, K, 3): one per strand or one per sample."""
+    base = np.asarray(base, dtype=np.float64)
+    return base[:, None, :] if base.ndim == 2 else base
 
 
 def _unit(v):

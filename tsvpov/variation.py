@@ -137,19 +137,24 @@ def wander(points, t, variation, rng, *, head=None):
 
 
 def vary_colors(colors, variation, rng):
-    """Base colours per strand, varied in value and hue : (n, 3) float64 in [0, 1]."""
+    """Colours per strand, varied in value and hue : (n, ..., 3) float64 in [0, 1].
+
+    ``colors`` : (n, ..., 3), e.g. (n, 2, 3) for a root and a tip colour per strand: every
+    colour of one strand is turned and scaled alike.
+    """
     out = np.asarray(colors, dtype=np.float64).copy()
     n = out.shape[0]
+    per_strand = (n,) + (1,) * (out.ndim - 2)
     if variation.hue:
         # Turn the chroma about the grey axis: YIQ's I and Q rotated by the angle.
         yiq = out @ _RGB_TO_YIQ.T
-        angle = 2.0 * np.pi * variation.hue * rng.uniform(-1.0, 1.0, n)
+        angle = (2.0 * np.pi * variation.hue * rng.uniform(-1.0, 1.0, n)).reshape(per_strand)
         c, s = np.cos(angle), np.sin(angle)
-        i, q = yiq[:, 1].copy(), yiq[:, 2].copy()
-        yiq[:, 1], yiq[:, 2] = c * i - s * q, s * i + c * q
+        i, q = yiq[..., 1].copy(), yiq[..., 2].copy()
+        yiq[..., 1], yiq[..., 2] = c * i - s * q, s * i + c * q
         out = yiq @ _YIQ_TO_RGB.T
     if variation.color:
-        out *= (1.0 + variation.color * rng.uniform(-1.0, 1.0, n))[:, None]
+        out *= (1.0 + variation.color * rng.uniform(-1.0, 1.0, n)).reshape(per_strand)[..., None]
     return np.clip(out, 0.0, 1.0)
 
 
