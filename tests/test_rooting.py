@@ -41,6 +41,9 @@ def test_bundled_scenes_root_on_the_scalp_with_no_hair_inside_the_head(head):
             rows = groom.patch == i
             under = np.stack([np.interp(groom.stu[rows, 0, 0], s, scalp[:, k]) for k in range(3)], axis=1)
             assert np.linalg.norm(groom.points[rows, 0] - under, axis=1).max() < 0.01, (path.name, patch.name)
+            if style.variation.any:  # the tips spread along the hair by 5% of its length at least
+                ends = groom.length[rows]
+                assert np.percentile(ends, 95) - np.percentile(ends, 5) >= 0.05, (path.name, patch.name)
 
 
 def test_surface_roots_are_the_papers(small_text):
