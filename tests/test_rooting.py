@@ -6,6 +6,7 @@ import pytest
 from conftest import SCENES
 from tsvpov.build import build
 from tsvpov.errors import HairstyleError
+from tsvpov.guides import patch_shell
 from tsvpov.hairstyle import load, loads
 from tsvpov.head import default_head, inside
 from tsvpov.head import ray_mesh
@@ -36,7 +37,7 @@ def test_bundled_scenes_root_on_the_scalp_with_no_hair_inside_the_head(head):
         assert not inside(head, groom.points).any(), path.name
         for i, patch in enumerate(style.patches):
             assert patch.root == "scalp", (path.name, patch.name)
-            s, scalp, _, missed = scalp_under_roots(patch.shell, head)
+            s, scalp, _, missed = scalp_under_roots(patch_shell(patch, head), head)
             assert not missed.any()
             rows = groom.patch == i
             under = np.stack([np.interp(groom.stu[rows, 0, 0], s, scalp[:, k]) for k in range(3)], axis=1)

@@ -12,7 +12,7 @@ from .constants import STREAM_COMB, STREAM_INITIAL, STREAM_SHADOW, STREAM_VARIAT
 from .particles import initial_strands
 from .reconstruct import along_strands, particle_knots, reconstruct
 from .shadow import attenuation, particle_shadow
-from .guides import hugged
+from .guides import patch_shell
 from .rooting import ROOT_CLEARANCE, push_out, root_on_scalp
 from .shell import Grid
 from .variation import cut_strands, strand_ends, vary_colors, wander
@@ -204,7 +204,7 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
     for i, (patch, c) in enumerate(zip(hairstyle.patches, particles)):
         if progress:
             progress(f"{patch.name}: reconstruction and shadow")
-        shell = hugged(patch.shell, head, patch.hug) if patch.hug else patch.shell
+        shell = patch_shell(patch, head)
         t, points, lit = patch_strands(shell, i, hairstyle, c.stu)
         if patch.root == "scalp":
             points, _ = root_on_scalp(points, t, c.stu[:, 0, ::2], shell, head, grow=patch.root_grow)

@@ -105,3 +105,9 @@ def hugged(shell, mesh, distance, nodes=HUG_NODES):
         return shell
     lift = rise[..., None] * normal.reshape(nodes, nodes, 3)
     return Shell(LiftedSurface(shell.surface, knots, lift), shell.thickness, shell.flip)
+
+
+def patch_shell(patch, head):
+    """The shell a patch's strands are rebuilt in: its own, hugging ``head`` when the patch
+    asks to : Shell."""
+    return hugged(patch.shell, head, patch.hug) if patch.hug else patch.shell

@@ -203,12 +203,13 @@ def inside_head(groom, mesh):
 def root_to_scalp(groom, patches, mesh):
     """:attr:`PatchMetrics.root_to_scalp` of every patch : list of float (inf where the
     shell's normal lines miss the head)."""
+    from .guides import patch_shell
     from .rooting import scalp_under_roots
 
     out = []
     for i, patch in enumerate(patches):
         rows = groom.patch == i
-        s, scalp, _, missed = scalp_under_roots(patch.shell, mesh)
+        s, scalp, _, missed = scalp_under_roots(patch_shell(patch, mesh), mesh)
         if missed.any() or not rows.any():
             out.append(float("inf") if missed.any() else 0.0)
             continue
