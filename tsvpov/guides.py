@@ -93,14 +93,16 @@ def hugged(shell, mesh, distance, nodes=HUG_NODES):
     s = np.repeat(knots[:, None], nodes, axis=1)  # s[i, j] = knots[i], t = knots[j]
     points = shell.to_world(s, knots, np.zeros_like(s)).reshape(-1, 3)
     normal = shell.normal(s, knots).reshape(-1, 3)
-    sunk = inside(mesh, points)
-    behind = ray_mesh(mesh, points, -normal, ahead=True)  # the head under an outside node
-    ahead = ray_mesh(mesh, points, normal, ahead=True)  # where an inside node leaves it
-    rise = np.where(sunk, np.where(np.isfinite(ahead), ahead + distance, 0.0),
-                    np.where(np.isfinite(behind), np.maximum(distance - behind, 0.0), 0.0))
+    border = np.zeros((nodes, nodes), dtype=bool)
+    border[[0, -1], :] = border[:, [0, -1]] = True
+    sunk = inside(mesh, points) & ~border.ravel()
+    clear = ~sunk & ~border.ravel()
+    rise = np.zeros(len(points))
+    leave = ray_mesh(mesh, points[sunk], normal[sunk], ahead=True)  # where an inside node leaves the head
+    rise[sunk] = np.where(np.isfinite(leave), leave + distance, 0.0)
+    under = ray_mesh(mesh, points[clear], -normal[clear], ahead=True)  # the head under an outside node
+    rise[clear] = np.where(np.isfinite(under), np.maximum(distance - under, 0.0), 0.0)
     rise = rise.reshape(nodes, nodes)
-    rise[[0, -1], :] = 0.0
-    rise[:, [0, -1]] = 0.0
     if not rise.any():
         return shell
     lift = rise[..., None] * normal.reshape(nodes, nodes, 3)

@@ -231,8 +231,8 @@ def inside(mesh, points):
     return out.reshape(pts.shape[:-1])
 
 
-#: Rays tested against every triangle at once, in blocks of this many (memory).
-_RAYS_PER_BLOCK = 32
+#: Rays whose candidate triangles are found at once, in blocks of this many (memory).
+_RAYS_PER_BLOCK = 256
 
 
 def ray_mesh(mesh, origins, directions, *, ahead=False):
@@ -240,28 +240,45 @@ def ray_mesh(mesh, origins, directions, *, ahead=False):
     on the line through each origin : (r,) float64, ``inf`` where the line misses.
 
     ``ahead``: only hits in front of the origin (distance > 0) count, the first surface a
-    ray meets. Möller–Trumbore, vectorised over triangles, in blocks of rays.
+    ray meets. Each line is tested only against the triangles whose bounding spheres it
+    passes through (found for a block of rays at once with two matrix products), and those
+    with Möller–Trumbore, vectorised over the pairs.
     """
+    origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+    directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
     tri = mesh.vertices[mesh.faces]
     a, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    centre = tri.mean(axis=1)
+    reach = np.max(np.sum((tri - centre[:, None]) ** 2, axis=2), axis=1) * (1.0 + 1e-9) + 1e-24
+    c2 = np.einsum("fk,fk->f", centre, centre)
     out = np.full(len(origins), np.inf)
     for i in range(0, len(origins), _RAYS_PER_BLOCK):
-        o, d = origins[i:i + _RAYS_PER_BLOCK, None, :], directions[i:i + _RAYS_PER_BLOCK, None, :]
-        p = np.cross(d, e2[None])
-        det = np.einsum("rfk,fk->rf", p, e1)
+        o, d = origins[i:i + _RAYS_PER_BLOCK], directions[i:i + _RAYS_PER_BLOCK]
+        # squared distance from each line to each face centre: |c - o|² - ((c - o)·d)²
+        along = d @ centre.T - np.einsum("rk,rk->r", o, d)[:, None]
+        gap = c2[None, :] - 2.0 * (o @ centre.T) + np.einsum("rk,rk->r", o, o)[:, None] - along * along
+        r, f = np.nonzero(gap <= reach[None, :])
+        if r.size == 0:
+            continue
+        od, dd = o[r], d[r]
+        p = np.cross(dd, e2[f])
+        det = np.einsum("pk,pk->p", p, e1[f])
         ok = np.abs(det) > 1e-14
         inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
-        s = o - a[None]
-        u = np.einsum("rfk,rfk->rf", s, p) * inv
-        q = np.cross(s, e1[None])
-        v = np.einsum("rfk,rfk->rf", d, q) * inv
-        dist = np.einsum("fk,rfk->rf", e2, q) * inv
+        s = od - a[f]
+        u = np.einsum("pk,pk->p", s, p) * inv
+        q = np.cross(s, e1[f])
+        v = np.einsum("pk,pk->p", dd, q) * inv
+        dist = np.einsum("pk,pk->p", e2[f], q) * inv
         hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1)
         if ahead:
             hit &= dist > 0.0
-        dist = np.where(hit, dist, np.inf)
-        nearest = np.argmin(np.abs(dist), axis=1)
-        out[i:i + _RAYS_PER_BLOCK] = dist[np.arange(dist.shape[0]), nearest]
+        r, dist = r[hit], dist[hit]
+        order = np.lexsort((np.abs(dist), r))  # per ray, the nearest hit first
+        r, dist = r[order], dist[order]
+        first = np.ones(r.size, dtype=bool)
+        first[1:] = r[1:] != r[:-1]
+        out[i + r[first]] = dist[first]
     return out
 
 
