@@ -35,8 +35,8 @@ $(STAMP): pyproject.toml
 
 demo: setup
 	@mkdir -p out
-	$(BIN)/tsvpov render scenes/plate2.toml -o out/plate2.png
-	@echo "open out/plate2.png"
+	$(BIN)/tsvpov render scenes/long.toml -o out/long.png
+	@echo "open out/long.png"
 
 test: setup
 	$(BIN)/python -m pytest
