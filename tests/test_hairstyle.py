@@ -91,6 +91,14 @@ BAD = [
     (("path = [[0.0, 0.0], [0.03, 0.5], [0.0, 1.0]]", "path = [[0.0, 0.3], [0.0, 1.0]]\nt_range = [0.0, 1.0]"),
      "patch[0].comb[0].t_range", "beyond the tooth paths"),
     (("[[patch.comb]]", "[patch.comb]"), "patch[0].comb", "array of tables"),
+    (("seed = 7", 'seed = 7\n[render]\nmodel = "marschner"'), "render.model", "not one of"),
+    (("seed = 7", 'seed = 7\n[render]\nshadow = "light"'), "render.shadow", "tsv, lights"),
+    (("seed = 7", "seed = 7\n[render]\nhair_opacity = -1.0"), "render.hair_opacity", ">= 0"),
+    (("seed = 7", "seed = 7\n[render.fibre]\nior = 0.5"), "render.fibre.ior", ">= 1"),
+    (("seed = 7", "seed = 7\n[render.fibre]\nshine = 2.0"), "render.fibre.shine", "not a known key"),
+    (("samples_per_segment = 3", "samples_per_segment = 3\nmelanin = -1.0"), "strands.melanin", ">= 0"),
+    (("samples_per_segment = 3", "samples_per_segment = 3\nmelanin = 1.0\ncolor = [0.1, 0.1, 0.1]"),
+     "strands.melanin", "keep one of them"),
 ]
 
 
@@ -157,3 +165,16 @@ def test_readme_example_is_the_plate2_scene():
     a, b = build(example.with_overrides(hairs=50)), build(scene.with_overrides(hairs=50))
     assert np.array_equal(a.points, b.points) and np.array_equal(a.shadow, b.shadow)
     assert example.render == scene.render
+
+
+def test_render_model_shadow_and_melanin_are_read(small_text):
+    from tsvpov.shading import melanin_color
+
+    text = small_text.replace("samples_per_segment = 3", "samples_per_segment = 3\nmelanin = 1.3")
+    style = loads(text + '\n[render]\nmodel = "fibre"\nshadow = "lights"\nhair_opacity = 0.1\n'
+                         '[render.fibre]\nshift = 7.0\n')
+    assert (style.render.model, style.render.shadow, style.render.hair_opacity) == ("fibre", "lights", 0.1)
+    assert style.render.fibre.shift == 7.0 and style.render.fibre.ior == 1.55
+    np.testing.assert_allclose(style.look.color, melanin_color(1.3))
+    plain = loads(small_text)
+    assert (plain.render.model, plain.render.shadow) == ("kajiya-kay", "tsv")  # the paper's

@@ -29,7 +29,7 @@ from .coons import CoonsPatch, PatchError
 from .errors import HairstyleError
 from .hairstyle import Camera, RenderSettings, load
 from .pose import Pose
-from .shading import Light, ShadingConstants
+from .shading import FibreConstants, Light, ShadingConstants
 from .shell import Shell
 
 EASINGS = {
@@ -330,5 +330,7 @@ def _render(a, b, w):
                    for x, y in zip(a.lights, b.lights))
     shading = ShadingConstants(*(_mix(getattr(a.shading, f), getattr(b.shading, f), w)
                                  for f in ("ambient", "diffuse", "specular", "exponent")))
-    return RenderSettings(cam, lights, shading, tuple(_mixv(a.background, b.background, w)), a.head,
-                          tuple(_mixv(a.head_color, b.head_color, w)))
+    fibre = FibreConstants(*(_mix(getattr(a.fibre, f), getattr(b.fibre, f), w) for f in FibreConstants.__dataclass_fields__))
+    return replace(a, camera=cam, lights=lights, shading=shading, background=tuple(_mixv(a.background, b.background, w)),
+                   head_color=tuple(_mixv(a.head_color, b.head_color, w)),
+                   hair_opacity=_mix(a.hair_opacity, b.hair_opacity, w), fibre=fibre)

@@ -16,6 +16,7 @@ from .export import FORMATS as GROOM_FORMATS
 from .image import FORMAT_HELP as IMAGE_FORMAT_HELP, FORMATS as IMAGE_FORMATS
 from .pov.scene import STRAND_FORMS
 from .render import AA_MODES, MAX_SAMPLES, MAX_SIZE
+from .shadowmap import SHADOW_MODES
 from .shading import SHADING_MODES
 from .video import DEFAULT_FPS, VIDEO_FORMATS
 
@@ -305,6 +306,18 @@ def _trace_options(command):
     return command
 
 
+_shading_opt = click.option(
+    "--shading", type=click.Choice(SHADING_MODES),
+    help="kajiya-kay: the paper's per-vertex Kajiya-Kay shading times the shadow, baked into the pigments. "
+         "fibre: a Marschner-style fibre model (shifted and tinted highlights, transmission), baked likewise. "
+         "povray: POV-Ray's own lights, shadows and finish, with the TSV shadow darkening the pigment. "
+         "Default: the hairstyle's render.model (kajiya-kay unless it says).")
+_shadow_opt = click.option(
+    "--shadow", type=click.Choice(SHADOW_MODES),
+    help="tsv: the paper's shadow, from the depth in the shell. lights: the hair and the head between each "
+         "sample and each light (opacity shadow maps). Default: the hairstyle's render.shadow (tsv unless it says).")
+
+
 def _scene_options(command):
     """Options shared by `render` and `scene`: how the scene is made."""
     options = [
@@ -312,11 +325,8 @@ def _scene_options(command):
                      help="Image width in pixels."),
         click.option("--height", type=click.IntRange(1, MAX_SIZE), default=512, show_default=True,
                      help="Image height in pixels."),
-        click.option("--shading", type=click.Choice(SHADING_MODES), default="kajiya-kay",
-                     show_default=True,
-                     help="kajiya-kay: the paper's per-vertex Kajiya-Kay shading times the TSV shadow, "
-                          "baked into the pigments. povray: POV-Ray's own lights, shadows and finish, "
-                          "with the TSV shadow darkening the pigment."),
+        _shading_opt,
+        _shadow_opt,
         click.option("--strands", type=click.Choice(STRAND_FORMS), default="segments",
                      show_default=True,
                      help="segments: one short sphere_sweep per segment (fast, shadow varies along the "
@@ -337,7 +347,7 @@ def _scene_options(command):
 @_trace_options
 @_quiet_opt
 @_reports_errors
-def render(hairstyle, output, width, height, shading, strands, template, seed, hairs, aa, samples, threads,
+def render(hairstyle, output, width, height, shading, shadow, strands, template, seed, hairs, aa, samples, threads,
            preview, time_limit, memory_limit, quiet):
     """Render HAIRSTYLE to the image OUTPUT with POV-Ray.
 
@@ -350,8 +360,8 @@ def render(hairstyle, output, width, height, shading, strands, template, seed, h
     from .render import RenderOptions
 
     options = RenderOptions(width=width, height=height, threads=threads, preview=preview, aa=aa,
-                            samples=samples, shading=shading, strands=strands, time_limit=time_limit,
-                            memory_limit=memory_limit)
+                            samples=samples, shading=shading, shadow=shadow, strands=strands,
+                            time_limit=time_limit, memory_limit=memory_limit)
     style = _load(hairstyle, seed, hairs, options)
     if not quiet:
         _warn_orientation(style)
@@ -370,7 +380,7 @@ def render(hairstyle, output, width, height, shading, strands, template, seed, h
 @_limit_opt
 @_quiet_opt
 @_reports_errors
-def scene(hairstyle, output, width, height, shading, strands, template, seed, hairs, quiet):
+def scene(hairstyle, output, width, height, shading, shadow, strands, template, seed, hairs, quiet):
     """Write the POV-Ray scene of HAIRSTYLE into the folder OUTPUT, without rendering.
 
     The folder gets scene.pov (the template) and the generated tsv_setup.inc,
@@ -383,7 +393,7 @@ def scene(hairstyle, output, width, height, shading, strands, template, seed, ha
     from .pov.povray import hand_command
     from .render import RenderOptions
 
-    options = RenderOptions(width=width, height=height, shading=shading, strands=strands)
+    options = RenderOptions(width=width, height=height, shading=shading, shadow=shadow, strands=strands)
     style = _load(hairstyle, seed, hairs, options)
     if not quiet:
         _warn_orientation(style)
@@ -475,8 +485,8 @@ def templates(name, output):
 @click.option("--height", type=click.IntRange(1, MAX_SIZE), default=512, show_default=True, help="Frame height.")
 @_aa_opt
 @_samples_opt
-@click.option("--shading", type=click.Choice(SHADING_MODES), default="kajiya-kay", show_default=True,
-              help="As for render.")
+@_shading_opt
+@_shadow_opt
 @click.option("--strands", type=click.Choice(STRAND_FORMS), default="segments", show_default=True,
               help="As for render.")
 @_template_opt
@@ -490,7 +500,7 @@ def templates(name, output):
 @_limit_opt
 @_quiet_opt
 @_reports_errors
-def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, samples, shading, strands,
+def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, samples, shading, shadow, strands,
             template, preview, overwrite, video, fps, time_limit, memory_limit, quiet):
     """Render the frames of ANIMATION into the folder OUTPUT.
 
@@ -514,7 +524,8 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
         except FrameRangeError as e:
             raise click.BadParameter(str(e), param_hint="'--frames'") from None
     options = RenderOptions(width=width, height=height, preview=preview, aa=aa, samples=samples,
-                            shading=shading, strands=strands, time_limit=time_limit, memory_limit=memory_limit)
+                            shading=shading, shadow=shadow, strands=strands, time_limit=time_limit,
+                            memory_limit=memory_limit)
     check_animation(anim, limits, options)
     if not quiet:
         for style in {k.hairstyle.source: k.hairstyle for k in anim.keys}.values():

@@ -17,7 +17,8 @@ from .constants import MAX_CELLS, MAX_HAIRS, MAX_SAMPLES_PER_PATCH, MAX_SEED
 from .errors import HairstyleError
 from .lagrange import Curve, lebesgue_constant
 from .particles import INITIAL_FORMS
-from .shading import Light, ShadingConstants
+from .shading import SHADING_MODES, FibreConstants, Light, ShadingConstants, melanin_color
+from .shadowmap import SHADOW_MODES
 from .shell import Shell
 from .variation import Variation
 
@@ -121,6 +122,14 @@ class RenderSettings:
     head : Path, "default" or None
         A mesh file, the bundled head, or no head.
     head_color : (3,) tuple of float
+    model : one of :data:`~tsvpov.shading.SHADING_MODES`
+        The shading a render uses unless the command line says otherwise.
+    shadow : one of :data:`~tsvpov.shadowmap.SHADOW_MODES`
+        Likewise, the shadow.
+    hair_opacity : float
+        With ``shadow = "lights"``: the optical thickness of one hair crossed on the way
+        to a light.
+    fibre : FibreConstants
     """
 
     camera: Camera
@@ -129,6 +138,10 @@ class RenderSettings:
     background: tuple
     head: object
     head_color: tuple
+    model: str = "kajiya-kay"
+    shadow: str = "tsv"
+    hair_opacity: float = 0.05
+    fibre: FibreConstants = FibreConstants()
 
 
 DEFAULT_LIGHTS = (
@@ -250,7 +263,7 @@ def _read_hairstyle(top):
     look = StrandLook(
         root_radius=strands.number("root_radius", 0.002, lo=0.0, lo_open=True),
         tip_radius=strands.number("tip_radius", 0.0005, lo=0.0),
-        color=strands.vector("color", (0.32, 0.2, 0.11), 3, lo=0.0, hi=1.0),
+        color=_color(strands, (0.32, 0.2, 0.11)),
         samples_per_segment=strands.number(
             "samples_per_segment", 4, lo=1, hi=MAX_SAMPLES_PER_SEGMENT, integer=True
         ),
@@ -292,6 +305,16 @@ def _read_variation(v):
     return out
 
 
+def _color(t, default):
+    """``color``, or the colour of hair of ``melanin`` (eumelanin: blonde about 0.3,
+    brown 1.3, black 8), not both."""
+    if t.given("melanin"):
+        if t.given("color"):
+            t.fail("melanin", "gives the colour as melanin, and 'color' gives it too; keep one of them.")
+        return tuple(float(c) for c in melanin_color(t.number("melanin", lo=0.0, hi=50.0)))
+    return t.vector("color", default, 3, lo=0.0, hi=1.0)
+
+
 def _read_render(r, center):
     location = r.vector("camera_location", (0.0, 0.3, 4.6), 3)
     look_at = r.vector("camera_look_at", center, 3)
@@ -314,6 +337,18 @@ def _read_render(r, center):
         exponent=s.number("exponent", d.exponent, lo=1.0, hi=10_000.0),
     )
     s.done()
+    f = r.table("fibre")
+    d = FibreConstants()
+    fibre = FibreConstants(
+        ambient=f.number("ambient", d.ambient, lo=0.0, hi=10.0),
+        diffuse=f.number("diffuse", d.diffuse, lo=0.0, hi=10.0),
+        specular=f.number("specular", d.specular, lo=0.0, hi=100.0),
+        shift=f.number("shift", d.shift, lo=-30.0, hi=30.0),
+        roughness=f.number("roughness", d.roughness, lo=1.0, hi=45.0),
+        azimuthal=f.number("azimuthal", d.azimuthal, lo=0.05, hi=1.0),
+        ior=f.number("ior", d.ior, lo=1.0, hi=3.0),
+    )
+    f.done()
     settings = RenderSettings(
         camera=camera,
         lights=tuple(lights) or DEFAULT_LIGHTS,
@@ -321,6 +356,10 @@ def _read_render(r, center):
         background=r.vector("background", (0.93, 0.93, 0.95), 3, lo=0.0, hi=1.0),
         head=_read_head(r),
         head_color=r.vector("head_color", (0.80, 0.60, 0.50), 3, lo=0.0, hi=1.0),
+        model=r.choice("model", "kajiya-kay", SHADING_MODES),
+        shadow=r.choice("shadow", "tsv", SHADOW_MODES),
+        hair_opacity=r.number("hair_opacity", 0.05, lo=0.0, hi=100.0),
+        fibre=fibre,
     )
     r.done()
     return settings
@@ -341,7 +380,7 @@ def _read_patch(t, index, resolution, look):
     flip = t.boolean("flip_normal", False)
     root = t.choice("root", "surface", ROOTS)
     root_grow = t.number("root_grow", 0.15, lo=0.01, hi=1.0)
-    color = t.vector("color", look.color, 3, lo=0.0, hi=1.0)
+    color = _color(t, look.color)
     tip_color = t.vector("tip_color", look.tip_color or color, 3, lo=0.0, hi=1.0)
     hug = t.number("hug", 0.0, lo=0.0, hi=10.0)
     curves = {k: t.points(k, 3) for k in ("u1", "u2", "v1", "v2")}

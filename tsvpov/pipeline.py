@@ -19,7 +19,8 @@ from .image import require_images
 from .pov.povray import find_povray
 from .pov.scene import Setup
 from .render import RenderOptions, render, write_render_folder
-from .shading import shade
+from .shading import BAKED, shade
+from .shadowmap import transmittance
 
 
 def scene_setup(settings):
@@ -27,10 +28,20 @@ def scene_setup(settings):
     return Setup(settings.camera, settings.lights, settings.background, settings.head_color)
 
 
-def shade_groom(groom, settings, mode):
-    """§4.3 for a built groom under a hairstyle's camera and lights : StrandColors."""
+def shade_groom(groom, settings, mode=None, *, shadow=None, head=None):
+    """§4.3 for a built groom under a hairstyle's camera and lights : StrandColors.
+
+    ``mode`` and ``shadow`` default to the hairstyle's ``render.model`` and
+    ``render.shadow``; with ``shadow = "lights"`` the hair and ``head`` shadow each light
+    (:mod:`tsvpov.shadowmap`), for the modes that bake their lighting.
+    """
+    mode = mode or settings.model
+    visible = None
+    if (shadow or settings.shadow) == "lights" and mode in BAKED:
+        visible = transmittance(groom.points, groom.radius, settings.lights, opacity=settings.hair_opacity, head=head)
     return shade(groom.points, groom.base_colors(), groom.shadow, mode, eye=settings.camera.location,
-                 lights=settings.lights, constants=settings.shading)
+                 lights=settings.lights, constants=settings.shading, fibre_constants=settings.fibre,
+                 visible=visible)
 
 
 def render_groom(groom, settings, output, options=RenderOptions(), *, template, head, frame=None, overlay=None,
@@ -43,7 +54,7 @@ def render_groom(groom, settings, output, options=RenderOptions(), *, template, 
         Seconds spent: ``shade``, ``emit``, ``povray``.
     """
     t0 = time.perf_counter()
-    colors = shade_groom(groom, settings, options.shading)
+    colors = shade_groom(groom, settings, options.shading, shadow=options.shadow, head=head)
     shaded = time.perf_counter() - t0
     times = render(groom, colors, scene_setup(settings), output, options, template=template, head=head,
                    frame=frame, overlay=overlay, progress=progress)
@@ -84,7 +95,7 @@ def write_scene_folder(style, folder, options=RenderOptions(), *, template, prog
                           "without quotes or backslashes (it is written into the scene). Choose another folder.")
     head = head_mesh(style.render.head, source=style.source)
     groom = build(style, head=head, progress=progress)
-    colors = shade_groom(groom, style.render, options.shading)
+    colors = shade_groom(groom, style.render, options.shading, shadow=options.shadow, head=head)
     with staging_folder(folder) as staging:
         write_render_folder(staging, groom, colors, scene_setup(style.render), options, template=template,
                             head=head, folder=folder)

@@ -30,6 +30,7 @@ from .files import check_output, temporary_folder
 from .image import read_linear, require_images, write_image
 from .pov import povray as pov
 from .pov.scene import HEADER_LINES, SCENE, STRAND_FORMS, View, write_scene
+from .shadowmap import SHADOW_MODES
 from .shading import SHADING_MODES
 
 AA_MODES = ("adaptive", "accumulate", "off")
@@ -52,7 +53,10 @@ class RenderOptions:
     aa : one of :data:`AA_MODES`
     samples : int
         Renders averaged by ``accumulate``, 1 to :data:`MAX_SAMPLES`.
-    shading : one of :data:`~tsvpov.shading.SHADING_MODES`
+    shading : one of :data:`~tsvpov.shading.SHADING_MODES`, or None
+        None: the hairstyle's ``render.model``.
+    shadow : one of :data:`~tsvpov.shadowmap.SHADOW_MODES`, or None
+        None: the hairstyle's ``render.shadow``.
     strands : one of :data:`~tsvpov.pov.scene.STRAND_FORMS`
     time_limit : float
         Seconds one POV-Ray run may take before it is stopped; 0 for none.
@@ -66,8 +70,9 @@ class RenderOptions:
     preview: bool = False
     aa: str = "adaptive"
     samples: int = 8
-    shading: str = "kajiya-kay"
+    shading: str = None
     strands: str = "segments"
+    shadow: str = None
     time_limit: float = pov.DEFAULT_TIME_LIMIT
     memory_limit: int = pov.DEFAULT_MEMORY_LIMIT
 
@@ -75,8 +80,9 @@ class RenderOptions:
     RUN_ONLY = ("threads", "time_limit", "memory_limit")
 
     def __post_init__(self):
-        for name, choices in (("aa", AA_MODES), ("shading", SHADING_MODES), ("strands", STRAND_FORMS)):
-            if getattr(self, name) not in choices:
+        for name, choices in (("aa", AA_MODES), ("shading", SHADING_MODES), ("strands", STRAND_FORMS),
+                              ("shadow", SHADOW_MODES)):
+            if getattr(self, name) not in choices and not (name in ("shading", "shadow") and getattr(self, name) is None):
                 raise ValueError(f"RenderOptions.{name} must be one of {', '.join(choices)}, "
                                  f"not {getattr(self, name)!r}")
         for name, lo, hi in (("width", 1, MAX_SIZE), ("height", 1, MAX_SIZE), ("samples", 1, MAX_SAMPLES),

@@ -1,0 +1,203 @@
+"""Light-aware self-shadow: how much hair and head lie between each strand sample and each light.
+
+§4.2's shadow depends only on how deep a sample lies in its shell, wherever the light is.
+The authors' own follow-up, *Opacity Shadow Maps* (Kim & Neumann 2001), shadows hair from
+the light instead; this module does that, in NumPy, for every light and every patch at once
+(docs/paper-notes.md, note 21):
+
+1. Each light looks at the hair through a square map perpendicular to the line from the
+   light to the hair's centre, cut into ``SHADOW_SLICES`` slices by distance from the light.
+2. Every strand segment (between two samples) adds to the map cell it falls in (bilinear
+   across the map, by slice in depth) the number of times a ray from the light crosses it:
+   its projected area ``2 r ℓ sin θ`` (radius, length, angle to the ray) over the cell's
+   area at that distance. A running sum over the slices gives, for each cell and depth, the
+   expected number of hairs a ray from the light crosses before it gets there.
+3. Each sample reads that count at its own place and one slice nearer the light (so
+   that the hair of its own slice does not shadow it), interpolated; its
+   transmittance from the hair is ``exp(−opacity · crossings)``, ``opacity`` being the
+   optical thickness of one hair crossed (§4.2's ``Th``, per hair, along a ray from the
+   light rather than along the shell's depth).
+4. The head is an occluder: rays from the light through a coarser grid of the same map
+   find the head's first surface (:func:`tsvpov.head.ray_mesh`); a sample farther along
+   than that, by more than ``HEAD_BIAS``, is in the head's shadow (bilinear across cells,
+   so the edge is soft by a cell).
+
+The cost is linear in the segments: four weighted ``bincount`` per light and a gather of
+eight map values per sample, plus ``HEAD_MAP_SIZE²`` rays at the head.
+"""
+
+import numpy as np
+
+from .head import ray_mesh
+
+#: The shadow shading multiplies: §4.2's depth in the shell (the paper's), or the hair and
+#: the head between each sample and each light (this module).
+SHADOW_MODES = ("tsv", "lights")
+#: Cells across each light's map, and slices in depth.
+SHADOW_MAP_SIZE = 256
+SHADOW_SLICES = 64
+#: Rays across the head map (a coarser grid over the same square).
+HEAD_MAP_SIZE = 64
+#: How far past the head's first surface a sample must lie to be in its shadow (world
+#: units): roots sit 0.002 above the scalp and must not shadow themselves.
+HEAD_BIAS = 0.02
+#: The map reaches this fraction beyond the hair's extent on each side.
+MARGIN = 0.02
+#: The most points one segment is laid down as on a map.
+MAX_PIECES = 8
+
+
+def transmittance(points, radius, lights, *, opacity, head=None,
+                  size=SHADOW_MAP_SIZE, slices=SHADOW_SLICES, head_size=HEAD_MAP_SIZE):
+    """The fraction of each light that reaches each strand sample : (n, K, lights) float64.
+
+    Parameters
+    ----------
+    points : (n, K, 3) float64
+        World-space strand samples, every patch together.
+    radius : (K,) float64
+        Strand radius per sample.
+    lights : sequence of objects with ``position`` (3,)
+    opacity : float
+        Optical thickness of one hair crossed, >= 0.
+    head : Mesh or None
+        The occluding head.
+    size, slices, head_size : int
+        Map resolution (see the module constants).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    n, K, _ = points.shape
+    out = np.ones((n, K, len(lights)))
+    if n == 0:
+        return out
+    # what every light shares: the segments, their lengths and widths
+    seg = points[:, 1:] - points[:, :-1]
+    length = np.sqrt(np.einsum("nkd,nkd->nk", seg, seg))
+    mid = 0.5 * (points[:, 1:] + points[:, :-1])
+    seg_mid = np.einsum("nkd,nkd->nk", seg, mid)
+    width = np.broadcast_to(radius[:-1] + radius[1:], length.shape)  # 2 r at the midpoint
+    flat = points.reshape(-1, 3)
+    for i, light in enumerate(lights):
+        origin = np.asarray(light.position, dtype=np.float64)
+        view = _View(origin, points, size, slices)
+        if opacity > 0.0:
+            # the segment's area across the ray from the light: 2 r ℓ sin(segment, ray)
+            dist = view.dist_mid
+            along = np.divide(seg_mid - seg @ origin, length * dist, out=np.zeros_like(dist), where=length > 0)
+            area = width * length * np.sqrt(np.clip(1.0 - along * along, 0.0, 1.0))
+            counts = view.splat(area)
+            out[..., i] *= np.exp(-opacity * view.look_up(counts))
+        if head is not None:
+            out[..., i] *= 1.0 - view.behind(head, head_size, flat)
+    return out
+
+
+def _blur(grid):
+    """A 1-2-1 filter along both map axes, keeping the sum (edges reflected)."""
+    for axis in (0, 1):
+        padded = np.concatenate([grid.take([0], axis), grid, grid.take([-1], axis)], axis=axis)
+        n = grid.shape[axis]
+        grid = 0.25 * padded.take(range(0, n), axis) + 0.5 * grid + 0.25 * padded.take(range(2, n + 2), axis)
+    return grid
+
+
+class _View:
+    """One light's view of the hair: map coordinates ``(x, y)`` on the plane at distance 1
+    along the axis from the light to the hair's centre, ``depth`` along that axis and
+    ``dist`` from the light, for every sample and every segment midpoint."""
+
+    def __init__(self, origin, points, size, slices):
+        self.origin = origin
+        f = points.reshape(-1, 3).mean(axis=0) - origin
+        f /= max(np.linalg.norm(f), 1e-300)
+        helper = np.array([0.0, 1.0, 0.0]) if abs(f[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        a = np.cross(helper, f)
+        a /= np.linalg.norm(a)
+        self.axes = np.stack([a, np.cross(f, a), f])
+        v = (points - origin) @ self.axes.T  # (n, K, 3)
+        self.v = v
+        self.points = self._coordinates(v)
+        x, y, depth, dist = self.points
+        front = depth > 0.0
+        if not front.any():
+            front = np.ones_like(front)
+        lo = np.array([x[front].min(), y[front].min()])
+        hi = np.array([x[front].max(), y[front].max()])
+        span = float(max(hi - lo)) * (1.0 + 2.0 * MARGIN) + 1e-12
+        self.lo = 0.5 * (lo + hi) - 0.5 * span
+        self.cell = span / size
+        self.size = size
+        self.near = float(dist.min())
+        self.slab = max(float(dist.max()) - self.near, 1e-12) * (1.0 + 1e-9) / slices
+        self.slices = slices
+        self.dist_mid = self._coordinates(0.5 * (v[:, 1:] + v[:, :-1]))[3]
+
+    @staticmethod
+    def _coordinates(v):
+        depth = v[..., 2]
+        safe = np.where(depth > 1e-12, depth, 1e-12)
+        return v[..., 0] / safe, v[..., 1] / safe, depth, np.sqrt(np.einsum("...d,...d->...", v, v))
+
+    def _corners(self, x, y, size):
+        """Bilinear corners and weights of map points in a grid of ``size + 1`` nodes a side."""
+        cell = self.cell * self.size / size
+        gx = np.clip((x - self.lo[0]) / cell, 0.0, size - 1e-9)
+        gy = np.clip((y - self.lo[1]) / cell, 0.0, size - 1e-9)
+        ix, iy = gx.astype(np.intp), gy.astype(np.intp)
+        fx, fy = gx - ix, gy - iy
+        return [(ix, iy, (1 - fx) * (1 - fy)), (ix + 1, iy, fx * (1 - fy)),
+                (ix, iy + 1, (1 - fx) * fy), (ix + 1, iy + 1, fx * fy)]
+
+    def splat(self, area):
+        """The expected crossings a ray from the light meets before each map node and depth
+        boundary, from segments of projected ``area`` : (size + 1, size + 1, slices + 1).
+
+        A segment longer than a cell on the map is laid down as several points along it, as
+        many as the longest segments (95th percentile) need, at most ``MAX_PIECES``; the
+        map is then blurred by a 1-2-1 filter across, so that strands finer than a cell
+        shadow evenly rather than in stripes.
+        """
+        x, y, _, _ = self.points
+        reach = np.hypot(np.diff(x, axis=1), np.diff(y, axis=1))
+        pieces = int(np.clip(np.ceil(np.percentile(reach, 95) / self.cell), 1, MAX_PIECES))
+        nodes = self.size + 1
+        grid = np.zeros(nodes * nodes * self.slices)
+        a, d = self.v[:, :-1], self.v[:, 1:] - self.v[:, :-1]
+        for piece in range(pieces):
+            px, py, depth, dist = self._coordinates(a + ((piece + 0.5) / pieces) * d)
+            # a node stands for one cell of the map, (cell · depth)² in world units there
+            per_cell = np.where(depth > 0.0, area / (pieces * (self.cell * np.maximum(depth, 1e-12)) ** 2), 0.0).ravel()
+            k = np.clip(((dist - self.near) / self.slab).astype(np.intp), 0, self.slices - 1).ravel()
+            for ix, iy, w in self._corners(px.ravel(), py.ravel(), self.size):
+                grid += np.bincount((ix * nodes + iy) * self.slices + k, weights=w * per_cell, minlength=grid.size)
+        grid = _blur(grid.reshape(nodes, nodes, self.slices))
+        counts = np.zeros((nodes, nodes, self.slices + 1))
+        np.cumsum(grid, axis=2, out=counts[..., 1:])
+        return counts
+
+    def look_up(self, counts):
+        """Crossings in front of each sample, interpolated across the map and in depth : (n, K)."""
+        x, y, depth, dist = self.points
+        # a slice nearer the light: a sample does not shadow itself (a shadow map's bias)
+        z = np.clip((dist - self.near) / self.slab - 1.0, 0.0, self.slices)
+        k = np.minimum(z.astype(np.intp), self.slices - 1)
+        fz = z - k
+        out = np.zeros(x.shape)
+        for ix, iy, w in self._corners(x, y, self.size):
+            out += w * ((1.0 - fz) * counts[ix, iy, k] + fz * counts[ix, iy, k + 1])
+        return np.where(depth > 0.0, out, 0.0)
+
+    def behind(self, head, size, flat):
+        """How far each sample is in the head's shadow, 0 to 1 (bilinear across cells) : (n, K)."""
+        nodes = size + 1
+        cell = self.cell * self.size / size
+        g = self.lo[:, None] + cell * np.arange(nodes)[None, :]  # node coordinates in x and y
+        x, y = np.meshgrid(g[0], g[1], indexing="ij")
+        d = np.stack([x.ravel(), y.ravel(), np.ones(x.size)], axis=1) @ self.axes
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        first = ray_mesh(head, np.broadcast_to(self.origin, d.shape), d, ahead=True).reshape(nodes, nodes)
+        px, py, depth, dist = self.points
+        out = np.zeros(px.shape)
+        for ix, iy, w in self._corners(px, py, size):
+            out += w * (dist > first[ix, iy] + HEAD_BIAS)
+        return np.where(depth > 0.0, out, 0.0)
