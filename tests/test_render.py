@@ -29,9 +29,17 @@ def rendered(tmp_path, name, hairs, filename="out.png", template="default", **op
 # --- images against references ----------------------------------------------------------------
 
 @pytest.mark.povray
-@pytest.mark.parametrize("name, hairs", [("plate2", 800), ("plate1", 1200), ("long", 2200), ("bob", 2000)])
+@pytest.mark.parametrize("name, hairs", [("plate2", 800), ("plate1", 1200)])
 def test_kajiya_kay_render_matches_reference(tmp_path, compare_image, name, hairs):
     compare_image(rendered(tmp_path, name, hairs), f"{name}-kajiya-kay-{SIZE}")
+
+
+@pytest.mark.povray
+@pytest.mark.parametrize("name, hairs", [("long", 2200), ("bob", 2000)])
+def test_haircut_render_matches_reference(tmp_path, compare_image, name, hairs):
+    # as the files say: the fibre model, shadowed from the lights
+    assert load(SCENES / f"{name}.toml").render.model == "fibre"
+    compare_image(rendered(tmp_path, name, hairs), f"{name}-fibre-lights-{SIZE}")
 
 
 @pytest.mark.povray

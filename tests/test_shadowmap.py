@@ -94,5 +94,5 @@ def test_light_shadow_is_seeded_and_costs_nothing_in_the_paper_mode(long_hair):
     settings = replace(style.render, shadow="lights")
     a, b = shade_groom(groom, settings, head=head), shade_groom(groom, settings, head=head)
     assert np.array_equal(a.rgb, b.rgb)
-    plain = shade_groom(groom, style.render, head=head)  # shadow = "tsv": §4.2 alone
+    plain = shade_groom(groom, replace(style.render, shadow="tsv"), head=head)  # §4.2 alone
     assert not np.array_equal(a.rgb, plain.rgb)

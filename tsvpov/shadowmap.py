@@ -18,9 +18,9 @@ the light instead; this module does that, in NumPy, for every light and every pa
    optical thickness of one hair crossed (§4.2's ``Th``, per hair, along a ray from the
    light rather than along the shell's depth).
 4. The head is an occluder: rays from the light through a coarser grid of the same map
-   find the head's first surface (:func:`tsvpov.head.ray_mesh`); a sample farther along
-   than that, by more than ``HEAD_BIAS``, is in the head's shadow (bilinear across cells,
-   so the edge is soft by a cell).
+   find the head's first surface (:func:`tsvpov.head.ray_mesh`); its distance is
+   interpolated at each sample, and a sample farther along than that by more than
+   ``HEAD_BIAS`` is in the head's shadow, fully so ``HEAD_SOFTNESS`` farther.
 
 The cost is linear in the segments: four weighted ``bincount`` per light and a gather of
 eight map values per sample, plus ``HEAD_MAP_SIZE²`` rays at the head.
@@ -41,6 +41,8 @@ HEAD_MAP_SIZE = 64
 #: How far past the head's first surface a sample must lie to be in its shadow (world
 #: units): roots sit 0.002 above the scalp and must not shadow themselves.
 HEAD_BIAS = 0.02
+#: Over how much more distance the head's shadow deepens from none to full.
+HEAD_SOFTNESS = 0.05
 #: The map reaches this fraction beyond the hair's extent on each side.
 MARGIN = 0.02
 #: The most points one segment is laid down as on a map.
@@ -95,9 +97,13 @@ def transmittance(points, radius, lights, *, opacity, head=None,
 def _blur(grid):
     """A 1-2-1 filter along both map axes, keeping the sum (edges reflected)."""
     for axis in (0, 1):
-        padded = np.concatenate([grid.take([0], axis), grid, grid.take([-1], axis)], axis=axis)
-        n = grid.shape[axis]
-        grid = 0.25 * padded.take(range(0, n), axis) + 0.5 * grid + 0.25 * padded.take(range(2, n + 2), axis)
+        g = np.moveaxis(grid, axis, 0)
+        out = 0.5 * g
+        out[1:] += 0.25 * g[:-1]
+        out[:-1] += 0.25 * g[1:]
+        out[0] += 0.25 * g[0]
+        out[-1] += 0.25 * g[-1]
+        grid = np.moveaxis(out, 0, axis)
     return grid
 
 
@@ -115,7 +121,6 @@ class _View:
         a /= np.linalg.norm(a)
         self.axes = np.stack([a, np.cross(f, a), f])
         v = (points - origin) @ self.axes.T  # (n, K, 3)
-        self.v = v
         self.points = self._coordinates(v)
         x, y, depth, dist = self.points
         front = depth > 0.0
@@ -153,23 +158,27 @@ class _View:
         boundary, from segments of projected ``area`` : (size + 1, size + 1, slices + 1).
 
         A segment longer than a cell on the map is laid down as several points along it, as
-        many as the longest segments (95th percentile) need, at most ``MAX_PIECES``; the
-        map is then blurred by a 1-2-1 filter across, so that strands finer than a cell
-        shadow evenly rather than in stripes.
+        many as the longest segments (95th percentile) need, at most ``MAX_PIECES``, each
+        on its nearest node; the map is then blurred by a 1-2-1 filter across, so that
+        strands finer than a cell shadow evenly rather than in stripes.
         """
-        x, y, _, _ = self.points
-        reach = np.hypot(np.diff(x, axis=1), np.diff(y, axis=1))
-        pieces = int(np.clip(np.ceil(np.percentile(reach, 95) / self.cell), 1, MAX_PIECES))
+        x, y, depth, dist = self.points
+        gx, gy = (x - self.lo[0]) / self.cell, (y - self.lo[1]) / self.cell
+        gz = (dist - self.near) / self.slab
+        reach = np.hypot(np.diff(gx, axis=1), np.diff(gy, axis=1))
+        pieces = int(np.clip(np.ceil(np.percentile(reach, 95)), 1, MAX_PIECES))
+        # a node stands for one cell of the map, (cell · depth)² in world units there
+        mid_depth = 0.5 * (depth[:, 1:] + depth[:, :-1])
+        per_cell = np.where(mid_depth > 0.0, area / (pieces * (self.cell * np.maximum(mid_depth, 1e-12)) ** 2), 0.0)
         nodes = self.size + 1
         grid = np.zeros(nodes * nodes * self.slices)
-        a, d = self.v[:, :-1], self.v[:, 1:] - self.v[:, :-1]
         for piece in range(pieces):
-            px, py, depth, dist = self._coordinates(a + ((piece + 0.5) / pieces) * d)
-            # a node stands for one cell of the map, (cell · depth)² in world units there
-            per_cell = np.where(depth > 0.0, area / (pieces * (self.cell * np.maximum(depth, 1e-12)) ** 2), 0.0).ravel()
-            k = np.clip(((dist - self.near) / self.slab).astype(np.intp), 0, self.slices - 1).ravel()
-            for ix, iy, w in self._corners(px.ravel(), py.ravel(), self.size):
-                grid += np.bincount((ix * nodes + iy) * self.slices + k, weights=w * per_cell, minlength=grid.size)
+            f = (piece + 0.5) / pieces
+            ix = np.clip(np.rint(gx[:, :-1] + f * (gx[:, 1:] - gx[:, :-1])), 0, self.size).astype(np.intp)
+            iy = np.clip(np.rint(gy[:, :-1] + f * (gy[:, 1:] - gy[:, :-1])), 0, self.size).astype(np.intp)
+            k = np.clip((gz[:, :-1] + f * (gz[:, 1:] - gz[:, :-1])).astype(np.intp), 0, self.slices - 1)
+            grid += np.bincount(((ix * nodes + iy) * self.slices + k).ravel(), weights=per_cell.ravel(),
+                                minlength=grid.size)
         grid = _blur(grid.reshape(nodes, nodes, self.slices))
         counts = np.zeros((nodes, nodes, self.slices + 1))
         np.cumsum(grid, axis=2, out=counts[..., 1:])
@@ -196,8 +205,14 @@ class _View:
         d = np.stack([x.ravel(), y.ravel(), np.ones(x.size)], axis=1) @ self.axes
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         first = ray_mesh(head, np.broadcast_to(self.origin, d.shape), d, ahead=True).reshape(nodes, nodes)
+        # where a ray misses the head, its surface is "beyond all the hair": interpolating the
+        # distances (not a yes/no per node) makes the shadow's edge follow the head's outline
+        # between nodes instead of stepping from node to node
+        beyond = self.near + self.slab * self.slices + 4.0 * HEAD_SOFTNESS + HEAD_BIAS
+        first = np.where(np.isfinite(first), first, beyond)
         px, py, depth, dist = self.points
-        out = np.zeros(px.shape)
+        surface = np.zeros(px.shape)
         for ix, iy, w in self._corners(px, py, size):
-            out += w * (dist > first[ix, iy] + HEAD_BIAS)
+            surface += w * first[ix, iy]
+        out = np.clip((dist - surface - HEAD_BIAS) / HEAD_SOFTNESS, 0.0, 1.0)
         return np.where(depth > 0.0, out, 0.0)
