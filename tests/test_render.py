@@ -136,7 +136,7 @@ def test_scene_folder_renders_by_hand_from_anywhere_without_warnings(run, tmp_pa
     # the printed command is render's: no preview window (-D), the same antialiasing
     command = shlex.split(result.output.split("templates you trust): ")[1])
     assert command[:3] == ["povray", "+W32", "+H32"] and "-D" in command
-    assert {"+A0.3", "+AM2", "+R3", "-J"} <= set(command) and command[-1] == str(folder / "scene.pov")
+    assert set(RenderOptions().antialias) <= set(command) and command[-1] == str(folder / "scene.pov")
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     out = subprocess.run([*command[:-1], f"+O{elsewhere / 'hand.png'}", command[-1]],
@@ -221,8 +221,10 @@ def test_missing_template_file_is_a_usage_error(run, tmp_path):
 
 
 def test_render_options_are_checked_when_made():
-    with pytest.raises(ValueError, match="aa must be one of adaptive, accumulate, off"):
-        RenderOptions(aa="supersample")
+    with pytest.raises(ValueError, match="aa must be one of supersample, adaptive, accumulate, off"):
+        RenderOptions(aa="jittered")
+    with pytest.raises(ValueError, match="shadow must be one of tsv, lights"):
+        RenderOptions(shadow="light")
     with pytest.raises(ValueError, match="shading"):
         RenderOptions(shading="phong")
     with pytest.raises(ValueError, match="width"):
@@ -258,3 +260,35 @@ def test_templates_lists_and_copies(run, tmp_path):
     assert out.read_text() == bundled_templates()["studio"].read_text()
     assert run("templates", "studio", "-o", out).exit_code == 1  # never overwrites
     assert run("templates", "nope").exit_code == 2
+
+
+def test_supersampling_asks_povray_for_a_square_of_rays_in_every_pixel():
+    assert RenderOptions().antialias == ("+A0.0", "+AM1", "+R3", "-J")  # 8 samples: 3 x 3
+    assert RenderOptions(samples=16).antialias[2] == "+R4"
+    assert RenderOptions(samples=10).antialias[2] == "+R4"  # rounded up to a square
+    assert RenderOptions(preview=True).antialias == ("-A",)
+    assert RenderOptions(aa="accumulate").antialias == ("-A",)  # its passes shift the image instead
+    assert RenderOptions(aa="adaptive").antialias[:2] == ("+A0.3", "+AM2")
+
+
+@pytest.mark.povray
+def test_default_quality_traces_at_least_eight_rays_per_pixel_in_one_parse(tmp_path):
+    style = load(SCENES / "plate2.toml").with_overrides(hairs=300)
+    times = render_still(style, tmp_path / "out.png", RenderOptions(width=48, height=48),
+                         template=resolve_template("default"))
+    assert times["rays_per_pixel"] >= 8.0
+    off = render_still(style, tmp_path / "off.png", RenderOptions(width=48, height=48, aa="off"),
+                       template=resolve_template("default"))
+    assert off["rays_per_pixel"] == pytest.approx(1.0)
+
+
+@pytest.mark.povray
+def test_render_reports_trace_progress_as_povray_works(tmp_path, monkeypatch):
+    monkeypatch.setattr("tsvpov.pov.povray._REPORT_EVERY", 0.0)  # every change, not every 2 s
+    said = []
+    style = load(SCENES / "plate2.toml").with_overrides(hairs=300)
+    render_still(style, tmp_path / "out.png", RenderOptions(width=256, height=256),
+                 template=resolve_template("default"), progress=said.append)
+    shares = [int(m.split(": ")[1].split("%")[0]) for m in said if m.startswith("POV-Ray tracing: ")]
+    assert len(shares) >= 2 and shares == sorted(shares) and shares[-1] <= 100
+    assert all(m.endswith("of 65,536 pixels") for m in said if m.startswith("POV-Ray tracing: "))

@@ -65,6 +65,11 @@ def _reports_errors(command):
     return wrapper
 
 
+def _rays(times):
+    rays = times.get("rays_per_pixel")
+    return "" if rays is None else f", {rays:.1f} camera rays per pixel"
+
+
 def _progress(quiet):
     if quiet:
         return None
@@ -276,12 +281,14 @@ _template_opt = click.option(
     "--template", default="default", show_default=True, metavar="NAME|FILE", callback=_template,
     help="A bundled template (see `tsvpov templates`) or your own POV-Ray scene file.")
 _aa_opt = click.option(
-    "--aa", type=click.Choice(AA_MODES), default="adaptive", show_default=True,
-    help="adaptive: POV-Ray's adaptive supersampling, jitter off (deterministic). "
-         "accumulate: the paper's accumulation buffer, --samples renders with sub-pixel "
-         "shifts of the image plane averaged in floating point. off: one ray per pixel.")
+    "--aa", type=click.Choice(AA_MODES), default="supersample", show_default=True,
+    help="supersample: POV-Ray supersamples every pixel in one parse, about --samples rays more on a "
+         "regular grid (8: 3x3). adaptive: POV-Ray's adaptive supersampling (cheaper; thin strands "
+         "sparkle). accumulate: the paper's accumulation buffer, --samples renders with sub-pixel "
+         "shifts of the image plane averaged in floating point. off: one ray per pixel. All deterministic.")
 _samples_opt = click.option("--samples", type=click.IntRange(1, MAX_SAMPLES), default=8, show_default=True,
-                            help="Renders averaged by --aa accumulate.")
+                            help="Rays per pixel for --aa supersample (rounded up to a square), renders "
+                                 "averaged by --aa accumulate.")
 
 
 _image_opt = click.option(
@@ -369,7 +376,8 @@ def render(hairstyle, output, width, height, shading, shadow, strands, template,
     times = render_still(style, output, options, template=template, progress=_progress(quiet))
     if not quiet:
         click.echo(f"wrote {output} ({width}x{height}) in {times['total']:.1f} s: model {times['build']:.2f} s, "
-                   f"shading {times['shade']:.2f} s, scene {times['emit']:.2f} s, POV-Ray {times['povray']:.1f} s")
+                   f"shading {times['shade']:.2f} s, scene {times['emit']:.2f} s, POV-Ray {times['povray']:.1f} s"
+                   + _rays(times))
 
 
 @main.command()
@@ -433,7 +441,7 @@ def trace(folder, output, width, height, aa, samples, threads, preview, time_lim
                             time_limit=time_limit, memory_limit=memory_limit)
     times = trace_folder(folder, output, options, progress=_progress(quiet))
     if not quiet:
-        click.echo(f"wrote {output} ({width}x{height}) in {times['povray']:.1f} s")
+        click.echo(f"wrote {output} ({width}x{height}) in {times['povray']:.1f} s" + _rays(times))
 
 
 @main.command()

@@ -7,8 +7,13 @@ place only when complete.
 
 Antialiasing, one of :data:`AA_MODES`:
 
+``supersample`` (the default)
+    POV-Ray's own supersampling of every pixel in one parse: ``n × n`` more camera rays a
+    pixel with ``n = ⌈√samples⌉`` (``samples`` 8: 3 × 3, so 10 rays with the pixel's own),
+    on a regular grid, jitter off: deterministic.
 ``adaptive``
-    POV-Ray's adaptive supersampling, jitter off: deterministic.
+    POV-Ray's adaptive supersampling, jitter off: deterministic, cheaper, but pixels that
+    look alike to their neighbours get one ray, so thin strands sparkle.
 ``accumulate``
     The paper's accumulation buffer (§4.3): ``samples`` renders, each with the image plane
     shifted by a different sub-pixel offset, averaged in linear floating point
@@ -33,7 +38,7 @@ from .pov.scene import HEADER_LINES, SCENE, STRAND_FORMS, View, write_scene
 from .shadowmap import SHADOW_MODES
 from .shading import SHADING_MODES
 
-AA_MODES = ("adaptive", "accumulate", "off")
+AA_MODES = ("supersample", "adaptive", "accumulate", "off")
 MAX_SIZE = 16384
 MAX_SAMPLES = 256
 
@@ -52,7 +57,8 @@ class RenderOptions:
         No antialiasing, POV-Ray quality 4.
     aa : one of :data:`AA_MODES`
     samples : int
-        Renders averaged by ``accumulate``, 1 to :data:`MAX_SAMPLES`.
+        Rays per pixel for ``supersample`` (rounded up to a square), renders averaged by
+        ``accumulate``; 1 to :data:`MAX_SAMPLES`.
     shading : one of :data:`~tsvpov.shading.SHADING_MODES`, or None
         None: the hairstyle's ``render.model``.
     shadow : one of :data:`~tsvpov.shadowmap.SHADOW_MODES`, or None
@@ -68,7 +74,7 @@ class RenderOptions:
     height: int = 512
     threads: int = 0
     preview: bool = False
-    aa: str = "adaptive"
+    aa: str = "supersample"
     samples: int = 8
     shading: str = None
     strands: str = "segments"
@@ -99,6 +105,15 @@ class RenderOptions:
     def limits(self):
         """The :class:`~tsvpov.pov.povray.Limits` of each POV-Ray run."""
         return pov.Limits(self.time_limit, self.memory_limit)
+
+    @property
+    def antialias(self):
+        """POV-Ray's antialiasing options for each pass."""
+        if self.preview or self.aa in ("off", "accumulate"):
+            return pov.NO_AA
+        if self.aa == "adaptive":
+            return pov.ADAPTIVE_AA
+        return pov.supersample_aa(max(1, int(np.ceil(np.sqrt(self.samples) - 1e-9))))
 
     @property
     def passes(self):
@@ -143,7 +158,8 @@ def render(groom, colors, setup, output, options=RenderOptions(), *, template, h
     Returns
     -------
     dict
-        Seconds spent: ``emit``, ``povray`` (all passes).
+        Seconds spent: ``emit``, ``povray`` (all passes); ``rays_per_pixel``, the camera rays
+        POV-Ray traced per pixel of the image (all passes).
     """
     say = progress or (lambda message: None)
     output = Path(output)
@@ -157,9 +173,10 @@ def render(groom, colors, setup, output, options=RenderOptions(), *, template, h
         write_render_folder(work, groom, colors, setup, options, template=template, head=head, overlay=overlay)
         times["emit"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        pixels = trace(povray, work / SCENE, options, source=template.path, line_offset=HEADER_LINES, frame=frame,
-                       progress=progress)
+        pixels, rays = trace(povray, work / SCENE, options, source=template.path, line_offset=HEADER_LINES,
+                             frame=frame, progress=progress)
         times["povray"] = time.perf_counter() - t0
+        times["rays_per_pixel"] = rays
         write_image(output, pixels)
     return times
 
@@ -171,7 +188,7 @@ def trace_folder(folder, output, options=RenderOptions(), *, progress=None):
     Returns
     -------
     dict
-        Seconds spent: ``povray``.
+        Seconds spent: ``povray``; ``rays_per_pixel``.
     """
     folder = Path(folder).resolve()
     scene = folder / SCENE
@@ -182,15 +199,15 @@ def trace_folder(folder, output, options=RenderOptions(), *, progress=None):
     require_images()
     povray = pov.find_povray()
     t0 = time.perf_counter()
-    pixels = trace(povray, scene, options, source=str(scene), progress=progress)
+    pixels, rays = trace(povray, scene, options, source=str(scene), progress=progress)
     seconds = time.perf_counter() - t0
     write_image(output, pixels)
-    return {"povray": seconds}
+    return {"povray": seconds, "rays_per_pixel": rays}
 
 
 def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(), progress=None):
     """Trace a scene file with POV-Ray, every pass of ``options``' antialiasing : (h, w, c)
-    linear float64 pixels.
+    linear float64 pixels, and the camera rays traced per pixel (None if POV-Ray did not say).
 
     Each pass renders in a temporary folder of its own; ``scene``'s folder (and ``read``)
     are readable, nothing else is.
@@ -199,7 +216,7 @@ def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(),
     threads = options.threads or os.cpu_count() or 1
     accumulate = options.aa == "accumulate" and not options.preview
     shifts = subpixel_offsets(options.passes)
-    total = None
+    total, rays = None, 0
     for k, (dx, dy) in enumerate(shifts):
         if len(shifts) > 1:
             say(f"POV-Ray pass {k + 1}/{len(shifts)} (accumulation buffer)")
@@ -209,10 +226,12 @@ def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(),
         if frame is not None:
             declares["TSV_Frame"] = int(frame)
         with temporary_folder("pass") as out:
-            pov.render(povray, scene, out / "pass.png", width=options.width, height=options.height, threads=threads,
-                       antialias=options.aa == "adaptive" and not options.preview,
-                       quality=4 if options.preview else 9, source=source, line_offset=line_offset,
-                       declares=declares, limits=options.limits, read=read)
+            log = pov.render(povray, scene, out / "pass.png", width=options.width, height=options.height,
+                             threads=threads, antialias=options.antialias, quality=4 if options.preview else 9,
+                             source=source, line_offset=line_offset, declares=declares, limits=options.limits,
+                             read=read, progress=progress)
             pixels = read_linear(out / "pass.png").astype(np.float64)
+        counted = pov.camera_rays(log)
+        rays = None if counted is None or rays is None else rays + counted
         total = pixels if total is None else total + pixels
-    return total / len(shifts)
+    return total / len(shifts), None if rays is None else rays / (options.width * options.height)

@@ -26,8 +26,10 @@ scenes you trust on machines without bubblewrap.
 import functools
 import os
 import re
+import selectors
 import shutil
 import subprocess
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,9 +37,16 @@ from ..errors import TsvpovError
 from ..files import POV_PATH, temporary_folder
 
 MIN_VERSION = (3, 7)
-#: Adaptive supersampling, jitter off: the same image every time. Used by ``render`` and
-#: in the command ``tsvpov scene`` prints for rendering by hand.
+#: Adaptive supersampling, jitter off: the same image every time.
 ADAPTIVE_AA = ("+A0.3", "+AM2", "+R3", "-J")
+#: No antialiasing: one camera ray per pixel.
+NO_AA = ("-A",)
+
+
+def supersample_aa(n):
+    """POV-Ray's own supersampling of every pixel, ``n × n`` rays more (threshold 0 makes
+    method 1 take them everywhere), jitter off; in one parse."""
+    return ("+A0.0", "+AM1", f"+R{n}", "-J")
 
 #: Written as POV-Ray's ``$HOME/.povray/3.7/povray.conf``, for builds that honour it.
 POVRAY_CONF = """\
@@ -130,7 +139,7 @@ def _version(binary):
 def hand_command(scene, *, width, height):
     """The command that renders a scene folder by hand as ``render`` would (``-D``: no
     preview window, which Debian's POV-Ray otherwise draws in ANSI on a terminal) : list."""
-    return ["povray", f"+W{width}", f"+H{height}", "-D", *ADAPTIVE_AA, str(scene)]
+    return ["povray", f"+W{width}", f"+H{height}", "-D", *supersample_aa(3), str(scene)]
 
 
 def sandbox(binary, *, read, write, home, cwd):
@@ -192,8 +201,8 @@ def _check_sandbox(prefix):
                           "unconfined, only for scenes you trust.")
 
 
-def render(povray, scene, output, *, width, height, threads, antialias, quality=9, declares=None,
-           source=None, line_offset=0, limits=Limits(), read=()):
+def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, quality=9, declares=None,
+           source=None, line_offset=0, limits=Limits(), read=(), progress=None):
     """Render the scene file ``scene`` to ``output``, a linear 16-bit PNG.
 
     The folder of ``output`` is the only one POV-Ray may write; the folder of ``scene`` and
@@ -201,9 +210,9 @@ def render(povray, scene, output, *, width, height, threads, antialias, quality=
 
     Parameters
     ----------
-    antialias : bool
-        POV-Ray's adaptive supersampling (:data:`ADAPTIVE_AA`) with jitter off, so that the
-        image is the same every time.
+    antialias : sequence of str
+        POV-Ray's antialiasing options: :data:`NO_AA`, :data:`ADAPTIVE_AA` or
+        :func:`supersample_aa`, all with jitter off, so that the image is the same every time.
     declares : dict of str to float
         ``Declare=`` values for the scene.
     source : str or None
@@ -211,6 +220,8 @@ def render(povray, scene, output, *, width, height, threads, antialias, quality=
     line_offset : int
         Lines of ``scene`` before the template's first, subtracted from POV-Ray's line numbers.
     limits : Limits
+    progress : callable(str) or None
+        Told as POV-Ray parses (tokens read) and traces (share of the pixels done).
 
     Returns
     -------
@@ -230,8 +241,8 @@ def render(povray, scene, output, *, width, height, threads, antialias, quality=
             raise PovRayError(f"{folder}: POV-Ray cannot open files in this folder: its path must be plain "
                               "ASCII without quotes or backslashes. Move the scene or choose another folder.")
     args = [f"+I{scene}", f"+O{output}", "+FN16", "File_Gamma=1.0", f"+W{width}", f"+H{height}", "-D", "-P",
-            f"+WT{max(1, threads)}", f"+Q{quality}"]
-    args += list(ADAPTIVE_AA) if antialias else ["-A"]
+            f"+WT{max(1, threads)}", f"+Q{quality}", "+V"]
+    args += list(antialias)
     args += [f"Declare={k}={v!r}" for k, v in (declares or {}).items()]
     with temporary_folder("run") as run:
         home, cwd = run / "home", run / "cwd"
@@ -246,22 +257,82 @@ def render(povray, scene, output, *, width, height, threads, antialias, quality=
             cmd = ["/bin/sh", "-c", 'ulimit -v "$1" || exit 97; shift; exec "$@"', "sh",
                    str(max(1, limits.memory // 1024)), *cmd]
         try:
-            out = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, errors="replace",
-                                 env=_environment(home), timeout=limits.seconds or None)
+            returncode, log = _run(cmd, cwd=cwd, env=_environment(home), timeout=limits.seconds or None,
+                                   progress=progress)
         except subprocess.TimeoutExpired:
             raise PovRayError(f"POV-Ray was stopped after the time limit of {limits.seconds:g} s "
                               f"({source or scene.name}); raise it with --time-limit, or look for a "
                               "loop in the template that does not end.") from None
         except OSError as e:
             raise PovRayError(f"{povray.binary} could not be started ({e}).") from None
-    log = out.stdout + out.stderr
-    if out.returncode != 0 or not output.is_file():
+    if returncode != 0 or not output.is_file():
         message = _failure(log, scene.name, source, line_offset)
         if limits.memory and re.search(r"bad_alloc|[Oo]ut of memory|[Cc]annot allocate", log):
             message += (f" POV-Ray ran out of memory within the limit of {format_size(limits.memory)}; "
                         "raise it with --memory-limit, or use fewer hairs.")
         raise PovRayError(message)
     return log
+
+
+#: POV-Ray's words as it works (it ends them with a carriage return, not a newline).
+_PARSING = re.compile(rb"Parsing (\d+)K tokens")
+_TRACING = re.compile(rb"Rendered (\d+) of (\d+) pixels")
+#: Report tracing at most this often (seconds), and parsing every this many tokens.
+_REPORT_EVERY = 2.0
+
+
+def _run(cmd, *, cwd, env, timeout, progress):
+    """Run POV-Ray, telling ``progress`` how it goes : (return code, its output as text).
+
+    Raises :class:`subprocess.TimeoutExpired` (after killing it) past ``timeout`` seconds.
+    """
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT)
+    deadline = None if timeout is None else time.monotonic() + timeout
+    chunks, said, last = [], None, 0.0
+    with selectors.DefaultSelector() as sel:
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        try:
+            while True:
+                wait = None if deadline is None else deadline - time.monotonic()
+                if wait is not None and wait <= 0:
+                    raise subprocess.TimeoutExpired(cmd, timeout)
+                if not sel.select(timeout=1.0 if wait is None else min(wait, 1.0)):
+                    continue
+                data = os.read(proc.stdout.fileno(), 1 << 16)
+                if not data:
+                    break
+                chunks.append(data)
+                if progress is None:
+                    continue
+                tail = b"".join(chunks[-2:])[-4096:]
+                now = time.monotonic()
+                traced = list(_TRACING.finditer(tail))
+                parsed = list(_PARSING.finditer(tail))
+                if traced:
+                    done, total = (int(g) for g in traced[-1].groups())
+                    message = f"POV-Ray tracing: {100 * done // max(total, 1)}% of {total:,} pixels"
+                elif parsed:
+                    message = f"POV-Ray parsing: {int(parsed[-1].group(1)) / 1000:.1f}M tokens"
+                else:
+                    continue
+                if message != said and now - last >= _REPORT_EVERY:
+                    progress(message)
+                    said, last = message, now
+            proc.wait(timeout=None if deadline is None else max(deadline - time.monotonic(), 0.1))
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        finally:
+            proc.stdout.close()
+    return proc.returncode, b"".join(chunks).decode("utf-8", "replace")
+
+
+def camera_rays(log):
+    """The camera rays POV-Ray traced, from its statistics (``Rays:``), or None."""
+    m = re.search(r"^Rays:\s+(\d+)", log, re.MULTILINE)
+    return int(m.group(1)) if m else None
 
 
 def _failure(log, scene, source, line_offset=0):
