@@ -292,3 +292,27 @@ def test_render_reports_trace_progress_as_povray_works(tmp_path, monkeypatch):
     shares = [int(m.split(": ")[1].split("%")[0]) for m in said if m.startswith("POV-Ray tracing: ")]
     assert len(shares) >= 2 and shares == sorted(shares) and shares[-1] <= 100
     assert all(m.endswith("of 65,536 pixels") for m in said if m.startswith("POV-Ray tracing: "))
+
+
+@pytest.mark.povray
+def test_alpha_output_makes_the_background_transparent_in_png_and_exr(tmp_path):
+    from tsvpov.image import srgb_encode
+
+    style = load(SCENES / "plate2.toml").with_overrides(hairs=300)
+    for name in ("a.png", "a.exr"):
+        render_still(style, tmp_path / name, RenderOptions(width=48, height=48, alpha=True),
+                     template=resolve_template("default"))
+    png, exr = read_linear(tmp_path / "a.png"), read_linear(tmp_path / "a.exr")  # both read premultiplied
+    assert png.shape == exr.shape == (48, 48, 4)
+    alpha = exr[..., 3]
+    assert alpha[0, 0] == 0.0 and np.all(exr[0, 0, :3] == 0.0)  # a corner: background
+    assert alpha.max() == 1.0 and 0.2 < (alpha > 0.99).mean() < 0.9  # the head and hair are opaque
+    edge = (alpha > 0.2) & (alpha < 0.8)
+    assert edge.any()
+    # the same colour in both: EXR premultiplied linear, PNG straight sRGB
+    straight = exr[edge][:, :3] / alpha[edge][:, None]
+    np.testing.assert_allclose(png[edge][:, 3], alpha[edge], atol=2 / 255)
+    np.testing.assert_allclose(png[edge][:, :3] / png[edge][:, 3:], srgb_encode(straight), atol=0.02)
+    plain = tmp_path / "plain.png"
+    render_still(style, plain, RenderOptions(width=48, height=48), template=resolve_template("default"))
+    assert read_linear(plain).shape[-1] == 3

@@ -304,6 +304,9 @@ def _trace_options(command):
         click.option("--threads", type=click.IntRange(0, 1024), default=0,
                      help="POV-Ray render threads (default: one per core)."),
         click.option("--preview", is_flag=True, help="Fast and rough: no antialiasing, lower POV-Ray quality."),
+        click.option("--alpha", is_flag=True,
+                     help="An alpha channel in the image, the background transparent (PNG and TIFF store "
+                          "straight colour, EXR premultiplied), for compositing."),
         _time_limit_opt,
         _memory_limit_opt,
         _limit_opt,
@@ -355,7 +358,7 @@ def _scene_options(command):
 @_quiet_opt
 @_reports_errors
 def render(hairstyle, output, width, height, shading, shadow, strands, template, seed, hairs, aa, samples, threads,
-           preview, time_limit, memory_limit, quiet):
+           preview, alpha, time_limit, memory_limit, quiet):
     """Render HAIRSTYLE to the image OUTPUT with POV-Ray.
 
     Runs the model, writes the POV-Ray scene into a temporary folder of its own, renders it
@@ -367,7 +370,7 @@ def render(hairstyle, output, width, height, shading, shadow, strands, template,
     from .render import RenderOptions
 
     options = RenderOptions(width=width, height=height, threads=threads, preview=preview, aa=aa,
-                            samples=samples, shading=shading, shadow=shadow, strands=strands,
+                            samples=samples, shading=shading, shadow=shadow, strands=strands, alpha=alpha,
                             time_limit=time_limit, memory_limit=memory_limit)
     style = _load(hairstyle, seed, hairs, options)
     if not quiet:
@@ -421,7 +424,7 @@ def scene(hairstyle, output, width, height, shading, shadow, strands, template, 
 @_trace_options
 @_quiet_opt
 @_reports_errors
-def trace(folder, output, width, height, aa, samples, threads, preview, time_limit, memory_limit, quiet):
+def trace(folder, output, width, height, aa, samples, threads, preview, alpha, time_limit, memory_limit, quiet):
     """Render a scene FOLDER written by `tsvpov scene` into the image OUTPUT.
 
     POV-Ray runs in the same sandbox, with the same options and limits, as for `render`:
@@ -438,7 +441,7 @@ def trace(folder, output, width, height, aa, samples, threads, preview, time_lim
     check("command line", [Cost("pixels", width * height, "--width and --height")],
           _limits_of(click.get_current_context()))
     options = RenderOptions(width=width, height=height, threads=threads, preview=preview, aa=aa, samples=samples,
-                            time_limit=time_limit, memory_limit=memory_limit)
+                            alpha=alpha, time_limit=time_limit, memory_limit=memory_limit)
     times = trace_folder(folder, output, options, progress=_progress(quiet))
     if not quiet:
         click.echo(f"wrote {output} ({width}x{height}) in {times['povray']:.1f} s" + _rays(times))

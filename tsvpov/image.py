@@ -3,6 +3,10 @@
 POV-Ray writes linear 16-bit PNGs (``File_Gamma=1.0``); averaging (accumulation
 antialiasing) happens on those linear values; PNG and TIFF outputs are then encoded sRGB,
 EXR stays linear half float.
+
+With an alpha channel (a fourth), pixels are kept premultiplied by it inside (OpenImageIO
+premultiplies POV-Ray's PNG as it reads it), as EXR stores them; PNG and TIFF store colour
+and alpha apart, so their colour is divided by the alpha before it is encoded.
 """
 
 import shutil
@@ -51,9 +55,23 @@ def write_image(path, linear):
     ext = path.suffix.lower()
     if ext not in FORMATS:
         raise TsvpovError(f"{path}: unknown image format {path.suffix!r}; use {FORMAT_HELP}.")
-    pixels = np.ascontiguousarray(linear if ext == ".exr" else srgb_encode(linear), dtype=np.float32)
+    linear = np.asarray(linear, dtype=np.float32)
+    if ext == ".exr":
+        pixels = np.ascontiguousarray(linear)
+    elif linear.shape[-1] == 4:
+        alpha = linear[..., 3:]
+        straight = np.divide(linear[..., :3], alpha, out=np.zeros_like(linear[..., :3]), where=alpha > 0)
+        pixels = np.ascontiguousarray(np.concatenate([srgb_encode(straight), np.clip(alpha, 0, 1)], axis=-1),
+                                      dtype=np.float32)
+    else:
+        pixels = np.ascontiguousarray(srgb_encode(linear), dtype=np.float32)
     h, w, c = pixels.shape
     spec = oiio.ImageSpec(w, h, c, FORMATS[ext])
+    if c == 4:
+        spec.alpha_channel = 3
+        spec.channelnames = ("R", "G", "B", "A")
+        if ext != ".exr":
+            spec.attribute("oiio:UnassociatedAlpha", 1)  # as given: OpenImageIO must not divide again
     if ext != ".exr":
         spec.attribute("oiio:ColorSpace", "sRGB")
     with atomic_path(path) as tmp:

@@ -64,6 +64,9 @@ class RenderOptions:
     shadow : one of :data:`~tsvpov.shadowmap.SHADOW_MODES`, or None
         None: the hairstyle's ``render.shadow``.
     strands : one of :data:`~tsvpov.pov.scene.STRAND_FORMS`
+    alpha : bool
+        An alpha channel in the image: the background transparent (templates that use
+        ``TSV_Alpha``), for compositing.
     time_limit : float
         Seconds one POV-Ray run may take before it is stopped; 0 for none.
     memory_limit : int
@@ -79,6 +82,7 @@ class RenderOptions:
     shading: str = None
     strands: str = "segments"
     shadow: str = None
+    alpha: bool = False
     time_limit: float = pov.DEFAULT_TIME_LIMIT
     memory_limit: int = pov.DEFAULT_MEMORY_LIMIT
 
@@ -223,13 +227,15 @@ def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(),
         else:
             say(f"POV-Ray: {options.width}x{options.height}, antialiasing {'off' if options.preview else options.aa}")
         declares = {"TSV_ShiftX": float(dx), "TSV_ShiftY": float(dy)} if accumulate else {}
+        if options.alpha:
+            declares["TSV_Alpha"] = 1
         if frame is not None:
             declares["TSV_Frame"] = int(frame)
         with temporary_folder("pass") as out:
             log = pov.render(povray, scene, out / "pass.png", width=options.width, height=options.height,
                              threads=threads, antialias=options.antialias, quality=4 if options.preview else 9,
                              source=source, line_offset=line_offset, declares=declares, limits=options.limits,
-                             read=read, progress=progress)
+                             read=read, progress=progress, alpha=options.alpha)
             pixels = read_linear(out / "pass.png").astype(np.float64)
         counted = pov.camera_rays(log)
         rays = None if counted is None or rays is None else rays + counted

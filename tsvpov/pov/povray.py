@@ -202,7 +202,7 @@ def _check_sandbox(prefix):
 
 
 def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, quality=9, declares=None,
-           source=None, line_offset=0, limits=Limits(), read=(), progress=None):
+           source=None, line_offset=0, limits=Limits(), read=(), progress=None, alpha=False):
     """Render the scene file ``scene`` to ``output``, a linear 16-bit PNG.
 
     The folder of ``output`` is the only one POV-Ray may write; the folder of ``scene`` and
@@ -222,6 +222,8 @@ def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, qu
     limits : Limits
     progress : callable(str) or None
         Told as POV-Ray parses (tokens read) and traces (share of the pixels done).
+    alpha : bool
+        Write an alpha channel (``+UA``).
 
     Returns
     -------
@@ -241,7 +243,7 @@ def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, qu
             raise PovRayError(f"{folder}: POV-Ray cannot open files in this folder: its path must be plain "
                               "ASCII without quotes or backslashes. Move the scene or choose another folder.")
     args = [f"+I{scene}", f"+O{output}", "+FN16", "File_Gamma=1.0", f"+W{width}", f"+H{height}", "-D", "-P",
-            f"+WT{max(1, threads)}", f"+Q{quality}", "+V"]
+            f"+WT{max(1, threads)}", f"+Q{quality}", "+V", "+UA" if alpha else "-UA"]
     args += list(antialias)
     args += [f"Declare={k}={v!r}" for k, v in (declares or {}).items()]
     with temporary_folder("run") as run:
