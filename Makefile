@@ -52,6 +52,7 @@ plates: setup
 bench: setup
 	$(BIN)/python bench/bench_build.py
 	$(BIN)/python bench/bench_render.py
+	$(BIN)/python bench/bench_antialias.py
 	$(BIN)/python bench/bench_animation.py
 
 clean:

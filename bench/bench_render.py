@@ -47,8 +47,8 @@ def one(style, groom, strands, work):
     emit = time.perf_counter() - t0
     size = (folder / "tsv_hair.inc").stat().st_size / 1e6
     t0 = time.perf_counter()
-    log = pov.render(pov.find_povray(), folder, scene="scene.pov", output="out.png", width=SIZE, height=SIZE,
-                     threads=os.cpu_count() or 1, antialias=True)
+    log = pov.render(pov.find_povray(), folder / "scene.pov", folder / "out.png", width=SIZE, height=SIZE,
+                     threads=os.cpu_count() or 1, antialias=pov.ADAPTIVE_AA)
     wall = time.perf_counter() - t0
     return dict(emit=emit, mb=size, parse=seconds(log, "Parse"), trace=seconds(log, "Trace"), wall=wall,
                 image=folder / "out.png")
@@ -87,8 +87,8 @@ def main():
     with tempfile.TemporaryDirectory() as work:
         t0 = time.perf_counter()
         subprocess.run([str(Path(sys.executable).parent / "tsvpov"), "render", str(SCENE), "-o",
-                        str(Path(work) / "plate2.png"), "-q"], check=True)
-        print(f"\nWhole still, `tsvpov render scenes/plate2.toml -o plate2.png` (512×512, adaptive AA): "
+                        str(Path(work) / "plate2.png"), "-q", "--aa", "adaptive"], check=True)
+        print(f"\nWhole still, `tsvpov render scenes/plate2.toml -o plate2.png --aa adaptive` (512×512): "
               f"{time.perf_counter() - t0:.1f} s wall, interpreter start-up included.")
 
 
