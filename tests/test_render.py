@@ -316,3 +316,42 @@ def test_alpha_output_makes_the_background_transparent_in_png_and_exr(tmp_path):
     plain = tmp_path / "plain.png"
     render_still(style, plain, RenderOptions(width=48, height=48), template=resolve_template("default"))
     assert read_linear(plain).shape[-1] == 3
+
+
+def test_pieces_write_one_sweep_per_eight_segments_with_a_colour_ramp(tmp_path):
+    import re
+
+    from tsvpov.pov.scene import PIECE_SEGMENTS, write_hair
+
+    K = 21  # 20 segments: pieces of 8, 8 and 4
+    t = np.linspace(0.0, 1.0, K)
+    strand = np.stack([0.1 * np.sin(3 * t), -t, 0.05 * t], axis=1)
+    cut = strand.copy()
+    cut[12:] = cut[12]  # a strand cut short after 12 segments (tsvpov.variation)
+    points = np.stack([strand, strand + [0.2, 0, 0], cut])
+    colors = np.broadcast_to(np.linspace(0.1, 0.9, K)[None, :, None], (3, K, 3)).copy()
+    radius = np.linspace(0.004, 0.001, K)
+    path = tmp_path / "hair.inc"
+    write_hair(path, points, radius, colors, baked=True, strands="pieces")
+    sweeps = [l for l in path.read_text().splitlines() if l.startswith("sphere_sweep")]
+    counts = [int(re.match(r"sphere_sweep\{linear_spline (\d+),", l).group(1)) for l in sweeps]
+    # two whole strands: 9 + 9 + 5 points each; the cut one: one whole piece of 8 segments,
+    # then its 4 live segments of the second piece one by one, and nothing of the third
+    assert PIECE_SEGMENTS == 8
+    assert sorted(counts) == sorted([9, 9, 5] * 2 + [9] + [2] * 4)
+    first = sweeps[0]
+    ramp = re.findall(r"\[(0\.\d+)rgb<([\d.]+),", first)
+    assert [float(k) for k, _ in ramp] == [0.1, 0.9]
+    assert [float(c) for _, c in ramp] == pytest.approx([colors[0, 0, 0], colors[0, 8, 0]], abs=1e-3)
+    zero = np.linalg.norm(np.diff(cut, axis=0), axis=1) == 0.0
+    assert zero.sum() == 8  # the writer left those out
+
+
+@pytest.mark.povray
+def test_pieces_render_about_like_segments(tmp_path):
+    import OpenImageIO as oiio
+
+    a = rendered(tmp_path, "plate2", 800, "segments.png")
+    b = rendered(tmp_path, "plate2", 800, "pieces.png", strands="pieces")
+    result = oiio.ImageBufAlgo.compare(oiio.ImageBuf(str(a)), oiio.ImageBuf(str(b)), 0.05, 0.05)
+    assert result.meanerror < 0.01 and result.nfail / SIZE ** 2 < 0.05

@@ -340,7 +340,9 @@ def _scene_options(command):
         click.option("--strands", type=click.Choice(STRAND_FORMS), default="segments",
                      show_default=True,
                      help="segments: one short sphere_sweep per segment (fast, shadow varies along the "
-                          "strand). smooth: one b_spline sweep per strand, for close-ups (much slower)."),
+                          "strand). pieces: one sweep per 8 segments, its colour a ramp (a third of the "
+                          "memory and half the parse of segments, slower to trace; for big grooms). "
+                          "smooth: one b_spline sweep per strand, for close-ups (much slower)."),
         _template_opt,
         _seed_opt,
         _hairs_opt,

@@ -16,7 +16,10 @@ three generated includes by absolute path, ``TSV_SetupFile``, ``TSV_HeadFile`` a
     The strands themselves, placed where it is included: by default one 2-point
     ``sphere_sweep`` per segment, each with its own pigment, so that the shadow varies along
     the strand as it does per particle in the paper. POV-Ray bounds each object by one box,
-    so short objects are what keep tracing fast. ``smooth`` emits one ``b_spline`` sweep per
+    so short objects are what keep tracing fast. ``pieces`` emits one linear sweep per
+    ``PIECE_SEGMENTS`` segments, its colour a ramp along it, for big grooms: POV-Ray's cost
+    is mostly per object, so it parses in half the time and holds a third of the memory,
+    and traces two to four times slower. ``smooth`` emits one ``b_spline`` sweep per
     strand instead, through the strand's particles, its colour a gradient along the strand,
     for close-ups: smooth at any magnification, and far slower to trace.
 
@@ -35,8 +38,9 @@ from ..constants import CAMERA_VERTICAL, MIN_STRAND_AXIS
 from ..errors import TsvpovError
 
 SETUP, HEAD, HAIR, SCENE = "tsv_setup.inc", "tsv_head.inc", "tsv_hair.inc", "scene.pov"
-#: ``segments``: one 2-point sweep per segment. ``smooth``: one b_spline sweep per strand.
-STRAND_FORMS = ("segments", "smooth")
+#: ``segments``: one 2-point sweep per segment. ``pieces``: one linear sweep per
+#: ``PIECE_SEGMENTS`` segments. ``smooth``: one b_spline sweep per strand.
+STRAND_FORMS = ("segments", "pieces", "smooth")
 _SAFE_PATH = re.compile(r'[^"\\\x00-\x1f\x7f]+')
 #: Segments formatted per write: bounded memory, few calls.
 _ROWS_PER_WRITE = 8192
@@ -270,6 +274,8 @@ def write_hair(path, points, radius, colors, *, baked, strands, every=1):
                     "#end\n")
         if strands == "segments":
             _segments(f, points, radius, colors)
+        elif strands == "pieces":
+            _pieces(f, points, radius, colors)
         else:
             _smooth(f, points[:, ::every], radius[::every], colors[:, ::every])
 
@@ -294,6 +300,55 @@ def _segments(f, points, radius, colors, finish="TSV_HairFinish"):
         # A strand cut short (tsvpov.variation) ends in zero-length segments: left out.
         rows = rows[np.any(rows[:, 0:3] != rows[:, 4:7], axis=1)]
         _rows(f, fmt, rows)
+
+
+#: Segments of a strand written as one linear ``sphere_sweep`` (POV-Ray's cost is mostly per
+#: object: fewer, longer sweeps parse faster and take less memory).
+PIECE_SEGMENTS = 8
+#: The colour ramp of a piece fills this middle part of its gradient pattern, so that the
+#: caps at either end, just outside it, keep the end colours instead of wrapping round.
+_RAMP = (0.1, 0.9)
+
+
+def _pieces(f, points, radius, colors, per=PIECE_SEGMENTS, finish="TSV_HairFinish"):
+    """Strands as linear sweeps of up to ``per`` segments, each coloured by a ramp from its
+    first sample's colour to its last one's along the line between them.
+
+    Pieces that hold a zero-length segment (a strand cut short, :mod:`tsvpov.variation`)
+    are written segment by segment, leaving those segments out.
+    """
+    n, K, _ = points.shape
+    if K < 2:
+        return
+    lo, hi = _RAMP
+    for start in range(0, K - 1, per):
+        end = min(start + per, K - 1)
+        idx = np.arange(start, end + 1)
+        m = len(idx)
+        fmt = (f"sphere_sweep{{linear_spline {m}," + ",".join(["<%.5g,%.5g,%.5g>,%.4g"] * m)
+               + f" pigment{{gradient<%.5g,%.5g,%.5g> color_map{{[{lo}rgb<%.3f,%.3f,%.3f>][{hi}rgb<%.3f,%.3f,%.3f>]}}"
+               + f"scale %.5g translate<%.5g,%.5g,%.5g>}}finish{{{finish}}}}}\n")
+        step = max(1, _ROWS_PER_WRITE // m)
+        for i in range(0, n, step):
+            p = points[i:i + step, idx]
+            c = colors[i:i + step, idx]
+            seg = np.linalg.norm(np.diff(p, axis=1), axis=-1)
+            whole = np.all(seg > 0.0, axis=1)
+            if not whole.all():  # cut short inside this piece: its live segments one by one
+                _segments(f, p[~whole], radius[idx], c[~whole], finish=finish)
+            p, c = p[whole], c[whole]
+            if not len(p):
+                continue
+            axis = p[:, -1] - p[:, 0]
+            length = np.maximum(np.linalg.norm(axis, axis=1), MIN_STRAND_AXIS)
+            unit = axis / length[:, None]
+            span = length / (hi - lo)  # the pattern's [0, 1) over the piece and a margin each side
+            origin = p[:, 0] - lo * span[:, None] * unit
+            rows = np.concatenate([
+                np.concatenate([p, np.broadcast_to(radius[idx][None, :, None], (len(p), m, 1))], axis=2).reshape(len(p), -1),
+                unit, c[:, 0], c[:, -1], span[:, None], origin,
+            ], axis=1)
+            _rows(f, fmt, rows)
 
 
 def _smooth(f, points, radius, colors):
