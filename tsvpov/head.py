@@ -165,7 +165,7 @@ def vertex_normals(vertices, faces):
 
 
 #: Buckets per side of the grid that sorts triangles for the inside test.
-_BUCKETS = 64
+_BUCKETS = 96
 
 
 def inside(mesh, points):
@@ -175,7 +175,9 @@ def inside(mesh, points):
     the sign of its normal's z, so a point inside any closed, outward-facing part of the
     mesh (the default head is three overlapping ones) has a positive count. Triangles are
     sorted into a grid of buckets over (x, y), and each bucket's points are tested against
-    its triangles only, vectorised.
+    its triangles only, vectorised. A point above or below every triangle of its bucket is
+    outside without a test: its ray meets none of them, or (closed parts) all of them, in
+    and out alike.
     """
     pts = np.asarray(points, dtype=np.float64)
     flat = pts.reshape(-1, 3)
@@ -191,8 +193,6 @@ def inside(mesh, points):
         return out.reshape(pts.shape[:-1])
     cell = np.minimum(((flat[index, :2] - lo) / size).astype(np.intp), _BUCKETS - 1)
     key = cell[:, 0] * _BUCKETS + cell[:, 1]
-    order = np.argsort(key, kind="stable")
-    index, key = index[order], key[order]
     # every triangle in each bucket its (x, y) bounding box covers
     tlo = np.minimum(((tri[..., :2].min(axis=1) - lo) / size).astype(np.intp), _BUCKETS - 1)
     thi = np.minimum(((tri[..., :2].max(axis=1) - lo) / size).astype(np.intp), _BUCKETS - 1)
@@ -207,6 +207,16 @@ def inside(mesh, points):
     border = np.argsort(bucket_of, kind="stable")
     bucket_of, owner = bucket_of[border], owner[border]
     starts = np.searchsorted(bucket_of, np.arange(_BUCKETS * _BUCKETS + 1))
+    # each bucket's range of z: only points within it can be inside
+    zlo = np.full(_BUCKETS * _BUCKETS, np.inf)
+    zhi = np.full(_BUCKETS * _BUCKETS, -np.inf)
+    np.minimum.at(zlo, bucket_of, tri[owner, :, 2].min(axis=1))
+    np.maximum.at(zhi, bucket_of, tri[owner, :, 2].max(axis=1))
+    z = flat[index, 2]
+    within = (z >= zlo[key]) & (z <= zhi[key])
+    index, key = index[within], key[within]
+    order = np.argsort(key, kind="stable")
+    index, key = index[order], key[order]
     pstarts = np.searchsorted(key, np.arange(_BUCKETS * _BUCKETS + 1))
     winding = np.zeros(len(index))
     for b in np.unique(key):

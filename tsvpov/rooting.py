@@ -84,13 +84,15 @@ def root_on_scalp(points, t, roots, shell, mesh, *, grow):
     # Where the head curves away under the bend, a sample just past the root can dip into
     # it: halve its move until it is outside (the root itself stays on the scalp).
     zone = np.flatnonzero(x < 1.0)[1:]
-    for _ in range(8):
-        sunk = np.zeros(points.shape[:2], dtype=bool)
-        sunk[:, zone] = inside(mesh, out[:, zone])
-        if not sunk.any():
+    rows, cols = np.nonzero(np.ones((points.shape[0], zone.size), dtype=bool))
+    cols = zone[cols]
+    for _ in range(8):  # only the samples that sank are tested again: the others do not move
+        sunk = inside(mesh, out[rows, cols])
+        rows, cols = rows[sunk], cols[sunk]
+        if rows.size == 0:
             break
-        fade[sunk] *= 0.5
-        out[sunk] = points[sunk] + move[np.nonzero(sunk)[0]] * fade[sunk][:, None]
+        fade[rows, cols] *= 0.5
+        out[rows, cols] = points[rows, cols] + move[rows] * fade[rows, cols][:, None]
     return out, float(miss.mean())
 
 

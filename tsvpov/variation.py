@@ -126,13 +126,16 @@ def wander(points, t, variation, rng, *, head=None):
     if head is not None and (variation.frizz or variation.strays):
         from .head import inside
 
-        scale = np.ones((n, K))
+        # only the samples that sank are tested again: the others do not move
+        flat_out, flat_points, flat_move = out.reshape(-1, 3), points.reshape(-1, 3), move.reshape(-1, 3)
+        scale = np.ones(n * K)
+        suspects = np.arange(n * K)
         for _ in range(8):
-            sunk = inside(head, out)
-            if not sunk.any():
+            suspects = suspects[inside(head, flat_out[suspects])]
+            if suspects.size == 0:
                 break
-            scale[sunk] *= 0.5
-            out[sunk] = points[sunk] + move[sunk] * scale[sunk][:, None]
+            scale[suspects] *= 0.5
+            flat_out[suspects] = flat_points[suspects] + flat_move[suspects] * scale[suspects, None]
     return out
 
 
