@@ -53,6 +53,7 @@ bench: setup
 	$(BIN)/python bench/bench_build.py
 	$(BIN)/python bench/bench_render.py
 	$(BIN)/python bench/bench_antialias.py
+	$(BIN)/python bench/bench_scale.py
 	$(BIN)/python bench/bench_animation.py
 
 clean:

@@ -1,0 +1,98 @@
+"""Benchmark scale: POV-Ray's cost per emitted segment, and the stages of a 100k-strand still.
+
+Run by hand (`make bench`); prints Markdown tables for the README.
+
+1. Plate 2 (4000 hairs, 304,000 segments) written as ``segments`` and as ``pieces``; POV-Ray
+   renders each at 512×512 without antialiasing, and its peak memory (less that of the same
+   scene with one hair) and parse time are divided by the segments emitted.
+2. The long hair (`scenes/long.toml`) at 100,000 strands: the model build, the shading
+   (fibre model, shadow from the three lights) and the emission of each form, in process.
+   With ``--full``, the whole `tsvpov render` at 1024×1024 as well (many minutes today).
+"""
+
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from tsvpov.build import build  # noqa: E402
+from tsvpov.hairstyle import load  # noqa: E402
+from tsvpov.head import head_mesh  # noqa: E402
+from tsvpov.pipeline import scene_setup, shade_groom  # noqa: E402
+from tsvpov.pov import povray as pov  # noqa: E402
+from tsvpov.pov.template import resolve_template  # noqa: E402
+from tsvpov.render import RenderOptions, write_render_folder  # noqa: E402
+
+PLATE2 = ROOT / "scenes" / "plate2.toml"
+LONG = ROOT / "scenes" / "long.toml"
+
+
+def povray_cost(folder):
+    """POV-Ray's peak memory (KB) and parse time (s) for the scene in ``folder``."""
+    out = subprocess.run(["/usr/bin/time", "-f", "%M", pov.find_povray().binary, f"+I{folder / 'scene.pov'}",
+                          f"+O{folder / 'out.png'}", "+W512", "+H512", "-D", "-P", "-A", "+FN16"],
+                         capture_output=True, text=True, cwd=folder)
+    kb = int(out.stderr.strip().splitlines()[-1])
+    m = re.search(r"Parse Time:.*\(\s*([\d.]+) seconds\)", out.stderr + out.stdout)
+    return kb, float(m.group(1))
+
+
+def write(style, groom, folder, strands, head):
+    folder.mkdir()
+    colors = shade_groom(groom, style.render, "kajiya-kay", shadow="tsv")
+    t0 = time.perf_counter()
+    write_render_folder(folder, groom, colors, scene_setup(style.render), RenderOptions(strands=strands),
+                        template=resolve_template("default"), head=head)
+    return time.perf_counter() - t0
+
+
+def main(full=False):
+    print(f"POV-Ray {'.'.join(map(str, pov.find_povray().version))}, {os.cpu_count()} cores\n")
+    style = load(PLATE2)
+    head = head_mesh(style.render.head)
+    groom = build(style, head=head)
+    segments = int(((abs(groom.points[:, 1:] - groom.points[:, :-1]).sum(axis=-1)) > 0).sum())
+    with tempfile.TemporaryDirectory() as work:
+        work = Path(work)
+        one = style.with_overrides(hairs=1)
+        write(one, build(one, head=head), work / "base", "segments", head)
+        base, _ = povray_cost(work / "base")
+        print("| Plate 2, 512×512, no AA | POV-Ray memory per segment (KB) | parse per segment (µs) |")
+        print("|---|---:|---:|")
+        for strands in ("segments", "pieces"):
+            write(style, groom, work / strands, strands, head)
+            kb, parse = povray_cost(work / strands)
+            print(f"| `--strands {strands}` | {(kb - base) / segments:.2f} | {parse / segments * 1e6:.2f} |", flush=True)
+
+    style = load(LONG).with_overrides(hairs=100_000)
+    t0 = time.perf_counter()
+    groom = build(style, head=head)
+    built = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    shade_groom(groom, style.render, head=head)
+    shaded = time.perf_counter() - t0
+    print(f"\n| `long.toml`, 100,000 strands | seconds |\n|---|---:|\n| model build | {built:.1f} |\n"
+          f"| shading (fibre, shadow from 3 lights) | {shaded:.1f} |")
+    with tempfile.TemporaryDirectory() as work:
+        for strands in ("segments", "pieces"):
+            seconds = write(style, groom, Path(work) / strands, strands, head)
+            size = (Path(work) / strands / "tsv_hair.inc").stat().st_size / 1e6
+            print(f"| emission, `--strands {strands}` ({size:,.0f} MB) | {seconds:.1f} |", flush=True)
+    if full:
+        with tempfile.TemporaryDirectory() as work:
+            t0 = time.perf_counter()
+            subprocess.run(["/usr/bin/time", "-f", "peak %M KB", str(Path(sys.executable).parent / "tsvpov"),
+                            "render", str(LONG), "--hairs", "100000", "--width", "1024", "--height", "1024",
+                            "--strands", "pieces", "--memory-limit", "16G", "-o", str(Path(work) / "l.png"), "-q"],
+                           check=True)
+            print(f"\nWhole still, 1024×1024, pieces: {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main(full="--full" in sys.argv)
