@@ -23,6 +23,7 @@ hair's absorption, and transmission through it, plus a diffuse term for the ligh
 scatters among many fibres.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -223,7 +224,7 @@ def fibre_lobes(t, wi, wo, sigma_a, constants):
     * TT  = g(θh − α/2; β/2) · (1 − F(cos θd))² · e^(−2σa/cos θt) · g(π − |φ|; βn) / cos²θd
     * TRT = g(θh − 3α/2; 2β) · (1 − F(cos θd))² F(cos θd) · e^(−4σa/cos θt) · ¼ cos(φ/2) / cos²θd
     """
-    alpha, beta = np.radians(constants.shift), np.radians(constants.roughness)
+    alpha, beta = math.radians(constants.shift), math.radians(constants.roughness)  # Python floats: keep the dtype
     ti = np.clip(np.einsum("...d,...d->...", t, wi), -1.0, 1.0)
     to = np.clip(np.einsum("...d,...d->...", t, wo), -1.0, 1.0)
     theta_i, theta_o = np.arcsin(ti), np.arcsin(to)
@@ -240,18 +241,18 @@ def fibre_lobes(t, wi, wo, sigma_a, constants):
         return f0 + (1.0 - f0) * (1.0 - np.clip(c, 0.0, 1.0)) ** 5
 
     def gauss(x, width):
-        return np.exp(-0.5 * (x / width) ** 2) / (width * np.sqrt(2.0 * np.pi))
+        return np.exp(-0.5 * (x / width) ** 2) / (width * math.sqrt(2.0 * math.pi))
 
     cos_t = np.sqrt(np.maximum(1.0 - (np.sin(theta_d) / eta) ** 2, 1e-6))
     half = np.cos(0.5 * phi)
     f_d = fresnel(cos_d)
-    sigma = np.asarray(sigma_a, dtype=np.float64)
+    sigma = np.asarray(sigma_a)
     through = (1.0 - f_d) ** 2
     norm2 = 1.0 / (cos_d * cos_d)
     r = gauss(theta_h + alpha, beta) * 0.25 * half * fresnel(np.sqrt(0.5 + 0.5 * np.einsum("...d,...d->...", wi, wo)))
-    tt = gauss(theta_h - 0.5 * alpha, 0.5 * beta) * through * gauss(np.pi - phi, constants.azimuthal)
+    tt = gauss(theta_h - 0.5 * alpha, 0.5 * beta) * through * gauss(math.pi - phi, constants.azimuthal)
     trt = gauss(theta_h - 1.5 * alpha, 2.0 * beta) * through * f_d * 0.25 * half
-    r = (r * norm2)[..., None] * np.ones(3)
+    r = np.repeat((r * norm2)[..., None], 3, axis=-1)
     tt = (tt * norm2)[..., None] * np.exp(-2.0 * sigma / cos_t[..., None])
     trt = (trt * norm2)[..., None] * np.exp(-4.0 * sigma / cos_t[..., None])
     return r, tt, trt
@@ -267,25 +268,43 @@ def fibre(points, base, shadow, *, eye, lights, constants, visible=None):
     :func:`kajiya_kay`.
     """
     points = np.asarray(points, dtype=np.float64)
-    t = tangents(points)
-    wo = _unit(np.asarray(eye, dtype=np.float64) - points)
     base = np.broadcast_to(_per_sample(base), points.shape)
-    sigma = absorption(base, constants.azimuthal)
-    diffuse = np.zeros(points.shape)
-    specular = np.zeros(points.shape)
+    shadow = np.asarray(shadow, dtype=np.float64)
+    out = np.empty(points.shape)
+    # in single precision and in blocks of strands: the lobes' transcendentals dominate, and
+    # their temporaries stay small enough to be reused from cache
+    step = max(1, FIBRE_BLOCK // max(points.shape[1], 1))
+    for a in range(0, points.shape[0], step):
+        rows = slice(a, a + step)
+        out[rows] = _fibre_block(points[rows].astype(np.float32), base[rows].astype(np.float32),
+                                 shadow[rows].astype(np.float32), eye, lights, constants,
+                                 None if visible is None else visible[rows].astype(np.float32))
+    return out
+
+
+#: Strand samples shaded at once by the fibre model.
+FIBRE_BLOCK = 1 << 16
+
+
+def _fibre_block(points, base, shadow, eye, lights, constants, visible):
+    t = tangents(points)
+    wo = _unit(np.asarray(eye, dtype=np.float32) - points)
+    sigma = absorption(base, constants.azimuthal).astype(np.float32)
+    diffuse = np.zeros(points.shape, dtype=np.float32)
+    specular = np.zeros(points.shape, dtype=np.float32)
     for i, light in enumerate(lights):  # a loop over lights, not over samples
-        wi = _unit(np.asarray(light.position, dtype=np.float64) - points)
+        wi = _unit(np.asarray(light.position, dtype=np.float32) - points)
         cos_i = np.sqrt(np.clip(1.0 - np.einsum("nkd,nkd->nk", t, wi) ** 2, 0.0, 1.0))[..., None]
-        color = np.asarray(light.color, dtype=np.float64) * cos_i
+        color = np.asarray(light.color, dtype=np.float32) * cos_i
         if visible is not None:
             color = visible[..., i, None] * color
         r, tt, trt = fibre_lobes(t, wi, wo, sigma, constants)
-        diffuse += constants.diffuse * color
-        specular += constants.specular * (r + tt + trt) * color
-    shadow = np.asarray(shadow, dtype=np.float64)[..., None]
+        diffuse += np.float32(constants.diffuse) * color
+        specular += np.float32(constants.specular) * (r + tt + trt) * color
+    shadow = shadow[..., None]
     if visible is not None:
-        return base * (constants.ambient * shadow + diffuse) + specular
-    return (base * (constants.ambient + diffuse) + specular) * shadow
+        return base * (np.float32(constants.ambient) * shadow + diffuse) + specular
+    return (base * (np.float32(constants.ambient) + diffuse) + specular) * shadow
 
 
 def _per_sample(base):

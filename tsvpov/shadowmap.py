@@ -67,7 +67,10 @@ def transmittance(points, radius, lights, *, opacity, head=None,
     size, slices, head_size : int
         Map resolution (see the module constants).
     """
-    points = np.asarray(points, dtype=np.float64)
+    # single precision: a map cell is a thousandth of the hair's extent, far coarser than
+    # float32's resolution, and the arrays are the size of the groom
+    points = np.asarray(points, dtype=np.float32)
+    radius = np.asarray(radius, dtype=np.float32)
     n, K, _ = points.shape
     out = np.ones((n, K, len(lights)))
     if n == 0:
@@ -80,7 +83,7 @@ def transmittance(points, radius, lights, *, opacity, head=None,
     width = np.broadcast_to(radius[:-1] + radius[1:], length.shape)  # 2 r at the midpoint
     flat = points.reshape(-1, 3)
     for i, light in enumerate(lights):
-        origin = np.asarray(light.position, dtype=np.float64)
+        origin = np.asarray(light.position, dtype=np.float32)
         view = _View(origin, points, size, slices)
         if opacity > 0.0:
             # the segment's area across the ray from the light: 2 r ℓ sin(segment, ray)
@@ -114,12 +117,12 @@ class _View:
 
     def __init__(self, origin, points, size, slices):
         self.origin = origin
-        f = points.reshape(-1, 3).mean(axis=0) - origin
+        f = points.reshape(-1, 3).mean(axis=0, dtype=np.float64) - origin
         f /= max(np.linalg.norm(f), 1e-300)
         helper = np.array([0.0, 1.0, 0.0]) if abs(f[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
         a = np.cross(helper, f)
         a /= np.linalg.norm(a)
-        self.axes = np.stack([a, np.cross(f, a), f])
+        self.axes = np.stack([a, np.cross(f, a), f]).astype(points.dtype)
         v = (points - origin) @ self.axes.T  # (n, K, 3)
         self.points = self._coordinates(v)
         x, y, depth, dist = self.points
