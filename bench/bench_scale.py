@@ -4,7 +4,7 @@ Run by hand (`make bench`); prints Markdown tables for the README.
 
 1. Plate 2 (4000 hairs, 304,000 segments) written as ``segments`` and as ``pieces``; POV-Ray
    renders each at 512×512 without antialiasing, and its peak memory (less that of the same
-   scene with one hair) and parse time are divided by the segments emitted.
+   scene with one hair) and parse time (best of 3) are divided by the segments emitted.
 2. The long hair (`scenes/long.toml`) at 100,000 strands: the model build, the shading
    (fibre model, shadow from the three lights) and the emission of each form, in process.
    With ``--full``, the whole `tsvpov render` at 1024×1024 as well (many minutes today).
@@ -67,7 +67,8 @@ def main(full=False):
         print("|---|---:|---:|")
         for strands in ("segments", "pieces"):
             write(style, groom, work / strands, strands, head)
-            kb, parse = povray_cost(work / strands)
+            runs = [povray_cost(work / strands) for _ in range(3)]  # parse times vary: best of 3
+            kb, parse = max(r[0] for r in runs), min(r[1] for r in runs)
             print(f"| `--strands {strands}` | {(kb - base) / segments:.2f} | {parse / segments * 1e6:.2f} |", flush=True)
 
     style = load(LONG).with_overrides(hairs=100_000)
