@@ -96,3 +96,10 @@ def test_light_shadow_is_seeded_and_costs_nothing_in_the_paper_mode(long_hair):
     assert np.array_equal(a.rgb, b.rgb)
     plain = shade_groom(groom, replace(style.render, shadow="tsv"), head=head)  # §4.2 alone
     assert not np.array_equal(a.rgb, plain.rgb)
+
+
+def test_a_light_inside_the_hair_gives_finite_shares():
+    points = sheets(layers=2, n=20)
+    centre = tuple(points.reshape(-1, 3).mean(axis=0))
+    v = transmittance(points, np.full(points.shape[1], 0.0004), [Light(centre, WHITE)], opacity=0.3)
+    assert np.all(np.isfinite(v)) and np.all((v >= 0.0) & (v <= 1.0))

@@ -81,7 +81,6 @@ def transmittance(points, radius, lights, *, opacity, head=None,
     mid = 0.5 * (points[:, 1:] + points[:, :-1])
     seg_mid = np.einsum("nkd,nkd->nk", seg, mid)
     width = np.broadcast_to(radius[:-1] + radius[1:], length.shape)  # 2 r at the midpoint
-    flat = points.reshape(-1, 3)
     for i, light in enumerate(lights):
         origin = np.asarray(light.position, dtype=np.float32)
         view = _View(origin, points, size, slices)
@@ -93,7 +92,7 @@ def transmittance(points, radius, lights, *, opacity, head=None,
             counts = view.splat(area)
             out[..., i] *= np.exp(-opacity * view.look_up(counts))
         if head is not None:
-            out[..., i] *= 1.0 - view.behind(head, head_size, flat)
+            out[..., i] *= 1.0 - view.behind(head, head_size)
     return out
 
 
@@ -118,7 +117,8 @@ class _View:
     def __init__(self, origin, points, size, slices):
         self.origin = origin
         f = points.reshape(-1, 3).mean(axis=0, dtype=np.float64) - origin
-        f /= max(np.linalg.norm(f), 1e-300)
+        norm = np.linalg.norm(f)
+        f = f / norm if norm > 1e-9 else np.array([0.0, 0.0, -1.0])  # a light at the hair's centre
         helper = np.array([0.0, 1.0, 0.0]) if abs(f[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
         a = np.cross(helper, f)
         a /= np.linalg.norm(a)
@@ -151,7 +151,8 @@ class _View:
         cell = self.cell * self.size / size
         gx = np.clip((x - self.lo[0]) / cell, 0.0, size - 1e-9)
         gy = np.clip((y - self.lo[1]) / cell, 0.0, size - 1e-9)
-        ix, iy = gx.astype(np.intp), gy.astype(np.intp)
+        ix = np.minimum(gx.astype(np.intp), size - 1)  # float32 may round size - 1e-9 up to size
+        iy = np.minimum(gy.astype(np.intp), size - 1)
         fx, fy = gx - ix, gy - iy
         return [(ix, iy, (1 - fx) * (1 - fy)), (ix + 1, iy, fx * (1 - fy)),
                 (ix, iy + 1, (1 - fx) * fy), (ix + 1, iy + 1, fx * fy)]
@@ -199,7 +200,7 @@ class _View:
             out += w * ((1.0 - fz) * counts[ix, iy, k] + fz * counts[ix, iy, k + 1])
         return np.where(depth > 0.0, out, 0.0)
 
-    def behind(self, head, size, flat):
+    def behind(self, head, size):
         """How far each sample is in the head's shadow, 0 to 1 (bilinear across cells) : (n, K)."""
         nodes = size + 1
         cell = self.cell * self.size / size
