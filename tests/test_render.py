@@ -161,7 +161,7 @@ def test_accumulation_passes_parse_without_warnings(tmp_path, run):
 @pytest.mark.povray
 def test_hair_include_has_one_sweep_per_segment_with_tapering_radius(run, tmp_path):
     folder = tmp_path / "scene"
-    assert run("scene", SCENES / "plate2.toml", "-o", folder, "--hairs", "10", "-q").exit_code == 0
+    assert run("scene", SCENES / "plate2.toml", "-o", folder, "--hairs", "10", "--simplify", "0", "-q").exit_code == 0
     sweeps = [l for l in (folder / "tsv_hair.inc").read_text().splitlines() if l.startswith("sphere_sweep")]
     assert len(sweeps) == 10 * 76
     radii = [float(s.split(">,")[1].split(",")[0]) for s in sweeps[:76]]
@@ -351,7 +351,53 @@ def test_pieces_write_one_sweep_per_eight_segments_with_a_colour_ramp(tmp_path):
 def test_pieces_render_about_like_segments(tmp_path):
     import OpenImageIO as oiio
 
-    a = rendered(tmp_path, "plate2", 800, "segments.png")
+    a = rendered(tmp_path, "plate2", 800, "segments.png", simplify=0.0)  # every sample
     b = rendered(tmp_path, "plate2", 800, "pieces.png", strands="pieces")
     result = oiio.ImageBufAlgo.compare(oiio.ImageBuf(str(a)), oiio.ImageBuf(str(b)), 0.05, 0.05)
     assert result.meanerror < 0.01 and result.nfail / SIZE ** 2 < 0.05
+
+
+def test_simplifying_leaves_out_only_samples_on_the_line_and_colour_between_their_neighbours():
+    from tsvpov.pov.scene import COLOR_TOLERANCE, kept_samples
+
+    K = 33
+    t = np.linspace(0.0, 1.0, K)
+    straight = np.stack([t, np.zeros(K), np.zeros(K)], axis=1)
+    bent = straight.copy()
+    bent[20:, 1] = 0.5 * (t[20:] - t[20])  # a kink at sample 20
+    wavy = np.stack([t, 0.05 * np.sin(20 * t), np.zeros(K)], axis=1)
+    points = np.stack([straight, bent, wavy, straight])
+    colors = np.full((4, K, 3), 0.5)
+    colors[3, 10, 0] += 10 * COLOR_TOLERANCE  # a strand straight in space, not in colour
+    keep = kept_samples(points, colors, np.full((4, K), 1e-3))
+    assert keep[:, 0].all() and keep[:, -1].all()  # roots and tips
+    assert keep[0].sum() == 2  # straight and evenly coloured: one segment
+    assert keep[1, 20] and keep[1].sum() < 8  # the kink stays
+    assert keep[2].sum() > 20  # a wave at a tolerance far below its size keeps its samples
+    assert keep[3, 10] and keep[3].sum() < 12  # the colour change stays
+    # every left-out sample is within the tolerance of the segment its kept neighbours make
+    for s in range(4):
+        kept = np.flatnonzero(keep[s])
+        for a, b in zip(kept[:-1], kept[1:]):
+            u = (points[s, b] - points[s, a]) / np.linalg.norm(points[s, b] - points[s, a])
+            for k in range(a + 1, b):
+                p = points[s, k] - points[s, a]
+                assert np.linalg.norm(p - (p @ u) * u) <= 1e-3 + 1e-12
+
+
+@pytest.mark.povray
+def test_default_scene_writes_fewer_sweeps_than_samples_but_looks_the_same(run, tmp_path):
+    import OpenImageIO as oiio
+
+    counts = []
+    for simplify in ("0", "0.25"):
+        folder = tmp_path / f"scene{simplify}"
+        assert run("scene", SCENES / "plate2.toml", "-o", folder, "--hairs", "800", "--width", "96", "--height", "96",
+                   "--simplify", simplify, "-q").exit_code == 0
+        counts.append(sum(l.startswith("sphere_sweep") for l in (folder / "tsv_hair.inc").read_text().splitlines()))
+    assert counts[0] == 800 * 76 and counts[1] < 0.6 * counts[0]
+
+    exact = rendered(tmp_path, "plate2", 800, "exact.png", simplify=0.0)
+    simple = rendered(tmp_path, "plate2", 800, "simple.png")
+    result = oiio.ImageBufAlgo.compare(oiio.ImageBuf(str(exact)), oiio.ImageBuf(str(simple)), 0.05, 0.05)
+    assert result.meanerror < 0.005 and result.nfail / SIZE ** 2 < 0.02

@@ -316,6 +316,10 @@ def _trace_options(command):
     return command
 
 
+_simplify_opt = click.option(
+    "--simplify", type=click.FloatRange(0.0, 100.0), default=0.25, show_default=True, metavar="PIXELS",
+    help="With --strands segments: leave out the samples within this many pixels of the straight line "
+         "between their neighbours (and of their blended colour); 0 writes every sample.")
 _shading_opt = click.option(
     "--shading", type=click.Choice(SHADING_MODES),
     help="kajiya-kay: the paper's per-vertex Kajiya-Kay shading times the shadow, baked into the pigments. "
@@ -343,6 +347,7 @@ def _scene_options(command):
                           "strand). pieces: one sweep per 8 segments, its colour a ramp (a third of the "
                           "memory and half the parse of segments, slower to trace; for big grooms). "
                           "smooth: one b_spline sweep per strand, for close-ups (much slower)."),
+        _simplify_opt,
         _template_opt,
         _seed_opt,
         _hairs_opt,
@@ -359,8 +364,8 @@ def _scene_options(command):
 @_trace_options
 @_quiet_opt
 @_reports_errors
-def render(hairstyle, output, width, height, shading, shadow, strands, template, seed, hairs, aa, samples, threads,
-           preview, alpha, time_limit, memory_limit, quiet):
+def render(hairstyle, output, width, height, shading, shadow, strands, simplify, template, seed, hairs, aa, samples,
+           threads, preview, alpha, time_limit, memory_limit, quiet):
     """Render HAIRSTYLE to the image OUTPUT with POV-Ray.
 
     Runs the model, writes the POV-Ray scene into a temporary folder of its own, renders it
@@ -373,7 +378,7 @@ def render(hairstyle, output, width, height, shading, shadow, strands, template,
 
     options = RenderOptions(width=width, height=height, threads=threads, preview=preview, aa=aa,
                             samples=samples, shading=shading, shadow=shadow, strands=strands, alpha=alpha,
-                            time_limit=time_limit, memory_limit=memory_limit)
+                            simplify=simplify, time_limit=time_limit, memory_limit=memory_limit)
     style = _load(hairstyle, seed, hairs, options)
     if not quiet:
         _warn_orientation(style)
@@ -393,7 +398,7 @@ def render(hairstyle, output, width, height, shading, shadow, strands, template,
 @_limit_opt
 @_quiet_opt
 @_reports_errors
-def scene(hairstyle, output, width, height, shading, shadow, strands, template, seed, hairs, quiet):
+def scene(hairstyle, output, width, height, shading, shadow, strands, simplify, template, seed, hairs, quiet):
     """Write the POV-Ray scene of HAIRSTYLE into the folder OUTPUT, without rendering.
 
     The folder gets scene.pov (the template) and the generated tsv_setup.inc,
@@ -406,7 +411,8 @@ def scene(hairstyle, output, width, height, shading, shadow, strands, template, 
     from .pov.povray import hand_command
     from .render import RenderOptions
 
-    options = RenderOptions(width=width, height=height, shading=shading, shadow=shadow, strands=strands)
+    options = RenderOptions(width=width, height=height, shading=shading, shadow=shadow, strands=strands,
+                            simplify=simplify)
     style = _load(hairstyle, seed, hairs, options)
     if not quiet:
         _warn_orientation(style)
@@ -502,6 +508,7 @@ def templates(name, output):
 @_shadow_opt
 @click.option("--strands", type=click.Choice(STRAND_FORMS), default="segments", show_default=True,
               help="As for render.")
+@_simplify_opt
 @_template_opt
 @click.option("--preview", is_flag=True, help="Fast and rough frames: no antialiasing, lower quality.")
 @click.option("--overwrite", is_flag=True, help="Render every frame again, even those already done.")
@@ -513,7 +520,7 @@ def templates(name, output):
 @_limit_opt
 @_quiet_opt
 @_reports_errors
-def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, samples, shading, shadow, strands,
+def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, samples, shading, shadow, strands, simplify,
             template, preview, overwrite, video, fps, time_limit, memory_limit, quiet):
     """Render the frames of ANIMATION into the folder OUTPUT.
 
@@ -537,8 +544,8 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
         except FrameRangeError as e:
             raise click.BadParameter(str(e), param_hint="'--frames'") from None
     options = RenderOptions(width=width, height=height, preview=preview, aa=aa, samples=samples,
-                            shading=shading, shadow=shadow, strands=strands, time_limit=time_limit,
-                            memory_limit=memory_limit)
+                            shading=shading, shadow=shadow, strands=strands, simplify=simplify,
+                            time_limit=time_limit, memory_limit=memory_limit)
     check_animation(anim, limits, options)
     if not quiet:
         for style in {k.hairstyle.source: k.hairstyle for k in anim.keys}.values():

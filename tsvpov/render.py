@@ -64,6 +64,9 @@ class RenderOptions:
     shadow : one of :data:`~tsvpov.shadowmap.SHADOW_MODES`, or None
         None: the hairstyle's ``render.shadow``.
     strands : one of :data:`~tsvpov.pov.scene.STRAND_FORMS`
+    simplify : float
+        Pixels: with ``segments``, samples that close to the straight line between their
+        neighbours (and their colour to the blend) are not written; 0 writes every sample.
     alpha : bool
         An alpha channel in the image: the background transparent (templates that use
         ``TSV_Alpha``), for compositing.
@@ -83,6 +86,7 @@ class RenderOptions:
     strands: str = "segments"
     shadow: str = None
     alpha: bool = False
+    simplify: float = 0.25
     time_limit: float = pov.DEFAULT_TIME_LIMIT
     memory_limit: int = pov.DEFAULT_MEMORY_LIMIT
 
@@ -100,6 +104,8 @@ class RenderOptions:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
                 raise ValueError(f"RenderOptions.{name} must be an integer from {lo} to {hi}, not {value!r}")
+        if not (isinstance(self.simplify, (int, float)) and 0 <= self.simplify < float("inf")):
+            raise ValueError(f"RenderOptions.simplify must be a number of pixels >= 0, not {self.simplify!r}")
         if not (isinstance(self.time_limit, (int, float)) and 0 <= self.time_limit < float("inf")):
             raise ValueError(f"RenderOptions.time_limit must be a number of seconds >= 0, not {self.time_limit!r}")
         if not (isinstance(self.memory_limit, int) and self.memory_limit >= 0):
@@ -134,7 +140,7 @@ def subpixel_offsets(n):
 def write_render_folder(directory, groom, colors, setup, options, *, template, head, folder=None, overlay=None):
     """The scene files of a render in ``directory``: ``scene.pov`` and its includes."""
     return write_scene(directory, groom, colors, setup, template=template, view=View(options.width, options.height),
-                       strands=options.strands, head=head, folder=folder, overlay=overlay)
+                       strands=options.strands, head=head, folder=folder, overlay=overlay, simplify=options.simplify)
 
 
 def render(groom, colors, setup, output, options=RenderOptions(), *, template, head, frame=None, overlay=None,

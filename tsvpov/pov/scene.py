@@ -44,6 +44,8 @@ STRAND_FORMS = ("segments", "pieces", "smooth")
 _SAFE_PATH = re.compile(r'[^"\\\x00-\x1f\x7f]+')
 #: Segments formatted per write: bounded memory, few calls.
 _ROWS_PER_WRITE = 8192
+#: Strands simplified at once.
+_STRANDS_PER_BLOCK = 4096
 
 
 @dataclass(frozen=True)
@@ -99,7 +101,7 @@ def camera_vectors(camera, view):
 
 
 def write_scene(directory, groom, colors, setup, *, template, view, strands="segments", head=None,
-                folder=None, overlay=None):
+                folder=None, overlay=None, simplify=0.0):
     """Write ``scene.pov`` and its includes into ``directory`` (which must exist).
 
     Parameters
@@ -119,6 +121,10 @@ def write_scene(directory, groom, colors, setup, *, template, view, strands="seg
         staging folder and moved there): the paths in ``scene.pov`` name it.
     overlay : Overlay or None
         Extra geometry, appended to the hair include.
+    simplify : float
+        With ``segments``: samples within this many pixels (as the camera sees them) of the
+        straight line between their neighbours, and of their blended colour, are left out
+        (:func:`kept_samples`); 0 keeps every sample.
     """
     directory = Path(directory)
     if strands not in STRAND_FORMS:
@@ -132,8 +138,13 @@ def write_scene(directory, groom, colors, setup, *, template, view, strands="seg
     else:
         (directory / HEAD).write_text("// no head in this scene\n")
     every = (groom.points.shape[1] - 1) // max(1, groom.stu.shape[1] - 1)  # samples per particle interval
+    tolerance = None
+    if simplify > 0.0 and strands == "segments":
+        # the width of a pixel where each sample is: 2 d tan(angle / 2) / width
+        d = np.linalg.norm(groom.points - np.asarray(setup.camera.location, dtype=np.float64), axis=-1)
+        tolerance = simplify * 2.0 * d * np.tan(np.radians(setup.camera.angle) / 2.0) / view.width
     write_hair(directory / HAIR, groom.points, groom.radius, colors.rgb, baked=colors.baked, strands=strands,
-               every=max(1, every))
+               every=max(1, every), tolerance=tolerance)
     if overlay is not None:
         write_overlay(directory / HAIR, overlay)
     return directory / SCENE
@@ -247,7 +258,7 @@ def _mesh2(f, mesh):
     f.write("}\n}\n")
 
 
-def write_hair(path, points, radius, colors, *, baked, strands, every=1):
+def write_hair(path, points, radius, colors, *, baked, strands, every=1, tolerance=None):
     """The strands, streamed chunk by chunk.
 
     Parameters
@@ -260,6 +271,8 @@ def write_hair(path, points, radius, colors, *, baked, strands, every=1):
     every : int
         For ``smooth``: take every ``every``-th sample as a b_spline control point (the
         samples that fall on particles, given ``samples_per_segment``).
+    tolerance : (n, K) float64 or None
+        For ``segments``: leave out the samples :func:`kept_samples` finds unneeded.
     """
     n, K, _ = points.shape
     with open(path, "w") as f:
@@ -272,7 +285,12 @@ def write_hair(path, points, radius, colors, *, baked, strands, every=1):
             f.write("#ifndef (TSV_HairFinish)\n"
                     "  #declare TSV_HairFinish = finish { diffuse 0.7 specular 0.25 roughness 0.02 }\n"
                     "#end\n")
-        if strands == "segments":
+        if strands == "segments" and tolerance is not None:
+            for i in range(0, n, _STRANDS_PER_BLOCK):
+                rows = slice(i, i + _STRANDS_PER_BLOCK)
+                _segments(f, points[rows], radius, colors[rows],
+                          keep=kept_samples(points[rows], colors[rows], tolerance[rows]))
+        elif strands == "segments":
             _segments(f, points, radius, colors)
         elif strands == "pieces":
             _pieces(f, points, radius, colors)
@@ -280,9 +298,54 @@ def write_hair(path, points, radius, colors, *, baked, strands, every=1):
             _smooth(f, points[:, ::every], radius[::every], colors[:, ::every])
 
 
-def _segments(f, points, radius, colors, finish="TSV_HairFinish"):
+#: Colours within this (linear RGB) of the straight blend between two kept samples let the
+#: samples between them go: the pigments are written to three decimals.
+COLOR_TOLERANCE = 0.004
+
+
+def kept_samples(points, colors, tolerance):
+    """The samples each strand needs, the others lying on the straight segment between two
+    kept ones : (n, K) bool.
+
+    Intervals of 2, 4, 8, … segments from the root are merged into one segment when both
+    their halves were, every sample inside lies within ``tolerance`` (n, K) of the chord
+    (world units: a fraction of a pixel where the sample is seen) and its colour within
+    :data:`COLOR_TOLERANCE` of the blend of the chord's ends. Roots and tips are kept.
+    """
+    n, K, _ = points.shape
+    keep = np.ones((n, K), dtype=bool)
+    flat = np.ones((n, K - 1), dtype=bool)  # per interval of the previous level, by its start
+    step = 2
+    while step <= K - 1:
+        starts = np.arange(0, K - step, step)
+        half = step // 2
+        both = flat[:, starts] & flat[:, starts + half]
+        a, b = points[:, starts], points[:, starts + step]
+        chord = b - a
+        length = np.linalg.norm(chord, axis=-1, keepdims=True)
+        unit = np.divide(chord, length, out=np.zeros_like(chord), where=length > 0)
+        inside = starts[:, None] + np.arange(1, step)[None, :]  # (m, step - 1) sample indices
+        p = points[:, inside] - a[:, :, None]
+        off = p - np.einsum("nmjd,nmd->nmj", p, unit)[..., None] * unit[:, :, None]
+        near = np.all(np.linalg.norm(off, axis=-1) <= tolerance[:, inside], axis=-1)
+        frac = (np.arange(1, step) / step)[None, None, :, None]
+        blend = colors[:, starts][:, :, None] * (1 - frac) + colors[:, starts + step][:, :, None] * frac
+        alike = np.all(np.abs(colors[:, inside] - blend) <= COLOR_TOLERANCE, axis=(-1, -2))
+        merged = both & near & alike
+        level = np.zeros((n, K - 1), dtype=bool)
+        level[:, starts] = merged
+        keep[:, starts + half] &= ~merged
+        flat = level
+        step *= 2
+    return keep
+
+
+def _segments(f, points, radius, colors, finish="TSV_HairFinish", keep=None):
     n, K, _ = points.shape
     if K < 2:
+        return
+    if keep is not None and not keep.all():
+        _kept_segments(f, points, radius, colors, keep, finish)
         return
     fmt = ("sphere_sweep{linear_spline 2,<%.5g,%.5g,%.5g>,%.4g,<%.5g,%.5g,%.5g>,%.4g "
            f"pigment{{rgb<%.3f,%.3f,%.3f>}}finish{{{finish}}}}}\n")
@@ -308,6 +371,24 @@ PIECE_SEGMENTS = 8
 #: The colour ramp of a piece fills this middle part of its gradient pattern, so that the
 #: caps at either end, just outside it, keep the end colours instead of wrapping round.
 _RAMP = (0.1, 0.9)
+
+
+def _kept_segments(f, points, radius, colors, keep, finish):
+    """One 2-point sweep between each two consecutive kept samples of a strand."""
+    n, K, _ = points.shape
+    fmt = ("sphere_sweep{linear_spline 2,<%.5g,%.5g,%.5g>,%.4g,<%.5g,%.5g,%.5g>,%.4g "
+           f"pigment{{rgb<%.3f,%.3f,%.3f>}}finish{{{finish}}}}}\n")
+    per_chunk = max(1, _ROWS_PER_WRITE // (K - 1))
+    for i in range(0, n, per_chunk):
+        s, k = np.nonzero(keep[i:i + per_chunk])
+        pair = np.flatnonzero(s[:-1] == s[1:])  # a kept sample and the next one of its strand
+        s0, k0, k1 = s[pair] + i, k[pair], k[pair + 1]
+        rows = np.concatenate([
+            points[s0, k0], radius[k0, None], points[s0, k1], radius[k1, None],
+            0.5 * (colors[s0, k0] + colors[s0, k1]),
+        ], axis=1)
+        rows = rows[np.any(rows[:, 0:3] != rows[:, 4:7], axis=1)]  # cut strands' zero-length ends
+        _rows(f, fmt, rows)
 
 
 def _pieces(f, points, radius, colors, per=PIECE_SEGMENTS, finish="TSV_HairFinish"):
