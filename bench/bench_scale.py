@@ -2,11 +2,12 @@
 
 Run by hand (`make bench`); prints Markdown tables for the README.
 
-1. Plate 2 (4000 hairs, 304,000 segments) written as ``segments`` and as ``pieces``; POV-Ray
+1. Plate 2 (4000 hairs, 304,000 segments, every sample written) as ``segments`` and as ``pieces``; POV-Ray
    renders each at 512×512 without antialiasing, and its peak memory (less that of the same
    scene with one hair) and parse time (best of 3) are divided by the segments emitted.
 2. The long hair (`scenes/long.toml`) at 100,000 strands: the model build, the shading
-   (fibre model, shadow from the three lights) and the emission of each form, in process.
+   (fibre model, shadow from the three lights) and the emission of each form for 1024×1024
+   (``segments`` simplified at the default 0.25 px), in process.
    With ``--full``, the whole `tsvpov render` at 1024×1024 as well (many minutes today).
 """
 
@@ -43,11 +44,12 @@ def povray_cost(folder):
     return kb, float(m.group(1))
 
 
-def write(style, groom, folder, strands, head):
+def write(style, groom, folder, strands, head, size=512):
     folder.mkdir()
     colors = shade_groom(groom, style.render, "kajiya-kay", shadow="tsv")
     t0 = time.perf_counter()
-    write_render_folder(folder, groom, colors, scene_setup(style.render), RenderOptions(strands=strands),
+    write_render_folder(folder, groom, colors, scene_setup(style.render),
+                        RenderOptions(width=size, height=size, strands=strands, simplify=0.0 if size == 512 else 0.25),
                         template=resolve_template("default"), head=head)
     return time.perf_counter() - t0
 
@@ -82,9 +84,12 @@ def main(full=False):
           f"| shading (fibre, shadow from 3 lights) | {shaded:.1f} |")
     with tempfile.TemporaryDirectory() as work:
         for strands in ("segments", "pieces"):
-            seconds = write(style, groom, Path(work) / strands, strands, head)
-            size = (Path(work) / strands / "tsv_hair.inc").stat().st_size / 1e6
-            print(f"| emission, `--strands {strands}` ({size:,.0f} MB) | {seconds:.1f} |", flush=True)
+            seconds = write(style, groom, Path(work) / strands, strands, head, size=1024)
+            include = Path(work) / strands / "tsv_hair.inc"
+            with open(include) as f:
+                sweeps = sum(line.startswith("sphere_sweep") for line in f)
+            print(f"| emission at 1024², `--strands {strands}` ({sweeps:,} sweeps, "
+                  f"{include.stat().st_size / 1e6:,.0f} MB) | {seconds:.1f} |", flush=True)
     if full:
         with tempfile.TemporaryDirectory() as work:
             t0 = time.perf_counter()
