@@ -279,7 +279,7 @@ def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, qu
 #: POV-Ray's words as it works (it ends them with a carriage return, not a newline).
 _PARSING = re.compile(rb"Parsing (\d+)K tokens")
 _TRACING = re.compile(rb"Rendered (\d+) of (\d+) pixels")
-#: Report tracing at most this often (seconds), and parsing every this many tokens.
+#: Report at most this often (seconds).
 _REPORT_EVERY = 2.0
 
 
