@@ -539,3 +539,16 @@ def test_fuzzed_hairstyles_and_animations_exit_0_or_2_and_leave_nothing(tmp_path
 
     fuzz_hairstyles()
     fuzz_animations()
+
+
+def test_scene_memory_is_estimated_for_each_strand_form():
+    from tsvpov.budget import BYTES_PER_PIECE_SEGMENT, BYTES_PER_SEGMENT, render_costs
+    from tsvpov.hairstyle import load
+    from tsvpov.render import RenderOptions
+
+    style = load(SCENES / "plate2.toml")  # 4000 hairs of 76 segments, 20 particles
+    memory = {form: render_costs(style, RenderOptions(strands=form))[0].value
+              for form in ("segments", "pieces", "smooth")}
+    assert memory["segments"] == 4000 * 76 * BYTES_PER_SEGMENT
+    assert memory["pieces"] == 4000 * 76 * BYTES_PER_PIECE_SEGMENT < memory["segments"] / 2
+    assert memory["smooth"] == 4000 * 22 * BYTES_PER_SEGMENT

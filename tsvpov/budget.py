@@ -14,7 +14,7 @@ name               what is counted                                              
 ``comb``           particles × comb passes, summed over patches (combing time)   1 000 000 000
 ``teeth``          particles × teeth, summed over comb passes (tooth search)     20 000 000 000
 ``keys``           key hairstyles of an animation (each is combed)               1 000
-``scene_memory``   POV-Ray's memory for the emitted strands, ~1.5 KB a segment   6 GiB
+``scene_memory``   POV-Ray's memory, 1.5 KB a segment (0.55 KB in pieces)        6 GiB
 ``pixels``         width × height of one image                                   16 777 216
 =================  ============================================================  ===========
 """
@@ -24,8 +24,9 @@ from dataclasses import dataclass, fields, replace
 from .errors import HairstyleError
 
 #: POV-Ray's memory per emitted 2-point sphere sweep with its pigment (measured on Plate 2:
-#: 460 MB for 304,000 segments).
+#: 460 MB for 304,000 segments), and per segment of ``pieces`` (0.52 KB; bench_scale.py).
 BYTES_PER_SEGMENT = 1536
+BYTES_PER_PIECE_SEGMENT = 560
 
 
 class BudgetError(HairstyleError):
@@ -103,10 +104,13 @@ def render_costs(style, options):
     """POV-Ray's costs of rendering a hairstyle with ``options`` : list of Cost."""
     L, M, N = style.resolution
     K = (M - 1) * style.look.samples_per_segment + 1
-    per_strand = K - 1 if options.strands == "segments" else M + 2
+    # every segment written: --simplify leaves some out, but how many is not known before
+    # the strands are built, so the estimate is the most it can be
+    per_strand = {"segments": (K - 1) * BYTES_PER_SEGMENT, "pieces": (K - 1) * BYTES_PER_PIECE_SEGMENT,
+                  "smooth": (M + 2) * BYTES_PER_SEGMENT}[options.strands]
     hairs = [p.hairs for p in style.patches]
     big = max(range(len(hairs)), key=hairs.__getitem__)
-    return [Cost("scene_memory", sum(hairs) * per_strand * BYTES_PER_SEGMENT, f"patch[{big}].hairs"),
+    return [Cost("scene_memory", sum(hairs) * per_strand, f"patch[{big}].hairs"),
             Cost("pixels", options.width * options.height, "--width and --height")]
 
 
