@@ -132,7 +132,7 @@ class _View:
         lo = np.array([x[front].min(), y[front].min()])
         hi = np.array([x[front].max(), y[front].max()])
         span = float(max(hi - lo)) * (1.0 + 2.0 * MARGIN) + 1e-12
-        self.lo = 0.5 * (lo + hi) - 0.5 * span
+        self.lo = tuple(float(c) for c in 0.5 * (lo + hi) - 0.5 * span)  # Python floats: keep float32 maps
         self.cell = span / size
         self.size = size
         self.near = float(dist.min())
@@ -195,16 +195,19 @@ class _View:
         z = np.clip((dist - self.near) / self.slab - 1.0, 0.0, self.slices)
         k = np.minimum(z.astype(np.intp), self.slices - 1)
         fz = z - k
+        flat = counts.ravel()
         out = np.zeros(x.shape)
+        row = counts.shape[1] * counts.shape[2]  # one step in ix, in the flattened map
         for ix, iy, w in self._corners(x, y, self.size):
-            out += w * ((1.0 - fz) * counts[ix, iy, k] + fz * counts[ix, iy, k + 1])
+            at = ix * row + iy * counts.shape[2] + k  # gathers from one flat array are cheaper
+            out += w * ((1.0 - fz) * np.take(flat, at) + fz * np.take(flat, at + 1))
         return np.where(depth > 0.0, out, 0.0)
 
     def behind(self, head, size):
         """How far each sample is in the head's shadow, 0 to 1 (bilinear across cells) : (n, K)."""
         nodes = size + 1
         cell = self.cell * self.size / size
-        g = self.lo[:, None] + cell * np.arange(nodes)[None, :]  # node coordinates in x and y
+        g = np.asarray(self.lo)[:, None] + cell * np.arange(nodes)[None, :]  # node coordinates in x and y
         x, y = np.meshgrid(g[0], g[1], indexing="ij")
         d = np.stack([x.ravel(), y.ravel(), np.ones(x.size)], axis=1) @ self.axes
         d /= np.linalg.norm(d, axis=1, keepdims=True)
