@@ -146,16 +146,23 @@ class _View:
         safe = np.where(depth > 1e-12, depth, 1e-12)
         return v[..., 0] / safe, v[..., 1] / safe, depth, np.sqrt(np.einsum("...d,...d->...", v, v))
 
-    def _corners(self, x, y, size):
-        """Bilinear corners and weights of map points in a grid of ``size + 1`` nodes a side."""
+    def _cells(self, x, y, size):
+        """The cell of each map point in a grid of ``size + 1`` nodes a side and its place in
+        it : flat index of the cell's first node (``ix · (size + 1) + iy``), ``fx``, ``fy``."""
         cell = self.cell * self.size / size
         gx = np.clip((x - self.lo[0]) / cell, 0.0, size - 1e-9)
         gy = np.clip((y - self.lo[1]) / cell, 0.0, size - 1e-9)
         ix = np.minimum(gx.astype(np.intp), size - 1)  # float32 may round size - 1e-9 up to size
         iy = np.minimum(gy.astype(np.intp), size - 1)
-        fx, fy = gx - ix, gy - iy
-        return [(ix, iy, (1 - fx) * (1 - fy)), (ix + 1, iy, fx * (1 - fy)),
-                (ix, iy + 1, (1 - fx) * fy), (ix + 1, iy + 1, fx * fy)]
+        return ix * (size + 1) + iy, gx - ix, gy - iy
+
+    @staticmethod
+    def _bilinear(values, first, fx, fy, step_x, step_y):
+        """Bilinear interpolation of a flattened grid ``values`` from each cell's first node
+        index ``first``, a node's neighbour in x being ``step_x`` along, in y ``step_y``."""
+        a, b = np.take(values, first), np.take(values, first + step_x)
+        c, d = np.take(values, first + step_y), np.take(values, first + step_x + step_y)
+        return (a + fx * (b - a)) * (1 - fy) + (c + fx * (d - c)) * fy
 
     def splat(self, area):
         """The expected crossings a ray from the light meets before each map node and depth
@@ -195,13 +202,13 @@ class _View:
         z = np.clip((dist - self.near) / self.slab - 1.0, 0.0, self.slices)
         k = np.minimum(z.astype(np.intp), self.slices - 1)
         fz = z - k
+        node, fx, fy = self._cells(x, y, self.size)
+        at = node * counts.shape[2] + k  # gathers from one flat array are cheaper
+        step_x, step_y = counts.shape[1] * counts.shape[2], counts.shape[2]
         flat = counts.ravel()
-        out = np.zeros(x.shape)
-        row = counts.shape[1] * counts.shape[2]  # one step in ix, in the flattened map
-        for ix, iy, w in self._corners(x, y, self.size):
-            at = ix * row + iy * counts.shape[2] + k  # gathers from one flat array are cheaper
-            out += w * ((1.0 - fz) * np.take(flat, at) + fz * np.take(flat, at + 1))
-        return np.where(depth > 0.0, out, 0.0)
+        near = self._bilinear(flat, at, fx, fy, step_x, step_y)
+        far = self._bilinear(flat, at + 1, fx, fy, step_x, step_y)
+        return np.where(depth > 0.0, near + fz * (far - near), 0.0)
 
     def behind(self, head, size):
         """How far each sample is in the head's shadow, 0 to 1 (bilinear across cells) : (n, K)."""
@@ -218,8 +225,7 @@ class _View:
         beyond = self.near + self.slab * self.slices + 4.0 * HEAD_SOFTNESS + HEAD_BIAS
         first = np.where(np.isfinite(first), first, beyond)
         px, py, depth, dist = self.points
-        surface = np.zeros(px.shape)
-        for ix, iy, w in self._corners(px, py, size):
-            surface += w * first[ix, iy]
+        node, fx, fy = self._cells(px, py, size)
+        surface = self._bilinear(first.ravel(), node, fx, fy, nodes, 1)
         out = np.clip((dist - surface - HEAD_BIAS) / HEAD_SOFTNESS, 0.0, 1.0)
         return np.where(depth > 0.0, out, 0.0)
