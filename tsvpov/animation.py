@@ -18,7 +18,7 @@ animation's seed, the same for every frame, so that it does not flicker.
 
 import collections
 import hashlib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -29,7 +29,7 @@ from .coons import CoonsPatch, PatchError
 from .errors import HairstyleError
 from .hairstyle import Camera, RenderSettings, load
 from .pose import Pose
-from .shading import FibreConstants, Light, ShadingConstants
+from .shading import Light
 from .shell import Shell
 
 EASINGS = {
@@ -328,9 +328,12 @@ def _render(a, b, w):
                  tuple(_mixv(a.camera.look_at, b.camera.look_at, w)), _mix(a.camera.angle, b.camera.angle, w))
     lights = tuple(Light(tuple(_mixv(x.position, y.position, w)), tuple(_mixv(x.color, y.color, w)))
                    for x, y in zip(a.lights, b.lights))
-    shading = ShadingConstants(*(_mix(getattr(a.shading, f), getattr(b.shading, f), w)
-                                 for f in ("ambient", "diffuse", "specular", "exponent")))
-    fibre = FibreConstants(*(_mix(getattr(a.fibre, f), getattr(b.fibre, f), w) for f in FibreConstants.__dataclass_fields__))
+    shading = _mix_fields(a.shading, b.shading, w)
     return replace(a, camera=cam, lights=lights, shading=shading, background=tuple(_mixv(a.background, b.background, w)),
                    head_color=tuple(_mixv(a.head_color, b.head_color, w)),
-                   hair_opacity=_mix(a.hair_opacity, b.hair_opacity, w), fibre=fibre)
+                   hair_opacity=_mix(a.hair_opacity, b.hair_opacity, w), fibre=_mix_fields(a.fibre, b.fibre, w))
+
+
+def _mix_fields(a, b, w):
+    """Two dataclasses of numbers (shading constants) mixed field by field."""
+    return type(a)(**{f.name: _mix(getattr(a, f.name), getattr(b, f.name), w) for f in fields(a)})

@@ -47,10 +47,6 @@ class LiftedSurface:
     knots: np.ndarray
     lift: np.ndarray
 
-    @property
-    def size(self):
-        return self.base.size
-
     def evaluate(self, s, t):
         """Points and partial derivatives of ``S'``, shaped as :meth:`CoonsPatch.evaluate`."""
         p, dp_ds, dp_dt = self.base.evaluate(s, t)

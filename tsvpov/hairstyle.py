@@ -305,6 +305,15 @@ def _read_variation(v):
     return out
 
 
+def _constants(t, cls, ranges):
+    """A table of shading constants: each field of ``cls`` a number in its ``ranges``
+    ``(lo, hi)``, the dataclass's own default when the file does not give it."""
+    defaults = cls()
+    out = cls(**{name: t.number(name, getattr(defaults, name), lo=lo, hi=hi) for name, (lo, hi) in ranges.items()})
+    t.done()
+    return out
+
+
 def _color(t, default):
     """``color``, or the colour of hair of ``melanin`` (eumelanin: blonde about 0.3,
     brown 1.3, black 8), not both."""
@@ -328,27 +337,11 @@ def _read_render(r, center):
         light.done()
     if len(lights) > MAX_LIGHTS:
         r.fail("light", f"has {len(lights)} lights; at most {MAX_LIGHTS} are allowed.")
-    s = r.table("shading")
-    d = ShadingConstants()
-    shading = ShadingConstants(
-        ambient=s.number("ambient", d.ambient, lo=0.0, hi=10.0),
-        diffuse=s.number("diffuse", d.diffuse, lo=0.0, hi=10.0),
-        specular=s.number("specular", d.specular, lo=0.0, hi=10.0),
-        exponent=s.number("exponent", d.exponent, lo=1.0, hi=10_000.0),
-    )
-    s.done()
-    f = r.table("fibre")
-    d = FibreConstants()
-    fibre = FibreConstants(
-        ambient=f.number("ambient", d.ambient, lo=0.0, hi=10.0),
-        diffuse=f.number("diffuse", d.diffuse, lo=0.0, hi=10.0),
-        specular=f.number("specular", d.specular, lo=0.0, hi=100.0),
-        shift=f.number("shift", d.shift, lo=-30.0, hi=30.0),
-        roughness=f.number("roughness", d.roughness, lo=1.0, hi=45.0),
-        azimuthal=f.number("azimuthal", d.azimuthal, lo=0.05, hi=1.0),
-        ior=f.number("ior", d.ior, lo=1.0, hi=3.0),
-    )
-    f.done()
+    shading = _constants(r.table("shading"), ShadingConstants, {
+        "ambient": (0.0, 10.0), "diffuse": (0.0, 10.0), "specular": (0.0, 10.0), "exponent": (1.0, 10_000.0)})
+    fibre = _constants(r.table("fibre"), FibreConstants, {
+        "ambient": (0.0, 10.0), "diffuse": (0.0, 10.0), "specular": (0.0, 100.0), "shift": (-30.0, 30.0),
+        "roughness": (1.0, 45.0), "azimuthal": (0.05, 1.0), "ior": (1.0, 3.0)})
     settings = RenderSettings(
         camera=camera,
         lights=tuple(lights) or DEFAULT_LIGHTS,

@@ -341,25 +341,23 @@ def kept_samples(points, colors, tolerance):
 
 
 def _segments(f, points, radius, colors, finish="TSV_HairFinish", keep=None):
+    """One 2-point sweep between each two consecutive kept samples of a strand (every
+    sample when ``keep`` is None), its colour the average of its ends'."""
     n, K, _ = points.shape
     if K < 2:
         return
-    if keep is not None and not keep.all():
-        _kept_segments(f, points, radius, colors, keep, finish)
-        return
     fmt = ("sphere_sweep{linear_spline 2,<%.5g,%.5g,%.5g>,%.4g,<%.5g,%.5g,%.5g>,%.4g "
            f"pigment{{rgb<%.3f,%.3f,%.3f>}}finish{{{finish}}}}}\n")
-    r0 = np.broadcast_to(radius[:-1], (K - 1,))
-    r1 = np.broadcast_to(radius[1:], (K - 1,))
     per_chunk = max(1, _ROWS_PER_WRITE // (K - 1))
     for i in range(0, n, per_chunk):
-        p = points[i:i + per_chunk]
-        c = 0.5 * (colors[i:i + per_chunk, :-1] + colors[i:i + per_chunk, 1:])  # segment midpoints
-        m = p.shape[0]
+        block = np.ones((min(per_chunk, n - i), K), dtype=bool) if keep is None else keep[i:i + per_chunk]
+        s, k = np.nonzero(block)
+        pair = np.flatnonzero(s[:-1] == s[1:])  # a kept sample and the next one of its strand
+        s0, k0, k1 = s[pair] + i, k[pair], k[pair + 1]
         rows = np.concatenate([
-            p[:, :-1], np.broadcast_to(r0[None, :, None], (m, K - 1, 1)),
-            p[:, 1:], np.broadcast_to(r1[None, :, None], (m, K - 1, 1)), c,
-        ], axis=2).reshape(-1, 11)
+            points[s0, k0], radius[k0, None], points[s0, k1], radius[k1, None],
+            0.5 * (colors[s0, k0] + colors[s0, k1]),
+        ], axis=1)
         # A strand cut short (tsvpov.variation) ends in zero-length segments: left out.
         rows = rows[np.any(rows[:, 0:3] != rows[:, 4:7], axis=1)]
         _rows(f, fmt, rows)
@@ -371,24 +369,6 @@ PIECE_SEGMENTS = 8
 #: The colour ramp of a piece fills this middle part of its gradient pattern, so that the
 #: caps at either end, just outside it, keep the end colours instead of wrapping round.
 _RAMP = (0.1, 0.9)
-
-
-def _kept_segments(f, points, radius, colors, keep, finish):
-    """One 2-point sweep between each two consecutive kept samples of a strand."""
-    n, K, _ = points.shape
-    fmt = ("sphere_sweep{linear_spline 2,<%.5g,%.5g,%.5g>,%.4g,<%.5g,%.5g,%.5g>,%.4g "
-           f"pigment{{rgb<%.3f,%.3f,%.3f>}}finish{{{finish}}}}}\n")
-    per_chunk = max(1, _ROWS_PER_WRITE // (K - 1))
-    for i in range(0, n, per_chunk):
-        s, k = np.nonzero(keep[i:i + per_chunk])
-        pair = np.flatnonzero(s[:-1] == s[1:])  # a kept sample and the next one of its strand
-        s0, k0, k1 = s[pair] + i, k[pair], k[pair + 1]
-        rows = np.concatenate([
-            points[s0, k0], radius[k0, None], points[s0, k1], radius[k1, None],
-            0.5 * (colors[s0, k0] + colors[s0, k1]),
-        ], axis=1)
-        rows = rows[np.any(rows[:, 0:3] != rows[:, 4:7], axis=1)]  # cut strands' zero-length ends
-        _rows(f, fmt, rows)
 
 
 def _pieces(f, points, radius, colors, per=PIECE_SEGMENTS, finish="TSV_HairFinish"):
