@@ -10,6 +10,9 @@
 // With Kajiya-Kay shading (the default) the hair's colours are computed by tsvpov from
 // TSV_LightPosition / TSV_LightColor and the camera; keep using those for the lights here
 // so that the head is lit like the hair.
+// With that baked shading the hair the head hides from the camera is left out; if you add
+// a floor that should catch its shadow, or a mirror, add the line
+// "// tsvpov: keep hidden hair" (as templates/studio.pov does).
 #version 3.7;
 global_settings { assumed_gamma 1.0 max_trace_level 5 }
 

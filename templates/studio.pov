@@ -3,6 +3,9 @@
 // nothing, and all the light comes from the scene's lights.
 //
 // See templates/default.pov for the names tsvpov declares.
+//
+// The floor catches the shadow of the hair behind the head, so that hair is written too:
+// tsvpov: keep hidden hair
 #version 3.7;
 global_settings { assumed_gamma 1.0 max_trace_level 5 }
 

@@ -318,8 +318,13 @@ def _trace_options(command):
 
 _simplify_opt = click.option(
     "--simplify", type=click.FloatRange(0.0, 100.0), default=0.25, show_default=True, metavar="PIXELS",
-    help="With --strands segments: leave out the samples within this many pixels of the straight line "
-         "between their neighbours (and of their blended colour); 0 writes every sample.")
+    help="With --strands segments or pieces: leave out the samples within this many pixels of the straight "
+         "line between their neighbours, and the colours close to the blend of theirs; 0 writes every sample.")
+_cull_opt = click.option(
+    "--cull/--no-cull", default=True, show_default=True,
+    help="With baked shading (kajiya-kay, fibre) and a head: leave the hair the head hides from the camera "
+         "out of the scene. A template with the line '// tsvpov: keep hidden hair' keeps it (the studio "
+         "template does: its floor catches that hair's shadow).")
 _shading_opt = click.option(
     "--shading", type=click.Choice(SHADING_MODES),
     help="kajiya-kay: the paper's per-vertex Kajiya-Kay shading times the shadow, baked into the pigments. "
@@ -343,11 +348,13 @@ def _scene_options(command):
         _shadow_opt,
         click.option("--strands", type=click.Choice(STRAND_FORMS), default="segments",
                      show_default=True,
-                     help="segments: one short sphere_sweep per segment (fast, shadow varies along the "
-                          "strand). pieces: one sweep per 8 segments, its colour a ramp (a third of the "
-                          "memory and half the parse of segments, slower to trace; for big grooms). "
-                          "smooth: one b_spline sweep per strand, for close-ups (much slower)."),
+                     help="segments: each strand a union of 2-point sphere_sweeps sharing one texture, "
+                          "its colour varying along the strand (the fastest to trace). pieces: the same "
+                          "with sweeps of 4 segments (about 40% less memory and parse, several times "
+                          "slower to trace; for machines short of memory). smooth: one b_spline sweep "
+                          "per strand, for close-ups (much slower)."),
         _simplify_opt,
+        _cull_opt,
         _template_opt,
         _seed_opt,
         _hairs_opt,
@@ -364,8 +371,8 @@ def _scene_options(command):
 @_trace_options
 @_quiet_opt
 @_reports_errors
-def render(hairstyle, output, width, height, shading, shadow, strands, simplify, template, seed, hairs, aa, samples,
-           threads, preview, alpha, time_limit, memory_limit, quiet):
+def render(hairstyle, output, width, height, shading, shadow, strands, simplify, cull, template, seed, hairs, aa,
+           samples, threads, preview, alpha, time_limit, memory_limit, quiet):
     """Render HAIRSTYLE to the image OUTPUT with POV-Ray.
 
     Runs the model, writes the POV-Ray scene into a temporary folder of its own, renders it
@@ -378,7 +385,7 @@ def render(hairstyle, output, width, height, shading, shadow, strands, simplify,
 
     options = RenderOptions(width=width, height=height, threads=threads, preview=preview, aa=aa,
                             samples=samples, shading=shading, shadow=shadow, strands=strands, alpha=alpha,
-                            simplify=simplify, time_limit=time_limit, memory_limit=memory_limit)
+                            simplify=simplify, cull=cull, time_limit=time_limit, memory_limit=memory_limit)
     style = _load(hairstyle, seed, hairs, options)
     if not quiet:
         _warn_orientation(style)
@@ -398,7 +405,7 @@ def render(hairstyle, output, width, height, shading, shadow, strands, simplify,
 @_limit_opt
 @_quiet_opt
 @_reports_errors
-def scene(hairstyle, output, width, height, shading, shadow, strands, simplify, template, seed, hairs, quiet):
+def scene(hairstyle, output, width, height, shading, shadow, strands, simplify, cull, template, seed, hairs, quiet):
     """Write the POV-Ray scene of HAIRSTYLE into the folder OUTPUT, without rendering.
 
     The folder gets scene.pov (the template) and the generated tsv_setup.inc,
@@ -412,7 +419,7 @@ def scene(hairstyle, output, width, height, shading, shadow, strands, simplify, 
     from .render import RenderOptions
 
     options = RenderOptions(width=width, height=height, shading=shading, shadow=shadow, strands=strands,
-                            simplify=simplify)
+                            simplify=simplify, cull=cull)
     style = _load(hairstyle, seed, hairs, options)
     if not quiet:
         _warn_orientation(style)
@@ -509,6 +516,7 @@ def templates(name, output):
 @click.option("--strands", type=click.Choice(STRAND_FORMS), default="segments", show_default=True,
               help="As for render.")
 @_simplify_opt
+@_cull_opt
 @_template_opt
 @click.option("--preview", is_flag=True, help="Fast and rough frames: no antialiasing, lower quality.")
 @click.option("--overwrite", is_flag=True, help="Render every frame again, even those already done.")
@@ -521,7 +529,7 @@ def templates(name, output):
 @_quiet_opt
 @_reports_errors
 def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, samples, shading, shadow, strands, simplify,
-            template, preview, overwrite, video, fps, time_limit, memory_limit, quiet):
+            cull, template, preview, overwrite, video, fps, time_limit, memory_limit, quiet):
     """Render the frames of ANIMATION into the folder OUTPUT.
 
     Re-running renders only frames that are missing or whose inputs changed (see
@@ -544,7 +552,7 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
         except FrameRangeError as e:
             raise click.BadParameter(str(e), param_hint="'--frames'") from None
     options = RenderOptions(width=width, height=height, preview=preview, aa=aa, samples=samples,
-                            shading=shading, shadow=shadow, strands=strands, simplify=simplify,
+                            shading=shading, shadow=shadow, strands=strands, simplify=simplify, cull=cull,
                             time_limit=time_limit, memory_limit=memory_limit)
     check_animation(anim, limits, options)
     if not quiet:

@@ -67,6 +67,9 @@ class RenderOptions:
     simplify : float
         Pixels: with ``segments``, samples that close to the straight line between their
         neighbours (and their colour to the blend) are not written; 0 writes every sample.
+    cull : bool
+        Leave out the hair the head hides from the camera, where that changes nothing
+        (baked shading; :mod:`~tsvpov.pov.visibility`).
     alpha : bool
         An alpha channel in the image: the background transparent (templates that use
         ``TSV_Alpha``), for compositing.
@@ -87,6 +90,7 @@ class RenderOptions:
     shadow: str = None
     alpha: bool = False
     simplify: float = 0.25
+    cull: bool = True
     time_limit: float = pov.DEFAULT_TIME_LIMIT
     memory_limit: int = pov.DEFAULT_MEMORY_LIMIT
 
@@ -140,7 +144,8 @@ def subpixel_offsets(n):
 def write_render_folder(directory, groom, colors, setup, options, *, template, head, folder=None, overlay=None):
     """The scene files of a render in ``directory``: ``scene.pov`` and its includes."""
     return write_scene(directory, groom, colors, setup, template=template, view=View(options.width, options.height),
-                       strands=options.strands, head=head, folder=folder, overlay=overlay, simplify=options.simplify)
+                       strands=options.strands, head=head, folder=folder, overlay=overlay, simplify=options.simplify,
+                       cull=options.cull)
 
 
 def render(groom, colors, setup, output, options=RenderOptions(), *, template, head, frame=None, overlay=None,

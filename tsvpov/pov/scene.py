@@ -13,15 +13,10 @@ three generated includes by absolute path, ``TSV_SetupFile``, ``TSV_HeadFile`` a
 ``tsv_head.inc``
     ``TSV_HeadMesh``, a ``mesh2`` (only when the scene has a head).
 ``tsv_hair.inc``
-    The strands themselves, placed where it is included: by default one 2-point
-    ``sphere_sweep`` per segment, each with its own pigment, so that the shadow varies along
-    the strand as it does per particle in the paper. POV-Ray bounds each object by one box,
-    so short objects are what keep tracing fast. ``pieces`` emits one linear sweep per
-    ``PIECE_SEGMENTS`` segments, its colour a ramp along it, for big grooms: POV-Ray's cost
-    is mostly per object, so it parses in half the time and holds a third of the memory,
-    and traces two to four times slower. ``smooth`` emits one ``b_spline`` sweep per
-    strand instead, through the strand's particles, its colour a gradient along the strand,
-    for close-ups: smooth at any magnification, and far slower to trace.
+    The strands themselves, placed where it is included, written by :mod:`.hair`: each
+    strand a union of short ``sphere_sweep`` objects sharing one texture whose colour
+    varies along the strand, so that the shadow and shading vary along it as they do per
+    particle in the paper.
 
 The writer only writes numbers it is given: the colours come from the shading stage
 (:func:`tsvpov.shading.shade`), the camera and lights from the :class:`Setup`. Nothing of a
@@ -34,18 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..constants import CAMERA_VERTICAL, MIN_STRAND_AXIS
+from ..constants import CAMERA_VERTICAL
 from ..errors import TsvpovError
+from .hair import STRAND_FORMS, write_hair, write_strands
+from .visibility import visible_span
 
 SETUP, HEAD, HAIR, SCENE = "tsv_setup.inc", "tsv_head.inc", "tsv_hair.inc", "scene.pov"
-#: ``segments``: one 2-point sweep per segment. ``pieces``: one linear sweep per
-#: ``PIECE_SEGMENTS`` segments. ``smooth``: one b_spline sweep per strand.
-STRAND_FORMS = ("segments", "pieces", "smooth")
 _SAFE_PATH = re.compile(r'[^"\\\x00-\x1f\x7f]+')
-#: Segments formatted per write: bounded memory, few calls.
+#: Rows formatted per write: bounded memory, few calls.
 _ROWS_PER_WRITE = 8192
-#: Strands simplified at once.
-_STRANDS_PER_BLOCK = 4096
 
 
 @dataclass(frozen=True)
@@ -101,7 +93,7 @@ def camera_vectors(camera, view):
 
 
 def write_scene(directory, groom, colors, setup, *, template, view, strands="segments", head=None,
-                folder=None, overlay=None, simplify=0.0):
+                folder=None, overlay=None, simplify=0.0, cull=False):
     """Write ``scene.pov`` and its includes into ``directory`` (which must exist).
 
     Parameters
@@ -122,9 +114,13 @@ def write_scene(directory, groom, colors, setup, *, template, view, strands="seg
     overlay : Overlay or None
         Extra geometry, appended to the hair include.
     simplify : float
-        With ``segments``: samples within this many pixels (as the camera sees them) of the
-        straight line between their neighbours, and of their blended colour, are left out
-        (:func:`kept_samples`); 0 keeps every sample.
+        With ``segments`` and ``pieces``: samples within this many pixels (as the camera
+        sees them) of the straight line between their neighbours are left out, and colours
+        close to the blend of their neighbours' (:mod:`.hair`); 0 keeps every sample.
+    cull : bool
+        With baked shading, a head, ``segments`` or ``pieces``, and a template that does not
+        keep hidden hair: leave out the hair the head hides from the camera
+        (:mod:`.visibility`).
     """
     directory = Path(directory)
     if strands not in STRAND_FORMS:
@@ -139,12 +135,15 @@ def write_scene(directory, groom, colors, setup, *, template, view, strands="seg
         (directory / HEAD).write_text("// no head in this scene\n")
     every = (groom.points.shape[1] - 1) // max(1, groom.stu.shape[1] - 1)  # samples per particle interval
     tolerance = None
-    if simplify > 0.0 and strands == "segments":
+    if simplify > 0.0 and strands != "smooth":
         # the width of a pixel where each sample is: 2 d tan(angle / 2) / width
         d = np.linalg.norm(groom.points - np.asarray(setup.camera.location, dtype=np.float64), axis=-1)
         tolerance = simplify * 2.0 * d * np.tan(np.radians(setup.camera.angle) / 2.0) / view.width
+    span = None
+    if cull and colors.baked and head is not None and strands != "smooth" and not template.keeps_hidden_hair:
+        span = visible_span(groom.points, groom.radius, camera_vectors(setup.camera, view), view, head, setup.lights)
     write_hair(directory / HAIR, groom.points, groom.radius, colors.rgb, baked=colors.baked, strands=strands,
-               every=max(1, every), tolerance=tolerance)
+               every=max(1, every), tolerance=tolerance, span=span)
     if overlay is not None:
         write_overlay(directory / HAIR, overlay)
     return directory / SCENE
@@ -158,11 +157,13 @@ def write_overlay(path, overlay):
             _mesh2(f, mesh)
             f.write(f"  texture {{ pigment {{ rgb {_vec(rgb)} }} "
                     "finish { ambient 0.15 diffuse 0.75 specular 0.2 roughness 0.05 } } }\n")
+        if overlay.curves:
+            f.write("#declare TSV_OverlayFinish = finish { ambient 0 diffuse 0 emission 1 }\n")
+    with open(path, "ab") as f:
         for points, radius, rgb in overlay.curves:
             n, K, _ = points.shape
             colors = np.broadcast_to(np.asarray(rgb, dtype=np.float64), (n, K, 3))
-            f.write("#declare TSV_OverlayFinish = finish { ambient 0 diffuse 0 emission 1 }\n")
-            _segments(f, points, np.full(K, radius), colors, finish="TSV_OverlayFinish")
+            write_strands(f, points, np.full(K, radius), colors, finish="TSV_OverlayFinish")
 
 
 def scene_header(directory):
@@ -258,194 +259,9 @@ def _mesh2(f, mesh):
     f.write("}\n}\n")
 
 
-def write_hair(path, points, radius, colors, *, baked, strands, every=1, tolerance=None):
-    """The strands, streamed chunk by chunk.
-
-    Parameters
-    ----------
-    points : (n, K, 3) float64
-    radius : (K,) float64
-    colors : (n, K, 3) float64
-    baked : bool
-        The lighting is in ``colors``: an emission-only finish, so POV-Ray adds nothing.
-    every : int
-        For ``smooth``: take every ``every``-th sample as a b_spline control point (the
-        samples that fall on particles, given ``samples_per_segment``).
-    tolerance : (n, K) float64 or None
-        For ``segments``: leave out the samples :func:`kept_samples` finds unneeded.
-    """
-    n, K, _ = points.shape
-    with open(path, "w") as f:
-        f.write(f"// Generated by tsvpov: {n} strands of {K} samples ({strands}, "
-                f"{'baked' if baked else 'POV-Ray'} shading).\n")
-        if baked:
-            # §4.3: shading is baked into the pigments; POV-Ray must add nothing on top.
-            f.write("#declare TSV_HairFinish = finish { ambient 0 diffuse 0 specular 0 emission 1 }\n")
-        else:
-            f.write("#ifndef (TSV_HairFinish)\n"
-                    "  #declare TSV_HairFinish = finish { diffuse 0.7 specular 0.25 roughness 0.02 }\n"
-                    "#end\n")
-        if strands == "segments" and tolerance is not None:
-            for i in range(0, n, _STRANDS_PER_BLOCK):
-                rows = slice(i, i + _STRANDS_PER_BLOCK)
-                _segments(f, points[rows], radius, colors[rows],
-                          keep=kept_samples(points[rows], colors[rows], tolerance[rows]))
-        elif strands == "segments":
-            _segments(f, points, radius, colors)
-        elif strands == "pieces":
-            _pieces(f, points, radius, colors)
-        else:
-            _smooth(f, points[:, ::every], radius[::every], colors[:, ::every])
-
-
-#: Colours within this (linear RGB) of the straight blend between two kept samples let the
-#: samples between them go: the pigments are written to three decimals.
-COLOR_TOLERANCE = 0.004
-
-
-def kept_samples(points, colors, tolerance):
-    """The samples each strand needs, the others lying on the straight segment between two
-    kept ones : (n, K) bool.
-
-    Intervals of 2, 4, 8, … segments from the root are merged into one segment when both
-    their halves were, every sample inside lies within ``tolerance`` (n, K) of the chord
-    (world units: a fraction of a pixel where the sample is seen) and its colour within
-    :data:`COLOR_TOLERANCE` of the blend of the chord's ends. Roots and tips are kept.
-    """
-    n, K, _ = points.shape
-    keep = np.ones((n, K), dtype=bool)
-    flat = np.ones((n, K - 1), dtype=bool)  # per interval of the previous level, by its start
-    step = 2
-    while step <= K - 1:
-        starts = np.arange(0, K - step, step)
-        half = step // 2
-        both = flat[:, starts] & flat[:, starts + half]
-        a, b = points[:, starts], points[:, starts + step]
-        chord = b - a
-        length = np.linalg.norm(chord, axis=-1, keepdims=True)
-        unit = np.divide(chord, length, out=np.zeros_like(chord), where=length > 0)
-        inside = starts[:, None] + np.arange(1, step)[None, :]  # (m, step - 1) sample indices
-        p = points[:, inside] - a[:, :, None]
-        off = p - np.einsum("nmjd,nmd->nmj", p, unit)[..., None] * unit[:, :, None]
-        near = np.all(np.linalg.norm(off, axis=-1) <= tolerance[:, inside], axis=-1)
-        frac = (np.arange(1, step) / step)[None, None, :, None]
-        blend = colors[:, starts][:, :, None] * (1 - frac) + colors[:, starts + step][:, :, None] * frac
-        alike = np.all(np.abs(colors[:, inside] - blend) <= COLOR_TOLERANCE, axis=(-1, -2))
-        merged = both & near & alike
-        level = np.zeros((n, K - 1), dtype=bool)
-        level[:, starts] = merged
-        keep[:, starts + half] &= ~merged
-        flat = level
-        step *= 2
-    return keep
-
-
-def _segments(f, points, radius, colors, finish="TSV_HairFinish", keep=None):
-    """One 2-point sweep between each two consecutive kept samples of a strand (every
-    sample when ``keep`` is None), its colour the average of its ends'."""
-    n, K, _ = points.shape
-    if K < 2:
-        return
-    fmt = ("sphere_sweep{linear_spline 2,<%.5g,%.5g,%.5g>,%.4g,<%.5g,%.5g,%.5g>,%.4g "
-           f"pigment{{rgb<%.3f,%.3f,%.3f>}}finish{{{finish}}}}}\n")
-    per_chunk = max(1, _ROWS_PER_WRITE // (K - 1))
-    for i in range(0, n, per_chunk):
-        block = np.ones((min(per_chunk, n - i), K), dtype=bool) if keep is None else keep[i:i + per_chunk]
-        s, k = np.nonzero(block)
-        pair = np.flatnonzero(s[:-1] == s[1:])  # a kept sample and the next one of its strand
-        s0, k0, k1 = s[pair] + i, k[pair], k[pair + 1]
-        rows = np.concatenate([
-            points[s0, k0], radius[k0, None], points[s0, k1], radius[k1, None],
-            0.5 * (colors[s0, k0] + colors[s0, k1]),
-        ], axis=1)
-        # A strand cut short (tsvpov.variation) ends in zero-length segments: left out.
-        rows = rows[np.any(rows[:, 0:3] != rows[:, 4:7], axis=1)]
-        _rows(f, fmt, rows)
-
-
-#: Segments of a strand written as one linear ``sphere_sweep`` (POV-Ray's cost is mostly per
-#: object: fewer, longer sweeps parse faster and take less memory).
-PIECE_SEGMENTS = 8
-#: The colour ramp of a piece fills this middle part of its gradient pattern, so that the
-#: caps at either end, just outside it, keep the end colours instead of wrapping round.
-_RAMP = (0.1, 0.9)
-
-
-def _pieces(f, points, radius, colors, per=PIECE_SEGMENTS, finish="TSV_HairFinish"):
-    """Strands as linear sweeps of up to ``per`` segments, each coloured by a ramp from its
-    first sample's colour to its last one's along the line between them.
-
-    Pieces that hold a zero-length segment (a strand cut short, :mod:`tsvpov.variation`)
-    are written segment by segment, leaving those segments out.
-    """
-    n, K, _ = points.shape
-    if K < 2:
-        return
-    lo, hi = _RAMP
-    for start in range(0, K - 1, per):
-        end = min(start + per, K - 1)
-        idx = np.arange(start, end + 1)
-        m = len(idx)
-        fmt = (f"sphere_sweep{{linear_spline {m}," + ",".join(["<%.5g,%.5g,%.5g>,%.4g"] * m)
-               + f" pigment{{gradient<%.5g,%.5g,%.5g> color_map{{[{lo}rgb<%.3f,%.3f,%.3f>][{hi}rgb<%.3f,%.3f,%.3f>]}}"
-               + f"scale %.5g translate<%.5g,%.5g,%.5g>}}finish{{{finish}}}}}\n")
-        step = max(1, _ROWS_PER_WRITE // m)
-        for i in range(0, n, step):
-            p = points[i:i + step, idx]
-            c = colors[i:i + step, idx]
-            seg = np.linalg.norm(np.diff(p, axis=1), axis=-1)
-            whole = np.all(seg > 0.0, axis=1)
-            if not whole.all():  # cut short inside this piece: its live segments one by one
-                _segments(f, p[~whole], radius[idx], c[~whole], finish=finish)
-            p, c = p[whole], c[whole]
-            if not len(p):
-                continue
-            axis = p[:, -1] - p[:, 0]
-            length = np.maximum(np.linalg.norm(axis, axis=1), MIN_STRAND_AXIS)
-            unit = axis / length[:, None]
-            span = length / (hi - lo)  # the pattern's [0, 1) over the piece and a margin each side
-            origin = p[:, 0] - lo * span[:, None] * unit
-            rows = np.concatenate([
-                np.concatenate([p, np.broadcast_to(radius[idx][None, :, None], (len(p), m, 1))], axis=2).reshape(len(p), -1),
-                unit, c[:, 0], c[:, -1], span[:, None], origin,
-            ], axis=1)
-            _rows(f, fmt, rows)
-
-
-def _smooth(f, points, radius, colors):
-    """One b_spline sweep per strand, its colour varying along it.
-
-    A sweep has one pigment, so the colour is a ``gradient`` along the strand's root-to-tip
-    axis with one ``color_map`` entry per control point, at that point's position along the
-    axis: the shadow and shading vary along the strand as in the segment form (exactly
-    where the strand runs monotonically along its axis, as hanging hair does).
-    """
-    n, K, _ = points.shape
-    # b_spline passes near, not through, its control points; repeating the ends pins them.
-    idx = np.concatenate([[0], np.arange(K), [K - 1]])
-    root, tip = points[:, 0], points[:, -1]
-    axis = tip - root
-    length = np.maximum(np.linalg.norm(axis, axis=1), MIN_STRAND_AXIS)
-    unit = axis / length[:, None]
-    along = np.einsum("nkd,nd->nk", points - root[:, None], unit) / length[:, None]
-    along = np.maximum.accumulate(np.clip(along, 0.0, 1.0), axis=1)  # color_map keys must not decrease
-    fmt = (f"sphere_sweep{{b_spline {len(idx)},\n" + "<%.5g,%.5g,%.5g>,%.4g\n" * len(idx)
-           + "pigment{gradient<%.5g,%.5g,%.5g> color_map{" + "[%.4f rgb<%.3f,%.3f,%.3f>]" * K
-           + "} scale %.5g translate<%.5g,%.5g,%.5g>}finish{TSV_HairFinish}}\n")
-    rows = np.concatenate([
-        np.concatenate([points[:, idx], np.broadcast_to(radius[idx][None, :, None], (n, len(idx), 1))],
-                       axis=2).reshape(n, -1),
-        unit,
-        np.concatenate([along[..., None], colors], axis=2).reshape(n, -1),
-        length[:, None],
-        root,
-    ], axis=1)
-    _rows(f, fmt, rows)
-
-
 def _rows(f, fmt, rows):
     """Write ``fmt`` once per row of ``rows`` (r, c), a bounded block at a time."""
-    step = max(1, _ROWS_PER_WRITE * 11 // rows.shape[1]) if rows.ndim == 2 else _ROWS_PER_WRITE
+    step = max(1, _ROWS_PER_WRITE * 11 // rows.shape[1])
     for i in range(0, len(rows), step):
         block = rows[i:i + step]
         f.write((fmt * len(block)) % tuple(block.ravel().tolist()))

@@ -12,6 +12,8 @@ from ..errors import TsvpovError
 
 #: A link to the repository's templates/ (a copy inside an installed wheel).
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
+#: The template line that keeps the hair the head hides in the scene.
+KEEP_HIDDEN_HAIR = "// tsvpov: keep hidden hair"
 
 
 class TemplateError(TsvpovError):
@@ -36,6 +38,13 @@ class Template:
     name: str
     path: str
     text: str
+
+    @property
+    def keeps_hidden_hair(self):
+        """The template asks for the hair the head hides from the camera to be written too,
+        with a line ``// tsvpov: keep hidden hair`` (its floor catches the hair's shadow, or
+        a mirror shows it); otherwise baked renders leave that hair out."""
+        return any(line.strip().lower() == KEEP_HIDDEN_HAIR for line in self.text.splitlines())
 
     @property
     def description(self):
