@@ -201,14 +201,19 @@ def test_broken_template_in_an_animation_names_the_users_file_and_line(run, anim
 
 
 @pytest.mark.povray
-def test_dask_local_cluster_gives_the_same_frames(animation_files, tmp_path):
+def test_dask_local_cluster_gives_the_same_frames_and_both_report_povray_per_frame(animation_files, tmp_path):
     anim = load_animation(animation_files)
     local, dask = tmp_path / "local", tmp_path / "dask"
-    animate(anim, local, template=HAIR_ONLY, frames=[1, 3], options=TINY, jobs=1)
-    outcome = animate(anim, dask, template=HAIR_ONLY, frames=[1, 3], options=TINY, jobs=2, scheduler="local")
+    heard = {"local": [], "dask": []}
+    animate(anim, local, template=HAIR_ONLY, frames=[1, 3], options=TINY, jobs=1,
+            report=lambda n, m: heard["local"].append((n, m)))
+    outcome = animate(anim, dask, template=HAIR_ONLY, frames=[1, 3], options=TINY, jobs=2, scheduler="local",
+                      report=lambda n, m: heard["dask"].append((n, m)))
     assert sorted(outcome.rendered) == [1, 3]
     for (n, a), (m, b) in zip(existing_frames(local), existing_frames(dask)):
         assert n == m and a.read_bytes() == b.read_bytes()
+    for messages in heard.values():  # POV-Ray's own progress, from the workers, for each frame
+        assert {n for n, m in messages if m.startswith("POV-Ray")} == {1, 3}
 
 
 @pytest.mark.povray

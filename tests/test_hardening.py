@@ -113,7 +113,7 @@ def test_render_refuses_huge_images_and_scenes_before_any_work(run, tmp_path, mo
     monkeypatch.setenv("TSVPOV_POVRAY", str(tmp_path / "never-reached"))
     big = run("render", SCENES / "plate2.toml", "-o", tmp_path / "x.png", "--width", "8192", "--height", "8192")
     assert big.exit_code == 2 and "pixels" in big.output and "--width and --height" in big.output
-    heavy = run("render", SCENES / "plate2.toml", "-o", tmp_path / "x.png", "--hairs", "60000")
+    heavy = run("render", SCENES / "plate2.toml", "-o", tmp_path / "x.png", "--hairs", "120000")
     assert heavy.exit_code == 2 and "bytes of POV-Ray memory" in heavy.output
     assert list(tmp_path.iterdir()) == []
 
@@ -550,5 +550,5 @@ def test_scene_memory_is_estimated_for_each_strand_form():
     memory = {form: render_costs(style, RenderOptions(strands=form))[0].value
               for form in ("segments", "pieces", "smooth")}
     assert memory["segments"] == 4000 * 76 * BYTES_PER_SEGMENT
-    assert memory["pieces"] == 4000 * 76 * BYTES_PER_PIECE_SEGMENT < memory["segments"] / 2
+    assert memory["pieces"] == 4000 * 76 * BYTES_PER_PIECE_SEGMENT < memory["segments"]
     assert memory["smooth"] == 4000 * 22 * BYTES_PER_SEGMENT

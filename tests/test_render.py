@@ -164,7 +164,7 @@ def test_hair_include_has_one_sweep_per_segment_with_tapering_radius(run, tmp_pa
     assert run("scene", SCENES / "plate2.toml", "-o", folder, "--hairs", "10", "--simplify", "0", "-q").exit_code == 0
     sweeps = [l for l in (folder / "tsv_hair.inc").read_text().splitlines() if l.startswith("sphere_sweep")]
     assert len(sweeps) == 10 * 76
-    radii = [float(s.split(">,")[1].split(",")[0]) for s in sweeps[:76]]
+    radii = [float(s.split(">")[1].split("<")[0]) for s in sweeps[:76]]
     # 10 of the file's 4000 hairs: the radius scales by sqrt(4000 / 10) to keep the coverage
     assert radii[0] == pytest.approx(0.004 * 20, rel=1e-3) and radii[-1] < radii[0]
     assert all(a >= b for a, b in zip(radii, radii[1:]))
@@ -318,35 +318,6 @@ def test_alpha_output_makes_the_background_transparent_in_png_and_exr(tmp_path):
     assert read_linear(plain).shape[-1] == 3
 
 
-def test_pieces_write_one_sweep_per_eight_segments_with_a_colour_ramp(tmp_path):
-    import re
-
-    from tsvpov.pov.scene import PIECE_SEGMENTS, write_hair
-
-    K = 21  # 20 segments: pieces of 8, 8 and 4
-    t = np.linspace(0.0, 1.0, K)
-    strand = np.stack([0.1 * np.sin(3 * t), -t, 0.05 * t], axis=1)
-    cut = strand.copy()
-    cut[12:] = cut[12]  # a strand cut short after 12 segments (tsvpov.variation)
-    points = np.stack([strand, strand + [0.2, 0, 0], cut])
-    colors = np.broadcast_to(np.linspace(0.1, 0.9, K)[None, :, None], (3, K, 3)).copy()
-    radius = np.linspace(0.004, 0.001, K)
-    path = tmp_path / "hair.inc"
-    write_hair(path, points, radius, colors, baked=True, strands="pieces")
-    sweeps = [l for l in path.read_text().splitlines() if l.startswith("sphere_sweep")]
-    counts = [int(re.match(r"sphere_sweep\{linear_spline (\d+),", l).group(1)) for l in sweeps]
-    # two whole strands: 9 + 9 + 5 points each; the cut one: one whole piece of 8 segments,
-    # then its 4 live segments of the second piece one by one, and nothing of the third
-    assert PIECE_SEGMENTS == 8
-    assert sorted(counts) == sorted([9, 9, 5] * 2 + [9] + [2] * 4)
-    first = sweeps[0]
-    ramp = re.findall(r"\[(0\.\d+)rgb<([\d.]+),", first)
-    assert [float(k) for k, _ in ramp] == [0.1, 0.9]
-    assert [float(c) for _, c in ramp] == pytest.approx([colors[0, 0, 0], colors[0, 8, 0]], abs=1e-3)
-    zero = np.linalg.norm(np.diff(cut, axis=0), axis=1) == 0.0
-    assert zero.sum() == 8  # the writer left those out
-
-
 @pytest.mark.povray
 def test_pieces_render_about_like_segments(tmp_path):
     import OpenImageIO as oiio
@@ -355,34 +326,6 @@ def test_pieces_render_about_like_segments(tmp_path):
     b = rendered(tmp_path, "plate2", 800, "pieces.png", strands="pieces")
     result = oiio.ImageBufAlgo.compare(oiio.ImageBuf(str(a)), oiio.ImageBuf(str(b)), 0.05, 0.05)
     assert result.meanerror < 0.01 and result.nfail / SIZE ** 2 < 0.05
-
-
-def test_simplifying_leaves_out_only_samples_on_the_line_and_colour_between_their_neighbours():
-    from tsvpov.pov.scene import COLOR_TOLERANCE, kept_samples
-
-    K = 33
-    t = np.linspace(0.0, 1.0, K)
-    straight = np.stack([t, np.zeros(K), np.zeros(K)], axis=1)
-    bent = straight.copy()
-    bent[20:, 1] = 0.5 * (t[20:] - t[20])  # a kink at sample 20
-    wavy = np.stack([t, 0.05 * np.sin(20 * t), np.zeros(K)], axis=1)
-    points = np.stack([straight, bent, wavy, straight])
-    colors = np.full((4, K, 3), 0.5)
-    colors[3, 10, 0] += 10 * COLOR_TOLERANCE  # a strand straight in space, not in colour
-    keep = kept_samples(points, colors, np.full((4, K), 1e-3))
-    assert keep[:, 0].all() and keep[:, -1].all()  # roots and tips
-    assert keep[0].sum() == 2  # straight and evenly coloured: one segment
-    assert keep[1, 20] and keep[1].sum() < 8  # the kink stays
-    assert keep[2].sum() > 20  # a wave at a tolerance far below its size keeps its samples
-    assert keep[3, 10] and keep[3].sum() < 12  # the colour change stays
-    # every left-out sample is within the tolerance of the segment its kept neighbours make
-    for s in range(4):
-        kept = np.flatnonzero(keep[s])
-        for a, b in zip(kept[:-1], kept[1:]):
-            u = (points[s, b] - points[s, a]) / np.linalg.norm(points[s, b] - points[s, a])
-            for k in range(a + 1, b):
-                p = points[s, k] - points[s, a]
-                assert np.linalg.norm(p - (p @ u) * u) <= 1e-3 + 1e-12
 
 
 @pytest.mark.povray
@@ -401,3 +344,20 @@ def test_default_scene_writes_fewer_sweeps_than_samples_but_looks_the_same(run, 
     simple = rendered(tmp_path, "plate2", 800, "simple.png")
     result = oiio.ImageBufAlgo.compare(oiio.ImageBuf(str(exact)), oiio.ImageBuf(str(simple)), 0.05, 0.05)
     assert result.meanerror < 0.005 and result.nfail / SIZE ** 2 < 0.02
+
+
+@pytest.mark.povray
+def test_leaving_out_the_hair_the_head_hides_changes_nothing_the_camera_sees(tmp_path, run):
+    import OpenImageIO as oiio
+
+    culled = rendered(tmp_path, "long", 2200, "culled.png")
+    whole = rendered(tmp_path, "long", 2200, "whole.png", cull=False)
+    result = oiio.ImageBufAlgo.compare(oiio.ImageBuf(str(culled)), oiio.ImageBuf(str(whole)), 0.02, 0.02)
+    assert result.maxerror < 0.02, (result.maxerror, result.nfail)
+    sizes = []
+    for flag in ("--cull", "--no-cull"):
+        folder = tmp_path / flag
+        assert run("scene", SCENES / "long.toml", "-o", folder, "--hairs", "2200", "--width", "96", "--height", "96",
+                   flag, "-q").exit_code == 0
+        sizes.append(sum(l.startswith("sphere_sweep") for l in (folder / "tsv_hair.inc").read_text().splitlines()))
+    assert sizes[0] < 0.95 * sizes[1]

@@ -14,7 +14,7 @@ name               what is counted                                              
 ``comb``           particles × comb passes, summed over patches (combing time)   1 000 000 000
 ``teeth``          particles × teeth, summed over comb passes (tooth search)     20 000 000 000
 ``keys``           key hairstyles of an animation (each is combed)               1 000
-``scene_memory``   POV-Ray's memory, 1.5 KB a segment (0.55 KB in pieces)        6 GiB
+``scene_memory``   POV-Ray's memory, 0.82 KB a segment (0.5 KB in pieces)        6 GiB
 ``pixels``         width × height of one image                                   16 777 216
 =================  ============================================================  ===========
 """
@@ -23,10 +23,11 @@ from dataclasses import dataclass, fields, replace
 
 from .errors import HairstyleError
 
-#: POV-Ray's memory per emitted 2-point sphere sweep with its pigment (measured on Plate 2:
-#: 460 MB for 304,000 segments), and per segment of ``pieces`` (0.52 KB; bench_scale.py).
-BYTES_PER_SEGMENT = 1536
-BYTES_PER_PIECE_SEGMENT = 560
+#: POV-Ray's memory per emitted 2-point sphere sweep, its strand's texture shared (measured:
+#: 3.2 GB for the 3.9 million segments of the long hair at 100,000 strands), and per segment
+#: of ``pieces`` (0.47 KB on Plate 2; bench_scale.py).
+BYTES_PER_SEGMENT = 820
+BYTES_PER_PIECE_SEGMENT = 500
 
 
 class BudgetError(HairstyleError):

@@ -563,9 +563,15 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
     bar = (click.progressbar(length=total, label="frames", show_eta=True, show_pos=True, file=sys.stderr)
            if not quiet else contextlib.nullcontext())
     start = time.perf_counter()
+
+    def report(number, message):  # POV-Ray's progress on one frame, above the bar
+        click.echo(("\r\x1b[K" if sys.stderr.isatty() else "") + f"frame {number}: {message}", err=True)
+        bar.render_progress()
+
     with bar:
         outcome = run(anim, output, template=template, frames=frames, options=options, jobs=jobs, scheduler=scheduler,
-                      overwrite=overwrite, progress=None if quiet else (lambda done, n: bar.update(done - bar.pos)))
+                      overwrite=overwrite, progress=None if quiet else (lambda done, n: bar.update(done - bar.pos)),
+                      report=None if quiet else report)
     if not quiet and outcome.skipped:
         click.echo(f"{len(outcome.skipped)} frame(s) were already up to date.", err=True)
     if video is not None and not outcome.failed:

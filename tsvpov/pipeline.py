@@ -107,14 +107,16 @@ def write_scene_folder(style, folder, options=RenderOptions(), *, template, prog
             raise OutputError(describe_os_error(e, folder)) from None
 
 
-def render_frame(frame, options, *, template, head):
+def render_frame(frame, options, *, template, head, progress=None):
     """One animation frame, on whichever process runs this : the PNG's bytes.
 
     ``frame`` (:class:`~tsvpov.animation.Frame`) carries the interpolated hairstyle and
-    particles; ``head`` is the head mesh already posed for it.
+    particles; ``head`` is the head mesh already posed for it; ``progress`` gets POV-Ray's
+    progress messages.
     """
     groom = build_from_particles(frame.style, list(frame.particles), head=head)
     with temporary_folder("frame") as tmp:
         out = tmp / "frame.png"
-        render_groom(groom, frame.style.render, out, options, template=template, head=head, frame=frame.number)
+        render_groom(groom, frame.style.render, out, options, template=template, head=head, frame=frame.number,
+                     progress=progress)
         return out.read_bytes()

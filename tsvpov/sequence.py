@@ -13,6 +13,9 @@
 * Rendering goes through a ``concurrent.futures`` executor: a local process pool, or
   Dask distributed (``client.get_executor()``), so that the same loop drives both.
 * A failing frame is reported with POV-Ray's message; the others still render.
+* Workers send POV-Ray's progress (parsing, tracing) back through a queue (a
+  ``multiprocessing`` manager's for the local pool, a ``distributed.Queue`` for Dask), so
+  that the client reports it per frame while it waits.
 """
 
 import concurrent.futures as cf
@@ -23,6 +26,7 @@ import hashlib
 import json
 import multiprocessing
 import os
+import queue
 import re
 import signal
 import warnings
@@ -84,11 +88,14 @@ class FrameJob:
     options: RenderOptions
     head: object  # Mesh or None, posed
     template: object  # Template: its text, and the user's file for messages
+    channel: object = None  # a queue for POV-Ray's progress, or None
 
 
 def render_frame(job):
     """Render one frame on whichever process runs this; returns the PNG's bytes."""
-    return render_one(job.frame, job.options, template=job.template, head=job.head)
+    channel, number = job.channel, job.frame.number
+    progress = (lambda message: channel.put((number, message))) if channel is not None else None
+    return render_one(job.frame, job.options, template=job.template, head=job.head, progress=progress)
 
 
 def frame_hash(animation, number, options, template_text, head_digest, povray_version):
@@ -107,7 +114,7 @@ class Outcome:
 
 
 def animate(animation, directory, *, template, frames=None, options=RenderOptions(), jobs=1, scheduler=None,
-            overwrite=False, progress=None):
+            overwrite=False, progress=None, report=None):
     """Render frames of ``animation`` into ``directory``.
 
     Parameters
@@ -123,6 +130,8 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
         An address: the Dask scheduler of a running cluster.
     progress : callable(done, total) or None
         Called as frames finish; frames already up to date count as done from the start.
+    report : callable(frame, message) or None
+        Called with POV-Ray's progress on each frame as it renders.
 
     Returns
     -------
@@ -143,7 +152,8 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
         raise OutputError(describe_os_error(e, directory)) from None
     with _locked(directory):
         return _animate(animation, directory, interpolator, povray, template=template, frames=frames,
-                        options=options, jobs=jobs, scheduler=scheduler, overwrite=overwrite, progress=progress)
+                        options=options, jobs=jobs, scheduler=scheduler, overwrite=overwrite, progress=progress,
+                        report=report)
 
 
 @contextlib.contextmanager
@@ -173,7 +183,7 @@ def _locked(directory):
 
 
 def _animate(animation, directory, interpolator, povray, *, template, frames, options, jobs, scheduler, overwrite,
-             progress):
+             progress, report):
     for stale in directory.glob(".frame_*"):  # left by a run that was killed mid-write
         stale.unlink()
     base = animation.keys[0].hairstyle
@@ -192,11 +202,14 @@ def _animate(animation, directory, interpolator, povray, *, template, frames, op
     threads = options.threads or (max(1, cores // jobs) if scheduler is None or scheduler == "local" else 0)
     run_options = replace(options, threads=threads)
 
-    def job(number):
-        frame = interpolator.frame(number)
-        return FrameJob(frame, run_options, mesh.posed(frame.pose) if mesh else None, template)
+    executor = _executor(jobs, scheduler)
+    with warnings.catch_warnings(), executor as pool:
+        channel, drain = executor.channel() if report else (None, lambda: [])
 
-    with warnings.catch_warnings(), _executor(jobs, scheduler) as pool:
+        def job(number):
+            frame = interpolator.frame(number)
+            return FrameJob(frame, run_options, mesh.posed(frame.pose) if mesh else None, template, channel)
+
         # Dask warns of task arguments over a few MB. A frame's particles are that large, and
         # each is used once: scattering them first would move the same bytes.
         warnings.filterwarnings("ignore", message="(Sending large graph|Large object of size)",
@@ -209,7 +222,10 @@ def _animate(animation, directory, interpolator, povray, *, template, frames, op
                 while queue and len(pending) < 2 * jobs:  # bounded: frames are megabytes each
                     number = queue.pop(0)
                     pending[pool.submit(render_frame, job(number))] = number
-                finished, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
+                finished, _ = cf.wait(list(pending), timeout=REPORT_EVERY if report else None,
+                                      return_when=cf.FIRST_COMPLETED)
+                for number, message in drain():
+                    report(number, message)
                 for future in finished:
                     number = pending.pop(future)
                     try:
@@ -240,7 +256,7 @@ class _executor:
 
     def __init__(self, jobs, scheduler):
         self.jobs, self.scheduler = jobs, scheduler
-        self.client = self.cluster = None
+        self.client = self.cluster = self.manager = None
 
     def __enter__(self):
         if self.scheduler is None:
@@ -264,6 +280,24 @@ class _executor:
         self.pool = self.client.get_executor(pure=False)
         return self.pool
 
+    def channel(self):
+        """A queue the workers can put messages on, and a function that takes every message
+        waiting : (queue, drain)."""
+        if self.client is not None:
+            q = require("distributed").Queue(client=self.client)
+            return q, lambda: q.get(batch=True)
+        self.manager = multiprocessing.get_context("spawn").Manager()
+        q = self.manager.Queue()
+
+        def drain():
+            out = []
+            with contextlib.suppress(queue.Empty):
+                while True:
+                    out.append(q.get_nowait())
+            return out
+
+        return q, drain
+
     def __exit__(self, kind, value, tb):
         if self.client is None:
             self.pool.shutdown(wait=kind is None, cancel_futures=True)
@@ -271,7 +305,15 @@ class _executor:
             self.client.close()
             if self.cluster is not None:
                 self.cluster.close()
+        if self.manager is not None:
+            self.manager.shutdown()
         return False
+
+
+#: Seconds between looks at the workers' progress.
+REPORT_EVERY = 0.5
+
+
 
 
 def _die_with(parent):

@@ -72,7 +72,7 @@ class _CameraDepth:
         u, v = np.meshgrid(np.linspace(-0.5, 0.5, gx + 1), np.linspace(-0.5, 0.5, gy + 1), indexing="ij")
         rays = direction + u.reshape(-1, 1) * right + v.reshape(-1, 1) * up
         rays /= np.linalg.norm(rays, axis=1, keepdims=True)
-        hit = ray_mesh(head, np.broadcast_to(loc, rays.shape), rays)
+        hit = ray_mesh(head, np.broadcast_to(loc, rays.shape), rays, ahead=True)
         depth = np.where(np.isfinite(hit), hit * (rays @ self.forward), np.inf).reshape(gx + 1, gy + 1)
         far = np.maximum.reduce([depth[:-1, :-1], depth[1:, :-1], depth[:-1, 1:], depth[1:, 1:]])
         padded = np.pad(far, 1, constant_values=np.inf)
@@ -117,7 +117,7 @@ def _shadows_seen_head(points, light, head, camera, margin, cells=LIGHT_CELLS):
     u, v = np.meshgrid(gx, gy, indexing="ij")
     rays = f + u.reshape(-1, 1) * a + v.reshape(-1, 1) * b
     rays /= np.linalg.norm(rays, axis=1, keepdims=True)
-    t = ray_mesh(head, np.broadcast_to(light, rays.shape), rays)
+    t = ray_mesh(head, np.broadcast_to(light, rays.shape), rays, ahead=True)
     hit = np.isfinite(t)
     # where each node's ray meets the head, and whether the camera may see that place
     q = light + np.where(hit, t, 0.0)[:, None] * rays
