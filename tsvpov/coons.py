@@ -114,6 +114,11 @@ class CoonsPatch:
                     "boundary curves do not cross or double back.",
                 )
 
+    @property
+    def breaks(self):
+        """The s values between which ``S`` is one cubic in s : sorted (b,) float64."""
+        return np.union1d(self.u1.knots, self.u2.knots)
+
     def evaluate(self, s, t):
         """Points and partial derivatives of ``S``.
 

@@ -47,6 +47,11 @@ class LiftedSurface:
     knots: np.ndarray
     lift: np.ndarray
 
+    @property
+    def breaks(self):
+        """The s values between which ``S'`` is one cubic in s : sorted (b,) float64."""
+        return np.union1d(self.base.breaks, self.knots)
+
     def evaluate(self, s, t):
         """Points and partial derivatives of ``S'``, shaped as :meth:`CoonsPatch.evaluate`."""
         p, dp_ds, dp_dt = self.base.evaluate(s, t)

@@ -55,19 +55,23 @@ class Shell:
         u = np.asarray(u, dtype=np.float64)
         t = np.ravel(np.asarray(t, dtype=np.float64))
         if s.ndim < 2:
-            return self._to_world(s, t, u)
+            return self._to_world(self.surface, s, t, u)
+        k = t.size
+        flat_s, flat_u = s.reshape(-1, k), u.reshape(-1, k)
+        # Many strands share the t of their samples: S(·, t_k) is one cubic in s between the
+        # surface's breaks, so each row's cubics are found once and evaluated for them all.
+        surface = RowCubics(self.surface, t) if flat_s.shape[0] >= ROW_TABLE_MIN else self.surface
         # Strands in chunks: the temporaries stay small enough to be reused from cache
         # instead of being allocated (and page-faulted) afresh at full size.
         out = np.empty(s.shape + (3,))
-        k = t.size
-        flat_s, flat_u, flat_out = s.reshape(-1, k), u.reshape(-1, k), out.reshape(-1, k, 3)
+        flat_out = out.reshape(-1, k, 3)
         step = max(1, WORLD_CHUNK // k)
         for i in range(0, flat_s.shape[0], step):
-            flat_out[i:i + step] = self._to_world(flat_s[i:i + step], t, flat_u[i:i + step])
+            flat_out[i:i + step] = self._to_world(surface, flat_s[i:i + step], t, flat_u[i:i + step])
         return out
 
-    def _to_world(self, s, t, u):
-        p, ds, dt = self.surface.evaluate(s, t)
+    def _to_world(self, surface, s, t, u):
+        p, ds, dt = surface.evaluate(s, t)
         n = self._unit_normal(ds, dt)
         n *= (self.thickness * u)[..., None]
         p += n
@@ -79,6 +83,69 @@ class Shell:
         if self.flip:
             n *= -1.0
         return n
+
+
+#: Strands from which :meth:`Shell.to_world` evaluates through :class:`RowCubics`.
+ROW_TABLE_MIN = 64
+
+
+class RowCubics:
+    """A surface at fixed sample parameters ``t``, as one cubic in s per row and interval.
+
+    The surfaces of :mod:`.coons` and :mod:`.guides` are, at each fixed ``t``, C¹ cubic
+    pieces in s between their ``breaks`` (their curves' knots), and so are their t
+    derivatives. Each piece's coefficients are solved from the surface at four s inside it,
+    so evaluating is a look-up and three Horner steps: the same values to rounding.
+    """
+
+    #: Where inside each interval the surface is sampled (fractions of it).
+    NODES = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0])
+
+    def __init__(self, surface, t):
+        t = np.ravel(np.asarray(t, dtype=np.float64))
+        self.t = t
+        self.breaks = b = np.asarray(surface.breaks, dtype=np.float64)
+        width = np.diff(b)
+        s = (b[:-1, None] + width[:, None] * self.NODES[None, :]).ravel()  # (intervals · 4,)
+        # every row samples the same s: (intervals · 4, k) strands of k samples
+        p, _, dp_dt = surface.evaluate(np.broadcast_to(s[:, None], (s.size, t.size)), t)
+        vander = np.vander(self.NODES, 4, increasing=True)  # value = Σ c_j x^j
+        solve = np.linalg.inv(vander)
+        shape = (len(width), 4, t.size, 3)
+        # coefficients by (row · intervals + interval, power · xyz): one gather per sample
+        self.p = np.einsum("jn,inkd->kijd", solve, p.reshape(shape)).reshape(t.size * len(width), 12)
+        self.dt = np.einsum("jn,inkd->kijd", solve, dp_dt.reshape(shape)).reshape(t.size * len(width), 12)
+        self.width = width
+
+    def evaluate(self, s, t):
+        """Points and partial derivatives, as the surface's own ``evaluate`` (``t`` must be
+        the table's)."""
+        s = np.asarray(s, dtype=np.float64)
+        shape = s.shape + (3,)
+        n_int = len(self.width)
+        i = np.clip(np.searchsorted(self.breaks, s, side="right") - 1, 0, n_int - 1)
+        x = ((s - self.breaks[i]) / self.width[i]).reshape(-1, 1)
+        at = (np.broadcast_to(np.arange(self.t.size) * n_int, s.shape) + i).ravel()
+        c = np.take(self.p, at, axis=0)
+        p = c[:, 9:12] * x
+        p += c[:, 6:9]
+        p *= x
+        p += c[:, 3:6]
+        p *= x
+        p += c[:, 0:3]
+        dp_ds = c[:, 9:12] * (3.0 * x)
+        dp_ds += 2.0 * c[:, 6:9]
+        dp_ds *= x
+        dp_ds += c[:, 3:6]
+        dp_ds /= self.width[i].reshape(-1, 1)
+        c = np.take(self.dt, at, axis=0)
+        dp_dt = c[:, 9:12] * x
+        dp_dt += c[:, 6:9]
+        dp_dt *= x
+        dp_dt += c[:, 3:6]
+        dp_dt *= x
+        dp_dt += c[:, 0:3]
+        return p.reshape(shape), dp_ds.reshape(shape), dp_dt.reshape(shape)
 
 
 @dataclass(frozen=True)
