@@ -15,6 +15,7 @@ from .shadow import attenuation, particle_shadow
 from .guides import patch_shell
 from .rooting import ROOT_CLEARANCE, push_out, root_on_scalp
 from .shell import Grid
+from .threads import in_parallel
 from .variation import cut_strands, strand_ends, vary_colors, wander
 
 
@@ -167,7 +168,9 @@ def _needed_head(hairstyle):
 
 def comb_all(hairstyle, *, progress=None):
     """§3 for every patch : list of Combed, in patch order."""
-    return [comb_patch(p, i, hairstyle, progress=progress) for i, p in enumerate(hairstyle.patches)]
+    return in_parallel(lambda i: comb_patch(hairstyle.patches[i], i, hairstyle, progress=progress),
+                       range(len(hairstyle.patches)))
+
 
 
 def build(hairstyle, *, head=None, progress=None):
@@ -199,9 +202,10 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
         raise ValueError(f"{len(particles)} sets of particles for {len(hairstyle.patches)} patches")
     if head is None:
         head = _needed_head(hairstyle)
-    parts, colors, lengths = [], [], []
     variation, look = hairstyle.variation, hairstyle.look
-    for i, (patch, c) in enumerate(zip(hairstyle.patches, particles)):
+
+    def one(i):
+        patch, c = hairstyle.patches[i], particles[i]
         if progress:
             progress(f"{patch.name}: reconstruction and shadow")
         shell = patch_shell(patch, head)
@@ -219,9 +223,11 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
                 points = wander(points, t, variation, rng, head=head)
         if look.push_out:
             points, _ = push_out(points, head, ROOT_CLEARANCE + look.root_radius)
-        parts.append((t, points, lit))
-        colors.append(color)
-        lengths.append(ends)
+        return (t, points, lit), color, ends
+
+    # patches are independent (each draws from its own streams): built side by side, kept in order
+    done = in_parallel(one, range(len(hairstyle.patches)))
+    parts, colors, lengths = ([d[j] for d in done] for j in range(3))
     t = parts[0][0]
     frac = (t - t[0]) / (t[-1] - t[0]) if t.size > 1 else np.zeros_like(t)
     x = np.clip((frac - look.tip_start) / (1.0 - look.tip_start), 0.0, 1.0)

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .threads import in_parallel
+
 from .constants import TINY_LENGTH
 
 #: ``kajiya-kay``: §4.3, computed here and baked into the colours. ``fibre``: the
@@ -274,11 +276,14 @@ def fibre(points, base, shadow, *, eye, lights, constants, visible=None):
     # in single precision and in blocks of strands: the lobes' transcendentals dominate, and
     # their temporaries stay small enough to be reused from cache
     step = max(1, FIBRE_BLOCK // max(points.shape[1], 1))
-    for a in range(0, points.shape[0], step):
+
+    def block(a):  # blocks are independent: shaded side by side
         rows = slice(a, a + step)
         out[rows] = _fibre_block(points[rows].astype(np.float32), base[rows].astype(np.float32),
                                  shadow[rows].astype(np.float32), eye, lights, constants,
                                  None if visible is None else visible[rows].astype(np.float32))
+
+    in_parallel(block, range(0, points.shape[0], step))
     return out
 
 

@@ -29,6 +29,7 @@ eight map values per sample, plus ``HEAD_MAP_SIZE²`` rays at the head.
 import numpy as np
 
 from .head import ray_mesh
+from .threads import in_parallel
 
 #: The shadow shading multiplies: §4.2's depth in the shell (the paper's), or the hair and
 #: the head between each sample and each light (this module).
@@ -81,8 +82,9 @@ def transmittance(points, radius, lights, *, opacity, head=None,
     mid = 0.5 * (points[:, 1:] + points[:, :-1])
     seg_mid = np.einsum("nkd,nkd->nk", seg, mid)
     width = np.broadcast_to(radius[:-1] + radius[1:], length.shape)  # 2 r at the midpoint
-    for i, light in enumerate(lights):
-        origin = np.asarray(light.position, dtype=np.float32)
+
+    def one(i):  # one light's map; the lights' maps are made side by side
+        origin = np.asarray(lights[i].position, dtype=np.float32)
         view = _View(origin, points, size, slices)
         if opacity > 0.0:
             # the segment's area across the ray from the light: 2 r ℓ sin(segment, ray)
@@ -93,6 +95,8 @@ def transmittance(points, radius, lights, *, opacity, head=None,
             out[..., i] *= np.exp(-opacity * view.look_up(counts))
         if head is not None:
             out[..., i] *= 1.0 - view.behind(head, head_size)
+
+    in_parallel(one, range(len(lights)))
     return out
 
 
