@@ -24,9 +24,12 @@ of the straight line between their neighbours (:func:`kept_samples`), and colour
 entries within :data:`COLOR_TOLERANCE` of the blend of theirs (:func:`kept_colors`).
 """
 
+import os
+
 import numpy as np
 
 from ..constants import MIN_STRAND_AXIS
+from ..threads import in_parallel
 from .text import ALIGN, Layout, assemble, integer_digits
 
 #: ``segments``: 2-point sweeps. ``pieces``: sweeps of up to :data:`PIECE_SEGMENTS`
@@ -102,10 +105,18 @@ def write_strands(f, points, radius, colors, *, per=1, tolerance=None, span=None
     decimals = coordinate_decimals(radius)
     digits = integer_digits(points, decimals)
     begin, end = span if span is not None else (np.zeros(n, dtype=np.intp), np.full(n, K - 1, dtype=np.intp))
-    for i in range(0, n, STRANDS_PER_BLOCK):
+
+    def block(i):
         rows = slice(i, i + STRANDS_PER_BLOCK)
-        f.write(_block(points[rows], radius, colors[rows], None if tolerance is None else tolerance[rows],
-                       begin[rows], end[rows], per, finish, digits, decimals))
+        return _block(points[rows], radius, colors[rows], None if tolerance is None else tolerance[rows],
+                      begin[rows], end[rows], per, finish, digits, decimals)
+
+    # blocks are formatted side by side, a few at a time, and written in order
+    starts = list(range(0, n, STRANDS_PER_BLOCK))
+    group = 2 * (os.cpu_count() or 1)
+    for g in range(0, len(starts), group):
+        for text in in_parallel(block, starts[g:g + group]):
+            f.write(text)
 
 
 def coordinate_decimals(radius):

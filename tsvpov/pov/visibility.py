@@ -18,6 +18,7 @@ as hidden only when every such node hits the head and the sample lies more than
 import numpy as np
 
 from ..head import ray_mesh
+from ..threads import in_parallel
 
 #: Cells across the larger side of the image in the grid of head rays.
 HIDDEN_CELLS = 128
@@ -46,10 +47,11 @@ def visible_span(points, radius, frame, view, head, lights=(), *, cells=HIDDEN_C
     camera = _CameraDepth(frame, view, head, cells)
     z, far = camera.depth_behind(points)
     hidden = z - radius[None, :] > far + margin
-    for light in lights:
-        if hidden.any():
-            hidden[hidden] = ~_shadows_seen_head(points[hidden], np.asarray(light.position, dtype=np.float64),
-                                                 head, camera, margin)
+    if lights and hidden.any():
+        behind = points[hidden]
+        casts = in_parallel(lambda light: _shadows_seen_head(behind, np.asarray(light.position, dtype=np.float64),
+                                                             head, camera, margin), lights)
+        hidden[hidden] = ~np.logical_or.reduce(casts)
     seen = ~hidden
     begin = np.maximum(np.argmax(seen, axis=1) - 1, 0)
     end = np.minimum(K - np.argmax(seen[:, ::-1], axis=1), K - 1)
