@@ -18,7 +18,7 @@ from .head import head_mesh
 from .image import require_images
 from .pov.povray import find_povray
 from .pov.scene import Setup
-from .render import RenderOptions, render, write_render_folder
+from .render import RenderOptions, render_written, write_render_folder
 from .shading import BAKED, shade
 from .shadowmap import transmittance
 
@@ -48,6 +48,9 @@ def render_groom(groom, settings, output, options=RenderOptions(), *, template, 
                  progress=None):
     """Shade a built groom and render it into the image ``output``.
 
+    The strands and their colours are let go of once the scene is written, so that POV-Ray
+    has their memory (if the caller keeps no reference to ``groom``).
+
     Returns
     -------
     dict
@@ -56,8 +59,15 @@ def render_groom(groom, settings, output, options=RenderOptions(), *, template, 
     t0 = time.perf_counter()
     colors = shade_groom(groom, settings, options.shading, shadow=options.shadow, head=head)
     shaded = time.perf_counter() - t0
-    times = render(groom, colors, scene_setup(settings), output, options, template=template, head=head,
-                   frame=frame, overlay=overlay, progress=progress)
+    scene, what = [groom, colors], f"{groom.n_strands} strands"
+    del groom, colors
+
+    def write(work):
+        write_render_folder(work, *scene, scene_setup(settings), options, template=template, head=head,
+                            overlay=overlay)
+        scene.clear()
+
+    times = render_written(write, output, options, template=template, frame=frame, progress=progress, what=what)
     return {"shade": shaded, **times}
 
 
@@ -76,10 +86,17 @@ def render_still(style, output, options=RenderOptions(), *, template, progress=N
     require_images()
     find_povray()
     head = head_mesh(style.render.head, source=style.source)
-    groom = build(style, head=head, progress=progress)
-    built = time.perf_counter() - start
-    times = render_groom(groom, style.render, output, options, template=template, head=head, progress=progress)
-    return {"build": built, **times, "total": time.perf_counter() - start}
+    built = []
+
+    def timed_build():
+        groom = build(style, head=head, progress=progress)
+        built.append(time.perf_counter() - start)
+        return groom
+
+    # no reference to the groom is kept here, so that render_groom can let go of it
+    times = render_groom(timed_build(), style.render, output, options, template=template, head=head,
+                         progress=progress)
+    return {"build": built[0], **times, "total": time.perf_counter() - start}
 
 
 def write_scene_folder(style, folder, options=RenderOptions(), *, template, progress=None):
@@ -114,9 +131,8 @@ def render_frame(frame, options, *, template, head, progress=None):
     particles; ``head`` is the head mesh already posed for it; ``progress`` gets POV-Ray's
     progress messages.
     """
-    groom = build_from_particles(frame.style, list(frame.particles), head=head)
     with temporary_folder("frame") as tmp:
         out = tmp / "frame.png"
-        render_groom(groom, frame.style.render, out, options, template=template, head=head, frame=frame.number,
-                     progress=progress)
+        render_groom(build_from_particles(frame.style, list(frame.particles), head=head), frame.style.render, out,
+                     options, template=template, head=head, frame=frame.number, progress=progress)
         return out.read_bytes()

@@ -22,6 +22,7 @@ Antialiasing, one of :data:`AA_MODES`:
     One ray per pixel.
 """
 
+import ctypes
 import os
 import time
 from dataclasses import dataclass
@@ -176,6 +177,25 @@ def render(groom, colors, setup, output, options=RenderOptions(), *, template, h
         Seconds spent: ``emit``, ``povray`` (all passes); ``rays_per_pixel``, the camera rays
         POV-Ray traced per pixel of the image (all passes).
     """
+    def write(work):
+        write_render_folder(work, groom, colors, setup, options, template=template, head=head, overlay=overlay)
+
+    return render_written(write, output, options, template=template, frame=frame, progress=progress,
+                          what=f"{groom.n_strands} strands")
+
+
+def release_memory():
+    """Hand the memory this process freed back to the system (glibc keeps freed blocks for
+    reuse), so that POV-Ray, which runs next, can have it."""
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: nothing to do
+        pass
+
+
+def render_written(write, output, options=RenderOptions(), *, template, frame=None, progress=None, what="hair"):
+    """Render the scene that ``write(folder)`` writes into a temporary folder: as
+    :func:`render`, for callers that let go of the strands once the scene is written."""
     say = progress or (lambda message: None)
     output = Path(output)
     check_output(output, kind="image")
@@ -183,10 +203,11 @@ def render(groom, colors, setup, output, options=RenderOptions(), *, template, h
     povray = pov.find_povray()
     times = {}
     with temporary_folder("render") as work:
-        say(f"writing the POV-Ray scene ({groom.n_strands} strands, {options.strands})")
+        say(f"writing the POV-Ray scene ({what}, {options.strands})")
         t0 = time.perf_counter()
-        write_render_folder(work, groom, colors, setup, options, template=template, head=head, overlay=overlay)
+        write(work)
         times["emit"] = time.perf_counter() - t0
+        release_memory()
         t0 = time.perf_counter()
         pixels, rays = trace(povray, work / SCENE, options, source=template.path, line_offset=HEADER_LINES,
                              frame=frame, progress=progress)

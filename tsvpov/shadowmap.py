@@ -76,28 +76,40 @@ def transmittance(points, radius, lights, *, opacity, head=None,
     out = np.ones((n, K, len(lights)))
     if n == 0:
         return out
-    # what every light shares: the segments, their lengths and widths
-    seg = points[:, 1:] - points[:, :-1]
-    length = np.sqrt(np.einsum("nkd,nkd->nk", seg, seg))
-    mid = 0.5 * (points[:, 1:] + points[:, :-1])
-    seg_mid = np.einsum("nkd,nkd->nk", seg, mid)
-    width = np.broadcast_to(radius[:-1] + radius[1:], length.shape)  # 2 r at the midpoint
+    width = radius[:-1] + radius[1:]  # 2 r at each segment's midpoint
+    # strands a block at a time: a light's work holds a few arrays of one block, not of the groom
+    blocks = [slice(a, a + STRANDS_PER_BLOCK) for a in range(0, n, STRANDS_PER_BLOCK)]
 
     def one(i):  # one light's map; the lights' maps are made side by side
         origin = np.asarray(lights[i].position, dtype=np.float32)
-        view = _View(origin, points, size, slices)
+        view = _View(origin, points, size, slices, blocks)
         if opacity > 0.0:
-            # the segment's area across the ray from the light: 2 r ℓ sin(segment, ray)
-            dist = view.dist_mid
-            along = np.divide(seg_mid - seg @ origin, length * dist, out=np.zeros_like(dist), where=length > 0)
-            area = width * length * np.sqrt(np.clip(1.0 - along * along, 0.0, 1.0))
-            counts = view.splat(area)
-            out[..., i] *= np.exp(-opacity * view.look_up(counts))
+            grid = np.zeros((size + 1) * (size + 1) * slices)
+            for rows in blocks:
+                p = points[rows]
+                seg = p[:, 1:] - p[:, :-1]
+                length = np.sqrt(np.einsum("nkd,nkd->nk", seg, seg))
+                seg_mid = np.einsum("nkd,nkd->nk", seg, 0.5 * (p[:, 1:] + p[:, :-1]))
+                # the segment's area across the ray from the light: 2 r ℓ sin(segment, ray)
+                x, y, depth, dist, dist_mid = view.coordinates(p, mids=True)
+                along = np.divide(seg_mid - seg @ origin, length * dist_mid, out=np.zeros_like(dist_mid),
+                                  where=length > 0)
+                area = width * length * np.sqrt(np.clip(1.0 - along * along, 0.0, 1.0))
+                view.splat(grid, (x, y, depth, dist), area)
+            counts = view.crossings(grid)
+            for rows in blocks:
+                out[rows, :, i] *= np.exp(-opacity * view.look_up(counts, view.coordinates(points[rows])))
         if head is not None:
-            out[..., i] *= 1.0 - view.behind(head, head_size)
+            surface = view.head_surface(head, head_size)
+            for rows in blocks:
+                out[rows, :, i] *= 1.0 - view.behind(surface, head_size, view.coordinates(points[rows]))
 
     in_parallel(one, range(len(lights)))
     return out
+
+
+#: Strands whose map coordinates are worked out at once.
+STRANDS_PER_BLOCK = 8192
 
 
 def _blur(grid):
@@ -116,9 +128,9 @@ def _blur(grid):
 class _View:
     """One light's view of the hair: map coordinates ``(x, y)`` on the plane at distance 1
     along the axis from the light to the hair's centre, ``depth`` along that axis and
-    ``dist`` from the light, for every sample and every segment midpoint."""
+    ``dist`` from the light, worked out for a block of strands at a time."""
 
-    def __init__(self, origin, points, size, slices):
+    def __init__(self, origin, points, size, slices, blocks):
         self.origin = origin
         f = points.reshape(-1, 3).mean(axis=0, dtype=np.float64) - origin
         norm = np.linalg.norm(f)
@@ -127,22 +139,40 @@ class _View:
         a = np.cross(helper, f)
         a /= np.linalg.norm(a)
         self.axes = np.stack([a, np.cross(f, a), f]).astype(points.dtype)
-        v = (points - origin) @ self.axes.T  # (n, K, 3)
-        self.points = self._coordinates(v)
-        x, y, depth, dist = self.points
-        front = depth > 0.0
-        if not front.any():
-            front = np.ones_like(front)
-        lo = np.array([x[front].min(), y[front].min()])
-        hi = np.array([x[front].max(), y[front].max()])
+        # the map's extent: over the samples in front of the light (all of them if none is)
+        lo, hi = np.full(2, np.inf, dtype=points.dtype), np.full(2, -np.inf, dtype=points.dtype)
+        any_lo, any_hi = lo.copy(), hi.copy()
+        near, far = np.inf, -np.inf
+        reach = []
+        for rows in blocks:
+            x, y, depth, dist = self.coordinates(points[rows])
+            xy = np.stack([x.ravel(), y.ravel()], axis=1)
+            front = depth.ravel() > 0.0
+            if front.any():
+                lo, hi = np.minimum(lo, xy[front].min(axis=0)), np.maximum(hi, xy[front].max(axis=0))
+            any_lo, any_hi = np.minimum(any_lo, xy.min(axis=0)), np.maximum(any_hi, xy.max(axis=0))
+            near, far = min(near, float(dist.min())), max(far, float(dist.max()))
+            reach.append(np.hypot(np.diff(x, axis=1), np.diff(y, axis=1)))
+        if not np.all(np.isfinite(lo)):
+            lo, hi = any_lo, any_hi
         span = float(max(hi - lo)) * (1.0 + 2.0 * MARGIN) + 1e-12
         self.lo = tuple(float(c) for c in 0.5 * (lo + hi) - 0.5 * span)  # Python floats: keep float32 maps
         self.cell = span / size
         self.size = size
-        self.near = float(dist.min())
-        self.slab = max(float(dist.max()) - self.near, 1e-12) * (1.0 + 1e-9) / slices
+        self.near = near
+        self.slab = max(far - self.near, 1e-12) * (1.0 + 1e-9) / slices
         self.slices = slices
-        self.dist_mid = self._coordinates(0.5 * (v[:, 1:] + v[:, :-1]))[3]
+        # a segment longer than a cell on the map is laid down as several points along it, as
+        # many as the longest segments (95th percentile) need, at most MAX_PIECES
+        reach = np.concatenate([r.ravel() for r in reach]) / self.cell
+        self.pieces = int(np.clip(np.ceil(np.percentile(reach, 95)), 1, MAX_PIECES))
+
+    def coordinates(self, points, mids=False):
+        """``x, y, depth, dist`` of (b, K, 3) ``points``, and ``dist`` of the segments'
+        midpoints with ``mids``."""
+        v = (points - self.origin) @ self.axes.T  # (b, K, 3)
+        out = self._coordinates(v)
+        return (*out, self._coordinates(0.5 * (v[:, 1:] + v[:, :-1]))[3]) if mids else out
 
     @staticmethod
     def _coordinates(v):
@@ -168,25 +198,18 @@ class _View:
         c, d = np.take(values, first + step_y), np.take(values, first + step_x + step_y)
         return (a + fx * (b - a)) * (1 - fy) + (c + fx * (d - c)) * fy
 
-    def splat(self, area):
-        """The expected crossings a ray from the light meets before each map node and depth
-        boundary, from segments of projected ``area`` : (size + 1, size + 1, slices + 1).
-
-        A segment longer than a cell on the map is laid down as several points along it, as
-        many as the longest segments (95th percentile) need, at most ``MAX_PIECES``, each
-        on its nearest node; the map is then blurred by a 1-2-1 filter across, so that
-        strands finer than a cell shadow evenly rather than in stripes.
-        """
-        x, y, depth, dist = self.points
+    def splat(self, grid, coordinates, area):
+        """Add to the flat ``grid`` (nodes, nodes, slices) the crossings of a block's segments
+        of projected ``area``: each laid down as :attr:`pieces` points along it, each on its
+        nearest node."""
+        x, y, depth, dist = coordinates
         gx, gy = (x - self.lo[0]) / self.cell, (y - self.lo[1]) / self.cell
         gz = (dist - self.near) / self.slab
-        reach = np.hypot(np.diff(gx, axis=1), np.diff(gy, axis=1))
-        pieces = int(np.clip(np.ceil(np.percentile(reach, 95)), 1, MAX_PIECES))
+        pieces = self.pieces
         # a node stands for one cell of the map, (cell · depth)² in world units there
         mid_depth = 0.5 * (depth[:, 1:] + depth[:, :-1])
         per_cell = np.where(mid_depth > 0.0, area / (pieces * (self.cell * np.maximum(mid_depth, 1e-12)) ** 2), 0.0)
         nodes = self.size + 1
-        grid = np.zeros(nodes * nodes * self.slices)
         for piece in range(pieces):
             f = (piece + 0.5) / pieces
             ix = np.clip(np.rint(gx[:, :-1] + f * (gx[:, 1:] - gx[:, :-1])), 0, self.size).astype(np.intp)
@@ -194,14 +217,24 @@ class _View:
             k = np.clip((gz[:, :-1] + f * (gz[:, 1:] - gz[:, :-1])).astype(np.intp), 0, self.slices - 1)
             grid += np.bincount(((ix * nodes + iy) * self.slices + k).ravel(), weights=per_cell.ravel(),
                                 minlength=grid.size)
+
+    def crossings(self, grid):
+        """The expected crossings a ray from the light meets before each map node and depth
+        boundary : (size + 1, size + 1, slices + 1).
+
+        The splatted map is blurred by a 1-2-1 filter across, so that strands finer than a
+        cell shadow evenly rather than in stripes, then summed along the slices.
+        """
+        nodes = self.size + 1
         grid = _blur(grid.reshape(nodes, nodes, self.slices))
         counts = np.zeros((nodes, nodes, self.slices + 1))
         np.cumsum(grid, axis=2, out=counts[..., 1:])
         return counts
 
-    def look_up(self, counts):
-        """Crossings in front of each sample, interpolated across the map and in depth : (n, K)."""
-        x, y, depth, dist = self.points
+    def look_up(self, counts, coordinates):
+        """Crossings in front of each sample of a block, interpolated across the map and in
+        depth : (b, K)."""
+        x, y, depth, dist = coordinates
         # a slice nearer the light: a sample does not shadow itself (a shadow map's bias)
         z = np.clip((dist - self.near) / self.slab - 1.0, 0.0, self.slices)
         k = np.minimum(z.astype(np.intp), self.slices - 1)
@@ -214,22 +247,27 @@ class _View:
         far = self._bilinear(flat, at + 1, fx, fy, step_x, step_y)
         return np.where(depth > 0.0, near + fz * (far - near), 0.0)
 
-    def behind(self, head, size):
-        """How far each sample is in the head's shadow, 0 to 1 (bilinear across cells) : (n, K)."""
+    def head_surface(self, head, size):
+        """The distance from the light to the head's first surface at the nodes of a grid
+        of ``size`` cells over the map : flat (size + 1)² float64."""
         nodes = size + 1
         cell = self.cell * self.size / size
         g = np.asarray(self.lo)[:, None] + cell * np.arange(nodes)[None, :]  # node coordinates in x and y
         x, y = np.meshgrid(g[0], g[1], indexing="ij")
         d = np.stack([x.ravel(), y.ravel(), np.ones(x.size)], axis=1) @ self.axes
         d /= np.linalg.norm(d, axis=1, keepdims=True)
-        first = ray_mesh(head, np.broadcast_to(self.origin, d.shape), d, ahead=True).reshape(nodes, nodes)
+        first = ray_mesh(head, np.broadcast_to(self.origin, d.shape), d, ahead=True)
         # where a ray misses the head, its surface is "beyond all the hair": interpolating the
         # distances (not a yes/no per node) makes the shadow's edge follow the head's outline
         # between nodes instead of stepping from node to node
         beyond = self.near + self.slab * self.slices + 4.0 * HEAD_SOFTNESS + HEAD_BIAS
-        first = np.where(np.isfinite(first), first, beyond)
-        px, py, depth, dist = self.points
+        return np.where(np.isfinite(first), first, beyond)
+
+    def behind(self, surface, size, coordinates):
+        """How far each sample of a block is in the head's shadow, 0 to 1 (bilinear across
+        cells) : (b, K)."""
+        px, py, depth, dist = coordinates
         node, fx, fy = self._cells(px, py, size)
-        surface = self._bilinear(first.ravel(), node, fx, fy, nodes, 1)
-        out = np.clip((dist - surface - HEAD_BIAS) / HEAD_SOFTNESS, 0.0, 1.0)
+        at = self._bilinear(surface, node, fx, fy, size + 1, 1)
+        out = np.clip((dist - at - HEAD_BIAS) / HEAD_SOFTNESS, 0.0, 1.0)
         return np.where(depth > 0.0, out, 0.0)
