@@ -87,8 +87,7 @@ def test_a_strand_that_turns_back_is_cut_into_runs_each_going_one_way(tmp_path):
         x = pts @ texture["axis"]
         assert np.all(np.diff(np.sort(x)) >= 0) and x.max() - x.min() > 0
     # a reversal shorter than the slack stays in its run
-    axis, _, turns = hair.strand_runs(points[3:], np.array([0]), np.array([len(along) - 1]),
-                                      np.full((1, len(along)), 1.0))
+    axis, _, turns = hair.strand_runs(points[3:], np.ones((1, len(along)), dtype=bool), np.full((1, len(along)), 1.0))
     assert not turns.any()
 
 
@@ -185,7 +184,7 @@ def test_assemble_puts_lines_of_every_layout_in_key_order():
 def test_hair_behind_the_head_is_left_out_and_hair_it_may_shadow_on_the_seen_head_stays():
     from tsvpov.head import Mesh
     from tsvpov.pov.scene import View, camera_vectors
-    from tsvpov.pov.visibility import visible_span
+    from tsvpov.pov.visibility import visible_samples
 
     import trimesh
 
@@ -206,19 +205,33 @@ def test_hair_behind_the_head_is_left_out_and_hair_it_may_shadow_on_the_seen_hea
     around = np.array([0.0, 0.0, -1.5]) + t * [2.0, 0.0, 0.0]  # comes out past its outline
     points = np.stack([behind, front, around])
     radius = np.full(K, 0.002)
-    begin, end = visible_span(points, radius, frame, View(128, 128), head)
-    assert begin[0] > end[0]  # none of it
-    assert (begin[1], end[1]) == (0, K - 1)
-    assert 0 < begin[2] < K - 1 and end[2] == K - 1
+    shown = visible_samples(points, radius, frame, View(128, 128), head)
+    assert not shown[0].any()  # none of it
+    assert shown[1].all()
+    assert not shown[2, 0] and shown[2, -1] and np.all(np.diff(shown[2].astype(int)) >= 0)
     # lit from the camera's side, the hair behind the ball casts its shadow on the ball's back
     # and on the board behind the ball, which the camera does not see: still left out
-    ahead = visible_span(points, radius, frame, View(128, 128), head, [SimpleNamespace(position=(0.0, 0.0, 8.0))])
-    assert ahead[0][0] > ahead[1][0]
-    assert ahead[0][2] <= begin[2]  # never less kept than without lights
+    ahead = visible_samples(points, radius, frame, View(128, 128), head, [SimpleNamespace(position=(0.0, 0.0, 8.0))])
+    assert not ahead[0].any() and np.all(ahead[2] >= shown[2])  # never less than without lights
     # lit from the side, it casts its shadow on the board where the camera sees it: it stays
-    side = [SimpleNamespace(position=(4.0, 0.0, 1.5))]
-    lit = visible_span(points, radius, frame, View(128, 128), head, side)
-    assert (lit[0][0], lit[1][0]) == (0, K - 1)
+    lit = visible_samples(points, radius, frame, View(128, 128), head, [SimpleNamespace(position=(4.0, 0.0, 1.5))])
+    assert lit[0].all()
+
+
+def test_a_strand_hidden_in_its_middle_is_written_as_two_pieces(tmp_path):
+    points, radius, colors = strands()
+    shown = np.ones(points.shape[:2], dtype=bool)
+    shown[0, 10:20] = False
+    path = tmp_path / "hair.inc"
+    write_hair(path, points[:1], radius, colors[:1], baked=True, strands="segments", shown=shown[:1])
+    runs = objects(path)
+    assert [len(sweeps) for sweeps, _ in runs] == [9, 20]  # samples 0-9 and 20-40
+    for sweeps, texture in runs:
+        for pts in sweeps:
+            for p in pts:
+                s, k = np.argwhere(np.all(np.abs(points - p[:3]) < 2e-5, axis=-1))[0]
+                assert shown[s, k]
+                np.testing.assert_allclose(colour_at(texture, points[s, k]), colors[s, k], atol=2e-4)
 
 
 def test_templates_say_whether_they_keep_hidden_hair():

@@ -56,7 +56,7 @@ _STRIDE = 1 << 20
 _HEAD, _TAIL = _STRIDE // 2, _STRIDE - 1
 
 
-def write_hair(path, points, radius, colors, *, baked, strands, every=1, tolerance=None, span=None):
+def write_hair(path, points, radius, colors, *, baked, strands, every=1, tolerance=None, shown=None):
     """The strands' include, streamed a block of strands at a time.
 
     Parameters
@@ -73,9 +73,10 @@ def write_hair(path, points, radius, colors, *, baked, strands, every=1, toleran
     tolerance : (n, K) float64 or None
         World units at each sample: simplify to it (``segments`` and ``pieces``); None
         writes every sample and colour.
-    span : ((n,), (n,)) intp or None
-        The first and last sample of each strand to write (``segments`` and ``pieces``);
-        None: all of them.
+    shown : (n, K) bool or None
+        The samples to write (``segments`` and ``pieces``): a strand's segments between two
+        shown samples are written, and a stretch of samples not shown cuts it in two; None:
+        all of them.
     """
     n, K, _ = points.shape
     with open(path, "wb") as f:
@@ -92,24 +93,23 @@ def write_hair(path, points, radius, colors, *, baked, strands, every=1, toleran
             _smooth(f, points[:, ::every], radius[::every], colors[:, ::every])
         else:
             write_strands(f, points, radius, colors, per=1 if strands == "segments" else PIECE_SEGMENTS,
-                          tolerance=tolerance, span=span)
+                          tolerance=tolerance, shown=shown)
 
 
-def write_strands(f, points, radius, colors, *, per=1, tolerance=None, span=None, finish="TSV_HairFinish"):
+def write_strands(f, points, radius, colors, *, per=1, tolerance=None, shown=None, finish="TSV_HairFinish"):
     """Strands as unions of linear sweeps of up to ``per`` segments, one textured run each
     (see the module docstring), written to the binary file ``f``; ``tolerance`` and
-    ``span`` as for :func:`write_hair`."""
+    ``shown`` as for :func:`write_hair`."""
     n, K, _ = points.shape
     if K < 2 or n == 0:
         return
     decimals = coordinate_decimals(radius)
     digits = integer_digits(points, decimals)
-    begin, end = span if span is not None else (np.zeros(n, dtype=np.intp), np.full(n, K - 1, dtype=np.intp))
 
     def block(i):
         rows = slice(i, i + STRANDS_PER_BLOCK)
         return _block(points[rows], radius, colors[rows], None if tolerance is None else tolerance[rows],
-                      begin[rows], end[rows], per, finish, digits, decimals)
+                      None if shown is None else shown[rows], per, finish, digits, decimals)
 
     # blocks are formatted side by side, a few at a time, and written in order
     starts = list(range(0, n, STRANDS_PER_BLOCK))
@@ -139,21 +139,21 @@ def live_ends(points):
     return np.where(moved.any(axis=1), last, 0)
 
 
-def strand_runs(points, begin, ends, slack):
+def strand_runs(points, alive, slack):
     """Where each strand turns back along its axis by more than ``slack``.
 
     Parameters
     ----------
     points : (n, K, 3)
-    begin, ends : (n,) intp
-        The first and last sample written of each strand (:func:`live_ends`).
+    alive : (n, K) bool
+        The samples written: stretches of them, each begun afresh.
     slack : (n, K) float64 or None
         World units: a reversal this short stays in its run. None: 0.
 
     Returns
     -------
     axis : (n, 3) float64
-        Each strand's unit axis, first sample to last.
+        Each strand's unit axis, first sample written to last.
     along : (n, K) float64
         Each sample's distance along it from the first.
     turns : (n, K) bool
@@ -162,6 +162,9 @@ def strand_runs(points, begin, ends, slack):
     """
     n, K, _ = points.shape
     rows = np.arange(n)
+    begin = np.argmax(alive, axis=1)
+    ends = K - 1 - np.argmax(alive[:, ::-1], axis=1)
+    starts, stops = stretches(alive)
     axis = points[rows, ends] - points[rows, begin]
     length = np.linalg.norm(axis, axis=1, keepdims=True)
     axis = np.where(length > MIN_STRAND_AXIS, axis / np.maximum(length, MIN_STRAND_AXIS), [0.0, -1.0, 0.0])
@@ -175,7 +178,10 @@ def strand_runs(points, begin, ends, slack):
     extreme_at = begin.copy()
     for k in range(1, K):  # a loop over samples, vectorised over strands
         x = along[:, k]
-        live = (k > begin) & (k < ends)  # the last sample ends the strand, not a run
+        fresh = starts[:, k]  # a stretch begins: so does a run
+        start[fresh], start_along[fresh], way[fresh] = k, x[fresh], 0.0
+        extreme[fresh], extreme_at[fresh] = x[fresh], k
+        live = alive[:, k] & ~fresh & ~stops[:, k]  # a stretch's last sample ends it, not a run
         decided = live & (way == 0) & (np.abs(x - start_along) > slack[:, k])
         way[decided] = np.sign(x - start_along)[decided]
         progress = way * (x - extreme)
@@ -265,27 +271,43 @@ def kept_colors(colors, key_in, key_end, forced):
     return _dyadic(key_in.shape, forced, alike)
 
 
-def _block(points, radius, colors, tolerance, begin, end, per, finish, digits, decimals):
-    """One block of strands, from sample ``begin`` to ``end`` of each, as text : bytes."""
+def stretches(alive):
+    """The first and the last sample of every stretch of ``alive`` samples : two (n, K) bool."""
+    before = np.zeros_like(alive)
+    before[:, 1:] = alive[:, :-1]
+    after = np.zeros_like(alive)
+    after[:, :-1] = alive[:, 1:]
+    return alive & ~before, alive & ~after
+
+
+def _block(points, radius, colors, tolerance, shown, per, finish, digits, decimals):
+    """One block of strands, the samples ``shown`` of each (all if None), as text : bytes."""
     n, K, _ = points.shape
-    ends = np.minimum(live_ends(points), end)
-    axis, along, turns = strand_runs(points, begin, ends, tolerance)
     k = np.arange(K)
-    alive = (k[None, :] >= begin[:, None]) & (k[None, :] <= ends[:, None]) & (ends > begin)[:, None]
-    forced = turns | (k[None, :] == ends[:, None]) | (k[None, :] == begin[:, None])
-    # the runs: a sample belongs to the run it starts or lies in; a turn also ends the one before
-    run_of = np.cumsum(turns, axis=1)
+    alive = k[None, :] <= live_ends(points)[:, None]
+    if shown is not None:
+        alive &= shown
+    starts, stops = stretches(alive)
+    alive &= ~(starts & stops)  # a lone sample draws nothing
+    starts, stops = stretches(alive)
+    axis, along, turns = strand_runs(points, alive, tolerance)
+    forced = turns | starts | stops
+    # the runs: each stretch begins one, and so does each turn, whose sample also ends the run
+    # before it; run 0 of each strand holds no sample
+    run_of = np.cumsum(turns | starts, axis=1)
     per_strand = run_of[:, -1] + 1
     first_run = np.cumsum(per_strand) - per_strand
     run = first_run[:, None] + run_of
     strand = np.repeat(np.arange(n), per_strand)
+    first = np.zeros(len(strand), dtype=np.intp)
+    last = np.zeros(len(strand), dtype=np.intp)
+    ss, sk = np.nonzero(starts | turns)
+    first[run[ss, sk]] = sk
     ts, tk = np.nonzero(turns)
-    first = begin[strand]
-    first[run[ts, tk]] = tk
-    last = np.empty(len(strand), dtype=np.intp)
     last[run[ts, tk] - 1] = tk
-    last[first_run + per_strand - 1] = ends
-    used = (ends > begin)[strand]
+    es, ek = np.nonzero(stops)
+    last[run[es, ek]] = ek
+    used = last > first
     way = np.sign(along[strand, last] - along[strand, first])
     way[way == 0] = 1.0
     # keys: distance along the run's own way from its start, never decreasing

@@ -32,7 +32,7 @@ import numpy as np
 from ..constants import CAMERA_VERTICAL
 from ..errors import TsvpovError
 from .hair import STRAND_FORMS, write_hair, write_strands
-from .visibility import visible_span
+from .visibility import visible_samples
 
 SETUP, HEAD, HAIR, SCENE = "tsv_setup.inc", "tsv_head.inc", "tsv_hair.inc", "scene.pov"
 _SAFE_PATH = re.compile(r'[^"\\\x00-\x1f\x7f]+')
@@ -139,11 +139,12 @@ def write_scene(directory, groom, colors, setup, *, template, view, strands="seg
         # the width of a pixel where each sample is: 2 d tan(angle / 2) / width
         d = np.linalg.norm(groom.points - np.asarray(setup.camera.location, dtype=np.float64), axis=-1)
         tolerance = simplify * 2.0 * d * np.tan(np.radians(setup.camera.angle) / 2.0) / view.width
-    span = None
+    shown = None
     if cull and colors.baked and head is not None and strands != "smooth" and not template.keeps_hidden_hair:
-        span = visible_span(groom.points, groom.radius, camera_vectors(setup.camera, view), view, head, setup.lights)
+        shown = visible_samples(groom.points, groom.radius, camera_vectors(setup.camera, view), view, head,
+                                setup.lights)
     write_hair(directory / HAIR, groom.points, groom.radius, colors.rgb, baked=colors.baked, strands=strands,
-               every=max(1, every), tolerance=tolerance, span=span)
+               every=max(1, every), tolerance=tolerance, shown=shown)
     if overlay is not None:
         write_overlay(directory / HAIR, overlay)
     return directory / SCENE

@@ -2,9 +2,8 @@
 
 With baked shading POV-Ray adds nothing to the hair: its only work on a strand the head
 hides is to parse, bound and hold it. In a front view of long hair that is about half of
-the groom. :func:`visible_span` finds, for each strand, the stretch from its first to its
-last sample the head does not hide, so that only that is written (docs/paper-notes.md,
-note 22). The shading already saw every strand (the shadow maps splat all of them), so
+the groom. :func:`visible_samples` finds the samples the head may not hide, so that only
+the segments that reach them are written (docs/paper-notes.md, note 22). The shading already saw every strand (the shadow maps splat all of them), so
 the hair that is written looks as it would with the rest there; what goes is the hidden
 hair's own POV-Ray shadow on other objects, which the head's shadow covers, and a
 template with a floor or a mirror keeps it (``Template.keeps_hidden_hair``).
@@ -27,10 +26,9 @@ HIDDEN_CELLS = 128
 HIDDEN_MARGIN = 0.05
 
 
-def visible_span(points, radius, frame, view, head, lights=(), *, cells=HIDDEN_CELLS, margin=HIDDEN_MARGIN):
-    """The first and last sample of each strand that the head may not hide, one sample
-    wider on each side : (begin, end), (n,) intp each; ``begin > end`` for a strand it
-    hides whole.
+def visible_samples(points, radius, frame, view, head, lights=(), *, cells=HIDDEN_CELLS, margin=HIDDEN_MARGIN):
+    """The samples to write: those the head may not hide, and their neighbours along the
+    strand (so that every segment with a seen end is written) : (n, K) bool.
 
     Parameters
     ----------
@@ -53,11 +51,10 @@ def visible_span(points, radius, frame, view, head, lights=(), *, cells=HIDDEN_C
                                                              head, camera, margin), lights)
         hidden[hidden] = ~np.logical_or.reduce(casts)
     seen = ~hidden
-    begin = np.maximum(np.argmax(seen, axis=1) - 1, 0)
-    end = np.minimum(K - np.argmax(seen[:, ::-1], axis=1), K - 1)
-    none = ~seen.any(axis=1)
-    begin[none], end[none] = K - 1, 0
-    return begin, end
+    shown = seen.copy()
+    shown[:, 1:] |= seen[:, :-1]
+    shown[:, :-1] |= seen[:, 1:]
+    return shown
 
 
 class _CameraDepth:
