@@ -86,7 +86,7 @@ def write(style, groom, folder, strands, head, size=512):
     colors = shade_groom(groom, style.render, "kajiya-kay", shadow="tsv")
     t0 = time.perf_counter()
     write_render_folder(folder, groom, colors, scene_setup(style.render),
-                        RenderOptions(width=size, height=size, strands=strands, simplify=0.0 if size == 512 else 0.25),
+                        RenderOptions(width=size, height=size, strands=strands, simplify=0.0, cull=False),
                         template=resolve_template("default"), head=head)
     return time.perf_counter() - t0
 
@@ -135,7 +135,7 @@ def main(quick=False):
     if not quick:
         with tempfile.TemporaryDirectory() as work:
             wall, peak = peak_run([str(Path(sys.executable).parent / "tsvpov"), "render", str(LONG), "--hairs",
-                                   "100000", "--width", "1024", "--height", "1024", "-o", str(Path(work) / "l.png")])
+                                   "100000", "--width", "1024", "--height", "1024", "-o", str(Path(work) / "l.png"), "-q"])
             print(f"\nWhole still (`tsvpov render scenes/long.toml --hairs 100000 --width 1024 --height 1024`): "
                   f"{wall:.0f} s wall, peak memory of tsvpov and POV-Ray together {peak / 2**30:.2f} GiB")
 
