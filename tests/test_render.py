@@ -357,7 +357,7 @@ def test_leaving_out_the_hair_the_head_hides_changes_nothing_the_camera_sees(tmp
     sizes = []
     for flag in ("--cull", "--no-cull"):
         folder = tmp_path / flag
-        assert run("scene", SCENES / "long.toml", "-o", folder, "--hairs", "2200", "--width", "96", "--height", "96",
+        assert run("scene", SCENES / "long.toml", "-o", folder, "--hairs", "2200", "--width", "512", "--height", "512",
                    flag, "-q").exit_code == 0
         sizes.append(sum(l.startswith("sphere_sweep") for l in (folder / "tsv_hair.inc").read_text().splitlines()))
     assert sizes[0] < 0.95 * sizes[1]

@@ -22,6 +22,11 @@ through its particles, for close-ups, far slower to trace.
 Simplification (``tolerance``) leaves out samples that lie within a fraction of a pixel
 of the straight line between their neighbours (:func:`kept_samples`), and colour-map
 entries within :data:`COLOR_TOLERANCE` of the blend of theirs (:func:`kept_colors`).
+Samples not ``shown`` (the hair the head hides, :mod:`.visibility`) are left out: a
+strand hidden in its middle is written as two.
+
+Every line is fixed-width text formatted with NumPy (:mod:`.text`); the blocks of strands
+are formatted on threads and written in order, so the same strands give the same bytes.
 """
 
 import os
@@ -54,6 +59,7 @@ AXIS_DECIMALS = 6
 #: Line-order key: a run's lines are ``run * _STRIDE + rank``.
 _STRIDE = 1 << 20
 _HEAD, _TAIL = _STRIDE // 2, _STRIDE - 1
+_UNION = Layout("union{\n")
 
 
 def write_hair(path, points, radius, colors, *, baked, strands, every=1, tolerance=None, shown=None):
@@ -396,9 +402,6 @@ def _sweeps(points, radius, keep, turns, run, n_runs, per, digits, decimals):
     opened = np.flatnonzero(pieces > 1)
     lines.append((_UNION.render(count=len(opened)), opened * _STRIDE))
     return lines
-
-
-_UNION = Layout("union{\n")
 
 
 def _textures(colors, entry, turns, run, strand, first, used, way, axis, points, key_in, key_end, radius, finish,

@@ -19,14 +19,18 @@ import numpy as np
 from ..head import ray_mesh
 from ..threads import in_parallel
 
-#: Cells across the larger side of the image in the grid of head rays.
+#: Pixels a cell of the grid of head rays spans, and the most cells across the image's
+#: larger side: the rays cost the same for any groom, so small images take fewer.
+HIDDEN_CELL_PIXELS = 8
 HIDDEN_CELLS = 128
+#: The fewest hidden samples in a row that cut a strand in two.
+MIN_GAP = 4
 #: How far behind the head's farthest nearby depth a sample must be to count as hidden
 #: (world units).
 HIDDEN_MARGIN = 0.05
 
 
-def visible_samples(points, radius, frame, view, head, lights=(), *, cells=HIDDEN_CELLS, margin=HIDDEN_MARGIN):
+def visible_samples(points, radius, frame, view, head, lights=(), *, cells=None, margin=HIDDEN_MARGIN):
     """The samples to write: those the head may not hide, and their neighbours along the
     strand (so that every segment with a seen end is written) : (n, K) bool.
 
@@ -40,20 +44,31 @@ def visible_samples(points, radius, frame, view, head, lights=(), *, cells=HIDDE
     head : Mesh
     lights : sequence of objects with ``position``
         Hidden hair that may shadow a part of the head the camera sees stays.
+    cells : int or None
+        Cells across the image's larger side; None: one per :data:`HIDDEN_CELL_PIXELS`
+        pixels, from half of :data:`HIDDEN_CELLS` to all of it.
     """
     n, K, _ = points.shape
+    if cells is None:
+        cells = min(HIDDEN_CELLS, max(HIDDEN_CELLS // 2, -(-max(view.width, view.height) // HIDDEN_CELL_PIXELS)))
     camera = _CameraDepth(frame, view, head, cells)
     z, far = camera.depth_behind(points)
     hidden = z - radius[None, :] > far + margin
     if lights and hidden.any():
         behind = points[hidden]
         casts = in_parallel(lambda light: _shadows_seen_head(behind, np.asarray(light.position, dtype=np.float64),
-                                                             head, camera, margin), lights)
+                                                             head, camera, margin, max(4, cells // 2)), lights)
         hidden[hidden] = ~np.logical_or.reduce(casts)
     seen = ~hidden
     shown = seen.copy()
     shown[:, 1:] |= seen[:, :-1]
     shown[:, :-1] |= seen[:, 1:]
+    # a hidden stretch inside a strand shorter than MIN_GAP samples stays: cutting the strand
+    # there would cost more than it saves
+    k = np.arange(K)
+    before = np.maximum.accumulate(np.where(shown, k, -1), axis=1)
+    after = np.minimum.accumulate(np.where(shown, k, K)[:, ::-1], axis=1)[:, ::-1]
+    shown |= (before >= 0) & (after < K) & (after - before - 1 < MIN_GAP)
     return shown
 
 
@@ -91,13 +106,10 @@ class _CameraDepth:
         return z, far
 
 
-#: Rays across the map a light's view of the hidden hair is checked on.
-LIGHT_CELLS = 64
-
-
-def _shadows_seen_head(points, light, head, camera, margin, cells=LIGHT_CELLS):
+def _shadows_seen_head(points, light, head, camera, margin, cells):
     """Which of the (m, 3) ``points`` may cast their shadow from ``light`` on a part of the
-    head the camera sees : (m,) bool (True where unsure)."""
+    head the camera sees : (m,) bool (True where unsure). The light's view of them is
+    checked on ``cells`` × ``cells`` rays."""
     rel = points - light
     f = rel.mean(axis=0)
     f /= max(np.linalg.norm(f), 1e-12)
