@@ -3,10 +3,13 @@
 With baked shading POV-Ray adds nothing to the hair: its only work on a strand the head
 hides is to parse, bound and hold it. In a front view of long hair that is about half of
 the groom. :func:`visible_samples` finds the samples the head may not hide, so that only
-the segments that reach them are written (docs/paper-notes.md, note 22). The shading already saw every strand (the shadow maps splat all of them), so
-the hair that is written looks as it would with the rest there; what goes is the hidden
-hair's own POV-Ray shadow on other objects, which the head's shadow covers, and a
-template with a floor or a mirror keeps it (``Template.keeps_hidden_hair``).
+the segments that reach them are written (docs/paper-notes.md, note 22).
+
+The shading already saw every strand (the shadow maps splat all of them), so the hair that
+is written looks as it would with the rest there. What would go is the hidden hair's own
+POV-Ray shadow on other things: hidden hair that may cast it on a part of the head the
+camera sees stays (each light's view of it is checked), and a template with a floor or a
+mirror keeps all of it (``Template.keeps_hidden_hair``).
 
 The test is conservative: the head's depth is taken on a grid of camera rays, each cell
 keeps the farthest depth of the nodes around it and its neighbours', and a sample counts
