@@ -76,3 +76,22 @@ def test_hug_in_a_hairstyle_keeps_strands_out_of_the_head(head):
     assert not inside(head, hugging.points).any()
     # the comb is untouched: the same particles, other world positions
     np.testing.assert_array_equal(hugging.stu, plain.stu)
+
+
+def test_row_cubics_give_the_surfaces_own_points_and_derivatives(head, sunk):
+    from tsvpov.shell import ROW_TABLE_MIN, RowCubics
+
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 1.0, 21)
+    s = np.concatenate([rng.random((ROW_TABLE_MIN, 21)), np.broadcast_to(np.linspace(0, 1, 21), (1, 21))])
+    for surface in (sunk.surface, hugged(sunk, head, 0.04).surface):  # a Coons patch, and one lifted
+        exact = surface.evaluate(s, t)
+        for got, want in zip(RowCubics(surface, t).evaluate(s, t), exact):
+            np.testing.assert_allclose(got, want, atol=1e-11)
+    assert isinstance(hugged(sunk, head, 0.04).surface, LiftedSurface)
+    # and to_world, which uses them from ROW_TABLE_MIN strands on, agrees with one strand at a time
+    shell = hugged(sunk, head, 0.04)
+    u = rng.random(s.shape)
+    rows = shell.to_world(s, t, u)
+    one = np.stack([shell.to_world(s[i], t, u[i]) for i in range(len(s))])
+    np.testing.assert_allclose(rows, one, atol=1e-11)

@@ -127,25 +127,25 @@ class RowCubics:
         x = ((s - self.breaks[i]) / self.width[i]).reshape(-1, 1)
         at = (np.broadcast_to(np.arange(self.t.size) * n_int, s.shape) + i).ravel()
         c = np.take(self.p, at, axis=0)
-        p = c[:, 9:12] * x
-        p += c[:, 6:9]
-        p *= x
-        p += c[:, 3:6]
-        p *= x
-        p += c[:, 0:3]
+        p = _horner(c, x)
         dp_ds = c[:, 9:12] * (3.0 * x)
         dp_ds += 2.0 * c[:, 6:9]
         dp_ds *= x
         dp_ds += c[:, 3:6]
         dp_ds /= self.width[i].reshape(-1, 1)
-        c = np.take(self.dt, at, axis=0)
-        dp_dt = c[:, 9:12] * x
-        dp_dt += c[:, 6:9]
-        dp_dt *= x
-        dp_dt += c[:, 3:6]
-        dp_dt *= x
-        dp_dt += c[:, 0:3]
+        dp_dt = _horner(np.take(self.dt, at, axis=0), x)
         return p.reshape(shape), dp_ds.reshape(shape), dp_dt.reshape(shape)
+
+
+def _horner(c, x):
+    """``Σ_j c_j x^j`` for cubics ``c`` (m, 12: power · xyz) at ``x`` (m, 1) : (m, 3)."""
+    out = c[:, 9:12] * x
+    out += c[:, 6:9]
+    out *= x
+    out += c[:, 3:6]
+    out *= x
+    out += c[:, 0:3]
+    return out
 
 
 @dataclass(frozen=True)
