@@ -218,14 +218,15 @@ def test_hair_behind_the_head_is_left_out_and_hair_it_may_shadow_on_the_seen_hea
     assert lit[0].all()
 
 
-def test_a_strand_hidden_in_its_middle_is_written_as_two_pieces(tmp_path):
+@pytest.mark.parametrize("form, sweeps", [("segments", [9, 20]), ("pieces", [3, 5])])
+def test_a_strand_hidden_in_its_middle_is_written_as_two_pieces(tmp_path, form, sweeps):
     points, radius, colors = strands()
     shown = np.ones(points.shape[:2], dtype=bool)
     shown[0, 10:20] = False
     path = tmp_path / "hair.inc"
-    write_hair(path, points[:1], radius, colors[:1], baked=True, strands="segments", shown=shown[:1])
+    write_hair(path, points[:1], radius, colors[:1], baked=True, strands=form, shown=shown[:1])
     runs = objects(path)
-    assert [len(sweeps) for sweeps, _ in runs] == [9, 20]  # samples 0-9 and 20-40
+    assert [len(s) for s, _ in runs] == sweeps  # samples 0-9 and 20-40, 9 and 20 segments
     for sweeps, texture in runs:
         for pts in sweeps:
             for p in pts:
