@@ -350,7 +350,7 @@ def _scene_options(command):
                      show_default=True,
                      help="segments: each strand a union of 2-point sphere_sweeps sharing one texture, "
                           "its colour varying along the strand (the fastest to trace). pieces: the same "
-                          "with sweeps of 4 segments (about 40% less memory and parse, several times "
+                          "with sweeps of 4 segments (about 40% less memory and a third less parse, several times "
                           "slower to trace; for machines short of memory). smooth: one b_spline sweep "
                           "per strand, for close-ups (much slower)."),
         _simplify_opt,
