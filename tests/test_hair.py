@@ -101,12 +101,10 @@ def test_pieces_join_up_to_four_segments_and_a_cut_strand_ends_at_its_cut(tmp_pa
     counts = [sorted(len(s) for s in sweeps) for sweeps, _ in runs]
     assert counts[0] == counts[1] == [5] * 10  # 40 segments
     assert counts[2] == [2] + [5] * 6  # 25: six pieces of four, one of one
-    last = max(runs[2][0], key=lambda s: s[-1, 1] * -1)
-    np.testing.assert_allclose(runs[2][0][-1][-1, :3], points[2, 25], atol=1e-5)
+    np.testing.assert_allclose(runs[2][0][-1][-1, :3], points[2, 25], atol=1e-5)  # it ends at its cut
     segments = tmp_path / "segments.inc"
     write_hair(segments, points[:3], radius, colors[:3], baked=True, strands="segments")
     assert sum(len(s) for s, _ in objects(segments)) == 40 + 40 + 25
-    assert last is not None
 
 
 def test_long_strands_split_their_colour_maps_at_povrays_limit(tmp_path):

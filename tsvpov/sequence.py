@@ -215,12 +215,12 @@ def _animate(animation, directory, interpolator, povray, *, template, frames, op
         warnings.filterwarnings("ignore", message="(Sending large graph|Large object of size)",
                                 category=UserWarning)
         pending = {}
-        queue = list(todo)
+        waiting = list(todo)
         done = len(outcome.skipped)
         try:
-            while queue or pending:
-                while queue and len(pending) < 2 * jobs:  # bounded: frames are megabytes each
-                    number = queue.pop(0)
+            while waiting or pending:
+                while waiting and len(pending) < 2 * jobs:  # bounded: frames are megabytes each
+                    number = waiting.pop(0)
                     pending[pool.submit(render_frame, job(number))] = number
                 finished, _ = cf.wait(list(pending), timeout=REPORT_EVERY if report else None,
                                       return_when=cf.FIRST_COMPLETED)
