@@ -96,6 +96,38 @@ def test_inside_agrees_with_the_default_heads_skull():
         [True, True, False]
 
 
+def test_inside_takes_the_sides_grid_only_where_it_is_certain():
+    from tsvpov.head import Mesh, Sides, _winding_inside, inside, vertex_normals
+
+    head = default_head()
+    rng = np.random.default_rng(3)
+    p = rng.uniform([-1.8, -2.8, -1.3], [1.8, 1.4, 1.3], size=(200_000, 3))
+    # and points near the surface, where the grid is unsure
+    near = head.vertices[rng.integers(0, len(head.vertices), 50_000)] + rng.normal(0.0, 0.01, (50_000, 3))
+    p = np.concatenate([p, near])
+    side = head.sides.of(p)
+    assert {Sides.OUTSIDE, Sides.INSIDE, Sides.UNSURE} <= set(np.unique(side).tolist())
+    assert np.mean(side == Sides.UNSURE) < 0.4
+    counted = _winding_inside(head, p)
+    assert np.array_equal(inside(head, p), counted)
+    # a sure cell's answer is the count's
+    sure = side != Sides.UNSURE
+    assert np.array_equal(side[sure] == Sides.INSIDE, counted[sure])
+    # an open mesh (the skull's lower half removed): under its rim the count changes, and
+    # the grid must not claim to know it there
+    keep = head.vertices[head.faces[:, :]][:, :, 1].min(axis=1) > 0.0
+    faces = head.faces[keep & (head.faces.max(axis=1) < 2562)]
+    bowl = Mesh(head.vertices, vertex_normals(head.vertices, faces), faces)
+    q = rng.uniform([-1.0, -0.5, -1.2], [1.0, 1.1, 1.2], size=(100_000, 3))
+    assert np.array_equal(inside(bowl, q), _winding_inside(bowl, q))
+    # under the rim (seen from +z, a line across at the rim's y): unsure for the bowl, sure
+    # (inside) for the skull
+    rim_y = head.vertices[np.unique(faces)][:, 1].min()
+    rim = np.stack([rng.uniform(-0.4, 0.4, 1000), np.full(1000, rim_y), rng.uniform(-0.4, 0.4, 1000)], axis=1)
+    assert np.all(bowl.sides.of(rim) == Sides.UNSURE)
+    assert np.all(head.sides.of(rim) == Sides.INSIDE)
+
+
 def test_hair_inside_the_head_is_reported_and_warned_about(run, write_style, small_text):
     # a sheet through the middle of the default head: most of its hair is inside
     text = small_text

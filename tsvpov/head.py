@@ -1,6 +1,7 @@
 """The head the hair grows on: a mesh file read with trimesh, or the bundled default."""
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,11 @@ class Mesh:
     def posed(self, pose):
         """The mesh moved by a :class:`~tsvpov.pose.Pose`."""
         return Mesh(pose.points(self.vertices), pose.vectors(self.normals), self.faces)
+
+    @cached_property
+    def sides(self):
+        """The :class:`Sides` of this mesh, made on first use (:func:`inside` needs it)."""
+        return Sides(self)
 
 
 def head_mesh(setting, *, source="<hairstyle>"):
@@ -173,24 +179,120 @@ def inside(mesh, points):
 
     The winding number along a ray in +z: each triangle the ray crosses counts +1 or -1 by
     the sign of its normal's z, so a point inside any closed, outward-facing part of the
-    mesh (the default head is three overlapping ones) has a positive count. Triangles are
-    sorted into a grid of buckets over (x, y), and each bucket's points are tested against
-    its triangles only, vectorised. A point above or below every triangle of its bucket is
-    outside without a test: its ray meets none of them, or (closed parts) all of them, in
-    and out alike.
+    mesh (the default head is three overlapping ones) has a positive count. A point in a
+    cell of :attr:`Mesh.sides` that no surface passes through takes the cell's answer; the
+    others are counted (:func:`_winding_inside`).
     """
     pts = np.asarray(points, dtype=np.float64)
     flat = pts.reshape(-1, 3)
+    side = mesh.sides.of(flat)
+    out = side == Sides.INSIDE
+    unsure = np.flatnonzero(side == Sides.UNSURE)
+    if unsure.size:
+        out[unsure] = _winding_inside(mesh, flat[unsure])
+    return out.reshape(pts.shape[:-1])
+
+
+#: Cells of :class:`Sides` along the mesh's longest side.
+SIDE_CELLS = 128
+
+
+class Sides:
+    """Which side of a mesh each cell of a grid over it lies on, where that is certain.
+
+    The grid covers the mesh's bounding box and ``SIDE_CELLS`` cells along its longest
+    side. A cell that meets the bounding box of a triangle is ``UNSURE``, and so is one
+    under an edge where the +z winding number jumps: an edge of an open mesh, or one whose
+    faces do not count alike (see below). No surface passes through the others, so each
+    run of them along z lies wholly on one side: the winding number of its first cell's
+    centre is every point's in it. Points off the grid are outside, as
+    :func:`_winding_inside` counts them.
+
+    Crossing the line under an edge ``a → b`` of a face from its right to its left (seen
+    from +z) changes the count by +1 for every face that runs ``a → b`` and counts (its
+    projection is not flat), -1 for every one that runs ``b → a``: 0 for a closed,
+    consistently oriented surface, except where a face seen edge-on meets one that is not.
+    """
+
+    OUTSIDE, INSIDE, UNSURE = 0, 1, 2
+
+    def __init__(self, mesh):
+        v = mesh.vertices
+        extent = float(np.max(v.max(axis=0) - v.min(axis=0)))
+        self.size = size = max(extent, 1e-9) / SIDE_CELLS
+        self.lo = v.min(axis=0) - 2.0 * size
+        self.shape = shape = np.ceil((v.max(axis=0) + 2.0 * size - self.lo) / size).astype(np.intp)
+        tri = v[mesh.faces]
+        pad = 1e-9 * (extent + 1.0)  # a triangle on a cell's face marks both cells
+        boxes = [(tri.min(axis=1) - pad, tri.max(axis=1) + pad)]
+        det = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])[:, 2]
+        counts = np.where(np.abs(det) > 1e-300, 1, 0)  # as _winding_inside counts a face
+        directed = np.concatenate([mesh.faces[:, [0, 1]], mesh.faces[:, [1, 2]], mesh.faces[:, [2, 0]]])
+        forward = np.where(directed[:, 0] < directed[:, 1], 1, -1) * np.tile(counts, 3)
+        edges, which = np.unique(np.sort(directed, axis=1), axis=0, return_inverse=True)
+        jump = np.zeros(len(edges), dtype=np.int64)
+        np.add.at(jump, which.ravel(), forward)
+        if np.any(jump != 0):
+            ends = v[edges[jump != 0]]
+            lo, hi = ends.min(axis=1) - pad, ends.max(axis=1) + pad
+            lo[:, 2] = self.lo[2]
+            boxes.append((lo, hi))
+        lo = np.concatenate([b[0] for b in boxes])
+        hi = np.concatenate([b[1] for b in boxes])
+        first = np.clip(np.floor((lo - self.lo) / size).astype(np.intp), 0, shape - 1)
+        last = np.clip(np.floor((hi - self.lo) / size).astype(np.intp), 0, shape - 1)
+        span = last - first + 1
+        count = np.prod(span, axis=1)
+        owner = np.repeat(np.arange(len(first)), count)
+        k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        sp = span[owner]
+        cell = first[owner] + np.stack([k // (sp[:, 1] * sp[:, 2]), (k // sp[:, 2]) % sp[:, 1], k % sp[:, 2]], axis=1)
+        unsure = np.zeros(tuple(shape), dtype=bool)
+        unsure[cell[:, 0], cell[:, 1], cell[:, 2]] = True
+        # runs of sure cells along z (the fastest axis: a run never spans two columns)
+        sure = ~unsure.ravel()
+        before = np.concatenate([[False], sure[:-1]])
+        before[::shape[2]] = False
+        start = sure & ~before
+        run = np.cumsum(start) - 1
+        heads = np.flatnonzero(start)
+        centre = self.lo + (np.stack(np.unravel_index(heads, tuple(shape)), axis=1) + 0.5) * size
+        side = _winding_inside(mesh, centre).astype(np.int8)
+        self.cells = np.full(sure.size, self.UNSURE, dtype=np.int8)
+        self.cells[sure] = side[run[sure]]
+
+    def of(self, points):
+        """``OUTSIDE``, ``INSIDE`` or ``UNSURE`` for each point (p, 3) : (p,) int8."""
+        index = np.zeros(len(points), dtype=np.intp)
+        on = np.ones(len(points), dtype=bool)
+        for axis, cells in enumerate(self.shape):
+            i = (points[:, axis] - self.lo[axis]) * (1.0 / self.size)
+            on &= (i >= 0.0) & (i < cells)
+            index *= cells
+            index += np.clip(i, 0, cells - 1).astype(np.intp)
+        out = self.cells[index]
+        out[~on] = self.OUTSIDE
+        return out
+
+
+def _winding_inside(mesh, flat):
+    """:func:`inside` for points (p, 3), each counted : (p,) bool.
+
+    Triangles are sorted into a grid of buckets over (x, y), and each bucket's points are
+    tested against its triangles only, vectorised. A point above or below every triangle
+    of its bucket is outside without a test: its ray meets none of them, or (closed parts)
+    all of them, in and out alike.
+    """
     out = np.zeros(len(flat), dtype=bool)
     if len(flat) == 0:
-        return out.reshape(pts.shape[:-1])
+        return out
     tri = mesh.vertices[mesh.faces]  # (f, 3, 3)
     lo, hi = mesh.vertices[:, :2].min(axis=0), mesh.vertices[:, :2].max(axis=0)
     size = np.maximum(hi - lo, 1e-12) / _BUCKETS
     candidates = np.all((flat[:, :2] >= lo) & (flat[:, :2] <= hi), axis=1) & (flat[:, 2] <= tri[..., 2].max())
     index = np.flatnonzero(candidates)
     if index.size == 0:
-        return out.reshape(pts.shape[:-1])
+        return out
     cell = np.minimum(((flat[index, :2] - lo) / size).astype(np.intp), _BUCKETS - 1)
     key = cell[:, 0] * _BUCKETS + cell[:, 1]
     # every triangle in each bucket its (x, y) bounding box covers
@@ -238,7 +340,7 @@ def inside(mesh, points):
         z = a[None, :, 2] + v * e1[None, :, 2] + w * e2[None, :, 2]
         winding[rows] = np.sum(np.where(hit & (z > p[:, None, 2]), sg[None, :], 0.0), axis=1)
     out[index] = winding > 0.5
-    return out.reshape(pts.shape[:-1])
+    return out
 
 
 #: Rays whose candidate triangles are found at once, in blocks of this many (memory).

@@ -118,24 +118,25 @@ def wander(points, t, variation, rng, *, head=None):
     freq = rng.uniform(0.5, 3.0, (n, _WAVES))
     phase = rng.uniform(0.0, 2.0 * np.pi, (n, _WAVES))
     stray = rng.random(n) < variation.strays
-    waves = np.sin(2.0 * np.pi * freq[:, :, None] * x[None, None, :] + phase[:, :, None])  # (n, W, K)
-    shape = np.einsum("nwk,nwd->nkd", waves, direction) / _WAVES
+    waves = np.multiply.outer(2.0 * np.pi * freq, x)  # (n, W, K)
+    waves += phase[:, :, None]
+    move = np.einsum("nwk,nwd->nkd", np.sin(waves, out=waves), direction)
+    move /= _WAVES
     amount = variation.frizz * x[None, :] + np.where(stray, variation.stray_reach, 0.0)[:, None] * x[None, :] ** 2
-    move = shape * amount[..., None]
+    move *= amount[..., None]
     out = points + move
     if head is not None and (variation.frizz or variation.strays):
         from .head import inside
 
         # only the samples that sank are tested again: the others do not move
         flat_out, flat_points, flat_move = out.reshape(-1, 3), points.reshape(-1, 3), move.reshape(-1, 3)
-        scale = np.ones(n * K)
-        suspects = np.arange(n * K)
-        for _ in range(8):
-            suspects = suspects[inside(head, flat_out[suspects])]
-            if suspects.size == 0:
+        sunk = np.flatnonzero(inside(head, flat_out))
+        for halvings in range(1, 9):
+            if sunk.size == 0:
                 break
-            scale[suspects] *= 0.5
-            flat_out[suspects] = flat_points[suspects] + flat_move[suspects] * scale[suspects, None]
+            flat_out[sunk] = flat_points[sunk] + flat_move[sunk] * 0.5 ** halvings
+            if halvings < 8:
+                sunk = sunk[inside(head, flat_out[sunk])]
     return out
 
 
