@@ -60,15 +60,31 @@ class Shell:
         flat_s, flat_u = s.reshape(-1, k), u.reshape(-1, k)
         # Many strands share the t of their samples: S(·, t_k) is one cubic in s between the
         # surface's breaks, so each row's cubics are found once and evaluated for them all.
-        surface = RowCubics(self.surface, t) if flat_s.shape[0] >= ROW_TABLE_MIN else self.surface
+        rows = RowCubics(self.surface, t) if flat_s.shape[0] >= ROW_TABLE_MIN else None
         # Strands in chunks: the temporaries stay small enough to be reused from cache
         # instead of being allocated (and page-faulted) afresh at full size.
         out = np.empty(s.shape + (3,))
         flat_out = out.reshape(-1, k, 3)
         step = max(1, WORLD_CHUNK // k)
         for i in range(0, flat_s.shape[0], step):
-            flat_out[i:i + step] = self._to_world(surface, flat_s[i:i + step], t, flat_u[i:i + step])
+            chunk = slice(i, i + step)
+            if rows is None:
+                flat_out[chunk] = self._to_world(self.surface, flat_s[chunk], t, flat_u[chunk])
+            else:
+                flat_out[chunk] = self._rows_to_world(rows, flat_s[chunk], flat_u[chunk]).T.reshape(-1, k, 3)
         return out
+
+    def _rows_to_world(self, rows, s, u):
+        """:meth:`_to_world` through ``rows`` (a :class:`RowCubics`), coordinates first: (3, s.size)."""
+        p, ds, dt = rows.evaluate_by_coordinate(s)
+        n = _cross(ds, dt)
+        scale = self.thickness * u.ravel()
+        scale /= np.sqrt(np.einsum("ij,ij->j", n, n))
+        if self.flip:
+            scale *= -1.0
+        n *= scale
+        p += n
+        return p
 
     def _to_world(self, surface, s, t, u):
         p, ds, dt = surface.evaluate(s, t)
@@ -112,39 +128,58 @@ class RowCubics:
         vander = np.vander(self.NODES, 4, increasing=True)  # value = Σ c_j x^j
         solve = np.linalg.inv(vander)
         shape = (len(width), 4, t.size, 3)
-        # coefficients by (row · intervals + interval, power · xyz): one gather per sample
-        self.p = np.einsum("jn,inkd->kijd", solve, p.reshape(shape)).reshape(t.size * len(width), 12)
-        self.dt = np.einsum("jn,inkd->kijd", solve, dp_dt.reshape(shape)).reshape(t.size * len(width), 12)
+        # coefficients by (power · xyz, row · intervals + interval): one gather per sample
+        self.p = np.ascontiguousarray(np.einsum("jn,inkd->jdki", solve, p.reshape(shape)).reshape(12, -1))
+        self.dt = np.ascontiguousarray(np.einsum("jn,inkd->jdki", solve, dp_dt.reshape(shape)).reshape(12, -1))
         self.width = width
 
     def evaluate(self, s, t):
         """Points and partial derivatives, as the surface's own ``evaluate`` (``t`` must be
         the table's)."""
         s = np.asarray(s, dtype=np.float64)
-        shape = s.shape + (3,)
+        return tuple(np.moveaxis(a, 0, -1).reshape(s.shape + (3,)) for a in self.evaluate_by_coordinate(s))
+
+    def evaluate_by_coordinate(self, s):
+        """``evaluate`` with x, y and z first: three (3, s.size) arrays, each coordinate
+        contiguous (NumPy runs long loops over them, not loops of 3)."""
+        s = np.asarray(s, dtype=np.float64)
         n_int = len(self.width)
         i = np.clip(np.searchsorted(self.breaks, s, side="right") - 1, 0, n_int - 1)
-        x = ((s - self.breaks[i]) / self.width[i]).reshape(-1, 1)
-        at = (np.broadcast_to(np.arange(self.t.size) * n_int, s.shape) + i).ravel()
-        c = np.take(self.p, at, axis=0)
+        width = self.width[i].ravel()
+        x = (s.ravel() - self.breaks[i].ravel()) / width
+        i += np.arange(self.t.size) * n_int  # (row · intervals + interval)
+        at = i.ravel()
+        c = np.take(self.p, at, axis=1)
         p = _horner(c, x)
-        dp_ds = c[:, 9:12] * (3.0 * x)
-        dp_ds += 2.0 * c[:, 6:9]
+        dp_ds = c[9:12] * (3.0 * x)
+        dp_ds += 2.0 * c[6:9]
         dp_ds *= x
-        dp_ds += c[:, 3:6]
-        dp_ds /= self.width[i].reshape(-1, 1)
-        dp_dt = _horner(np.take(self.dt, at, axis=0), x)
-        return p.reshape(shape), dp_ds.reshape(shape), dp_dt.reshape(shape)
+        dp_ds += c[3:6]
+        dp_ds /= width
+        dp_dt = _horner(np.take(self.dt, at, axis=1), x)
+        return p, dp_ds, dp_dt
 
 
 def _horner(c, x):
-    """``Σ_j c_j x^j`` for cubics ``c`` (m, 12: power · xyz) at ``x`` (m, 1) : (m, 3)."""
-    out = c[:, 9:12] * x
-    out += c[:, 6:9]
+    """``Σ_j c_j x^j`` for cubics ``c`` (12: power · xyz, m) at ``x`` (m,) : (3, m)."""
+    out = c[9:12] * x
+    out += c[6:9]
     out *= x
-    out += c[:, 3:6]
+    out += c[3:6]
     out *= x
-    out += c[:, 0:3]
+    out += c[0:3]
+    return out
+
+
+def _cross(a, b):
+    """Cross products of vectors stored coordinates first: (3, m) × (3, m) → (3, m)."""
+    out = np.empty_like(a)
+    np.multiply(a[1], b[2], out=out[0])
+    out[0] -= a[2] * b[1]
+    np.multiply(a[2], b[0], out=out[1])
+    out[1] -= a[0] * b[2]
+    np.multiply(a[0], b[1], out=out[2])
+    out[2] -= a[1] * b[0]
     return out
 
 
