@@ -144,3 +144,19 @@ def test_hair_inside_the_head_is_reported_and_warned_about(run, write_style, sma
     assert built.exit_code == 0 and "inside the head: sheet" in built.output and "warning" in built.output
     bundled = run("check", SCENES / "plate1.toml")
     assert "inside the head (uncombed estimate): fringe 0.0%, right 0.0%, back 0.0%, left 0.0%" in bundled.output
+
+
+def test_a_posed_head_answers_inside_as_the_head_it_was_posed_from():
+    from tsvpov.head import _winding_inside, inside
+    from tsvpov.pose import Pose
+
+    head = default_head()
+    pose = Pose.from_angles([10.0, 35.0, -5.0], center=[0.0, -0.5, 0.0], translate=[0.2, 0.1, -0.3])
+    turned = head.posed(pose).posed(pose)
+    assert turned.rest[0] is head and len(turned.rest[1]) == 2
+    p = np.random.default_rng(4).uniform(-2.0, 2.0, size=(50_000, 3))
+    moved = pose.points(pose.points(p))
+    np.testing.assert_allclose(pose.unposed(pose.points(p)), p, atol=1e-12)
+    assert np.array_equal(inside(turned, moved), inside(head, p))
+    # and that is the posed mesh's own count, away from the rare rays that graze an edge
+    assert np.mean(inside(turned, moved) == _winding_inside(turned, moved)) > 0.9999

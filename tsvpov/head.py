@@ -1,7 +1,8 @@
 """The head the hair grows on: a mesh file read with trimesh, or the bundled default."""
 
+import hashlib
+import threading
 from dataclasses import dataclass
-from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -13,20 +14,42 @@ from .extras import MissingExtra, require
 
 @dataclass(frozen=True)
 class Mesh:
-    """A triangle mesh: ``vertices`` (v, 3) float64, ``normals`` (v, 3), ``faces`` (f, 3) int64."""
+    """A triangle mesh: ``vertices`` (v, 3) float64, ``normals`` (v, 3), ``faces`` (f, 3) int64.
+
+    ``rest``: for a posed mesh, ``(mesh, poses)``, the mesh it was posed from and the poses
+    in order, so that :func:`inside` can take points back to it and use its :attr:`sides`.
+    """
 
     vertices: np.ndarray
     normals: np.ndarray
     faces: np.ndarray
+    rest: tuple = None
 
     def posed(self, pose):
         """The mesh moved by a :class:`~tsvpov.pose.Pose`."""
-        return Mesh(pose.points(self.vertices), pose.vectors(self.normals), self.faces)
+        base, poses = self.rest or (self, ())
+        return Mesh(pose.points(self.vertices), pose.vectors(self.normals), self.faces, rest=(base, poses + (pose,)))
 
-    @cached_property
+    @property
     def sides(self):
-        """The :class:`Sides` of this mesh, made on first use (:func:`inside` needs it)."""
-        return Sides(self)
+        """The :class:`Sides` of this mesh, made on first use and kept for meshes of the
+        same vertices and faces (an animation's frames pose one head many times)."""
+        key = hashlib.blake2b(self.vertices.tobytes() + self.faces.tobytes(), digest_size=16).digest()
+        with _SIDES_LOCK:
+            found = _SIDES.get(key)
+        if found is None:
+            found = Sides(self)
+            with _SIDES_LOCK:
+                _SIDES[key] = found
+                while len(_SIDES) > _SIDES_KEPT:
+                    _SIDES.pop(next(iter(_SIDES)))
+        return found
+
+
+#: The :class:`Sides` of the last few meshes, by a digest of their vertices and faces.
+_SIDES = {}
+_SIDES_KEPT = 4
+_SIDES_LOCK = threading.Lock()
 
 
 def head_mesh(setting, *, source="<hairstyle>"):
@@ -181,10 +204,15 @@ def inside(mesh, points):
     the sign of its normal's z, so a point inside any closed, outward-facing part of the
     mesh (the default head is three overlapping ones) has a positive count. A point in a
     cell of :attr:`Mesh.sides` that no surface passes through takes the cell's answer; the
-    others are counted (:func:`_winding_inside`).
+    others are counted (:func:`_winding_inside`). A posed mesh answers for its points
+    taken back to the mesh it was posed from.
     """
     pts = np.asarray(points, dtype=np.float64)
     flat = pts.reshape(-1, 3)
+    if mesh.rest is not None:  # counted on the mesh before its poses
+        mesh, poses = mesh.rest
+        for pose in reversed(poses):
+            flat = pose.unposed(flat)
     side = mesh.sides.of(flat)
     out = side == Sides.INSIDE
     unsure = np.flatnonzero(side == Sides.UNSURE)

@@ -37,6 +37,10 @@ class Pose:
         """Posed positions : (..., 3) → (..., 3)."""
         return (np.asarray(p, dtype=np.float64) - self.center) @ self.rotation.T + self.center + self.translate
 
+    def unposed(self, p):
+        """Positions before the pose (the inverse of :meth:`points`) : (..., 3) → (..., 3)."""
+        return (np.asarray(p, dtype=np.float64) - self.center - self.translate) @ self.rotation + self.center
+
     def vectors(self, v):
         """Posed directions (normals, tangents): rotated only : (..., 3) → (..., 3)."""
         return np.asarray(v, dtype=np.float64) @ self.rotation.T

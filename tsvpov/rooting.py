@@ -79,20 +79,22 @@ def root_on_scalp(points, t, roots, shell, mesh, *, grow):
     miss = np.interp(s, s_grid, missed.astype(np.float64)) > 0.0
     move = np.where(miss[:, None], 0.0, target - points[:, 0])
     x = np.clip((t - t[0]) / max(grow * (t[-1] - t[0]), 1e-12), 0.0, 1.0)
-    fade = np.broadcast_to(1.0 - x * x * (3.0 - 2.0 * x), points.shape[:2]).copy()  # 1 at the root
-    out = points + move[:, None, :] * fade[..., None]
+    zone = np.flatnonzero(x < 1.0)  # the samples that move: the first ``grow`` of the strand
+    fade = np.broadcast_to(1.0 - x[zone] * x[zone] * (3.0 - 2.0 * x[zone]), (points.shape[0], zone.size)).copy()
+    out = points.copy()
+    near = points[:, zone]
+    out[:, zone] = near + move[:, None, :] * fade[..., None]
     # Where the head curves away under the bend, a sample just past the root can dip into
     # it: halve its move until it is outside (the root itself stays on the scalp).
-    zone = np.flatnonzero(x < 1.0)[1:]
-    rows, cols = np.nonzero(np.ones((points.shape[0], zone.size), dtype=bool))
-    cols = zone[cols]
+    rows, cols = np.nonzero(np.ones((points.shape[0], zone.size - 1), dtype=bool))
+    cols += 1
     for _ in range(8):  # only the samples that sank are tested again: the others do not move
-        sunk = inside(mesh, out[rows, cols])
+        sunk = inside(mesh, out[rows, zone[cols]])
         rows, cols = rows[sunk], cols[sunk]
         if rows.size == 0:
             break
         fade[rows, cols] *= 0.5
-        out[rows, cols] = points[rows, cols] + move[rows] * fade[rows, cols][:, None]
+        out[rows, zone[cols]] = near[rows, cols] + move[rows] * fade[rows, cols][:, None]
     return out, float(miss.mean())
 
 

@@ -118,12 +118,14 @@ def wander(points, t, variation, rng, *, head=None):
     freq = rng.uniform(0.5, 3.0, (n, _WAVES))
     phase = rng.uniform(0.0, 2.0 * np.pi, (n, _WAVES))
     stray = rng.random(n) < variation.strays
-    waves = np.multiply.outer(2.0 * np.pi * freq, x)  # (n, W, K)
-    waves += phase[:, :, None]
-    move = np.einsum("nwk,nwd->nkd", np.sin(waves, out=waves), direction)
-    move /= _WAVES
+    angle = np.multiply.outer(2.0 * np.pi * freq, x)  # (n, W, K)
+    angle += phase[:, :, None]
+    # In single precision: a displacement is at most frizz + stray_reach, so its rounding
+    # (a few 1e-7 of that) is far below a hair's width, and sin is several times faster.
+    waves = np.sin(angle.astype(np.float32))
+    move = np.einsum("nwk,nwd->nkd", waves, (direction / _WAVES).astype(np.float32), optimize=True)
     amount = variation.frizz * x[None, :] + np.where(stray, variation.stray_reach, 0.0)[:, None] * x[None, :] ** 2
-    move *= amount[..., None]
+    move *= amount[..., None].astype(np.float32)
     out = points + move
     if head is not None and (variation.frizz or variation.strays):
         from .head import inside
