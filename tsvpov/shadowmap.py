@@ -170,15 +170,17 @@ class _View:
     def coordinates(self, points, mids=False):
         """``x, y, depth, dist`` of (b, K, 3) ``points``, and ``dist`` of the segments'
         midpoints with ``mids``."""
-        v = (points - self.origin) @ self.axes.T  # (b, K, 3)
+        # coordinates first, (3, b, K): NumPy then loops over each coordinate, not over threes
+        v = (self.axes @ points.reshape(-1, 3).T).reshape((3,) + points.shape[:-1])
+        v -= (self.axes @ self.origin)[:, None, None]
         out = self._coordinates(v)
-        return (*out, self._coordinates(0.5 * (v[:, 1:] + v[:, :-1]))[3]) if mids else out
+        return (*out, self._coordinates(0.5 * (v[:, :, 1:] + v[:, :, :-1]))[3]) if mids else out
 
     @staticmethod
     def _coordinates(v):
-        depth = v[..., 2]
+        depth = v[2]
         safe = np.where(depth > 1e-12, depth, 1e-12)
-        return v[..., 0] / safe, v[..., 1] / safe, depth, np.sqrt(np.einsum("...d,...d->...", v, v))
+        return v[0] / safe, v[1] / safe, depth, np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
     def _cells(self, x, y, size):
         """The cell of each map point in a grid of ``size + 1`` nodes a side and its place in
