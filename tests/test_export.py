@@ -72,17 +72,27 @@ def test_hair_reader_handles_a_segments_array(tmp_path):
         export.read_hair(tmp_path / "y.hair")
 
 
-def test_obj_has_one_line_element_per_segment(groom, tmp_path):
+def test_obj_has_one_polyline_per_strand_in_a_group_per_patch(scene, tmp_path):
+    groom = build(scene("plate1", 400))
     path = tmp_path / "hair.obj"
     export.write(groom, path)
     lines = path.read_text().splitlines()
     n, K, _ = groom.points.shape
-    v = [l for l in lines if l.startswith("v ")]
-    l = [tuple(map(int, x.split()[1:])) for x in lines if x.startswith("l ")]
-    assert len(v) == n * K and len(l) == n * (K - 1)
-    assert all(len(e) == 2 and 1 <= e[0] < e[1] <= n * K for e in l)
-    assert "g sheet" in lines
-    np.testing.assert_allclose(np.array([x.split()[1:] for x in v], float), groom.points.reshape(-1, 3), atol=1e-6)
+    v = np.array([x.split()[1:] for x in lines if x.startswith("v ")], float)
+    np.testing.assert_allclose(v, groom.points.reshape(-1, 3), atol=1e-6)
+    groups, group = {}, None
+    for x in lines:
+        if x.startswith("g "):
+            group = x[2:]
+            groups[group] = []
+        elif x.startswith("l "):
+            groups[group].append(np.array(x.split()[1:], int) - 1)  # OBJ counts from 1
+    assert list(groups) == list(groom.patch_names) == ["fringe", "right", "back", "left"]
+    for p, name in enumerate(groom.patch_names):
+        strands = np.flatnonzero(groom.patch == p)
+        assert len(groups[name]) == strands.size
+        # each element runs through all of its strand's samples, root to tip
+        np.testing.assert_array_equal(np.stack(groups[name]), strands[:, None] * K + np.arange(K))
 
 
 def test_a_failed_write_leaves_nothing(groom, tmp_path, monkeypatch):

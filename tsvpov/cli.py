@@ -193,8 +193,9 @@ _memory_limit_opt = click.option(
 @_hairstyle_arg
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
               callback=_suffix(GROOM_FORMATS),
-              help="Output file: .npz (every array), .hair (Cem Yuksel's HAIR format) or .obj "
-                   "(line segments). The format follows the extension.")
+              help="Output file: .npz (every array), .hair (Cem Yuksel's HAIR format), .obj "
+                   "(a polyline a strand) or USD: .usda (text), .usdc or .usd (binary), with "
+                   "the head. The format follows the extension.")
 @_seed_opt
 @_hairs_opt
 @_limit_opt
@@ -210,11 +211,18 @@ def build(hairstyle, output, seed, hairs, quiet):
     """
     from .build import build as run
     from .export import write
+    from .extras import require
+    from .head import head_mesh
+    from .usd import FORMATS as USD_FORMATS
 
     start = time.perf_counter()
     style = _load(hairstyle, seed, hairs)
+    usd = output.suffix.lower() in USD_FORMATS
+    if usd:
+        require("pxr")  # before the build, not after it
     groom = run(style, progress=_progress(quiet))
-    write(groom, output)
+    head = head_mesh(style.render.head, source=style.source) if usd else None
+    write(groom, output, head=head, meters_per_unit=style.meters_per_unit)
     if not quiet:
         _report_build(style, groom)
         size = output.stat().st_size / 1e6

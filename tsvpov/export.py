@@ -1,4 +1,5 @@
-"""Writing built hair: ``.npz`` (all arrays), ``.hair`` (Cem Yuksel's format), ``.obj``.
+"""Writing built hair: ``.npz`` (all arrays), ``.hair`` (Cem Yuksel's format), ``.obj``, and
+USD (:mod:`.usd`: ``.usda``, ``.usdc``, ``.usd``).
 
 Every writer goes through :func:`.files.atomic_output`: the data lands in a temporary file beside
 the target, which is renamed into place only once complete, so a failed run never leaves a
@@ -16,19 +17,29 @@ from . import __version__
 from .constants import HAIR_MAX_SEGMENTS
 from .errors import TsvpovError
 from .files import atomic_output
+from .hairstyle import DEFAULT_METERS_PER_UNIT
+from .usd import FORMATS as USD_FORMATS
 
-FORMATS = (".npz", ".hair", ".obj")
+FORMATS = (".npz", ".hair", ".obj") + USD_FORMATS
 
 
-def write(groom, path):
-    """Write ``groom`` in the format named by ``path``'s extension."""
+def write(groom, path, *, head=None, meters_per_unit=DEFAULT_METERS_PER_UNIT):
+    """Write ``groom`` in the format named by ``path``'s extension.
+
+    ``head`` (a Mesh or None) and ``meters_per_unit`` go into USD, which has room for them.
+    """
     path = Path(path)
-    writer = {".npz": write_npz, ".hair": write_hair, ".obj": write_obj}.get(path.suffix.lower())
-    if writer is None:
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
         raise TsvpovError(f"{path}: unknown output format {path.suffix!r}; use one of {', '.join(FORMATS)}.")
     if not path.parent.is_dir():
         raise TsvpovError(f"{path}: the folder {path.parent} does not exist; create it first.")
-    writer(groom, path)
+    if suffix in USD_FORMATS:
+        from .usd import write_usd
+
+        write_usd(groom, path, head=head, meters_per_unit=meters_per_unit)
+    else:
+        {".npz": write_npz, ".hair": write_hair, ".obj": write_obj}[suffix](groom, path)
 
 
 # --- .npz ---------------------------------------------------------------------------------
@@ -192,20 +203,19 @@ def read_hair(path):
 # --- .obj -----------------------------------------------------------------------------------
 
 def write_obj(groom, path):
-    """Wavefront OBJ polylines: ``v`` per sample, one ``l i j`` per segment.
+    """Wavefront OBJ polylines: ``v`` per sample, one ``l`` per strand through all its samples.
 
-    One line element per segment, because many readers drop longer ``l`` lines; each
-    patch is a group named after it.
+    Each patch is a group named after it, so that a reader (trimesh, for one: a ``Path3D``
+    of one entity a strand) keeps strands and patches apart.
     """
     n, K, _ = groom.points.shape
-    first = np.arange(n)[:, None] * K + np.arange(K - 1)[None, :] + 1  # OBJ counts from 1
     with atomic_output(path, "w") as f:
         f.write(f"# tsvpov {__version__}: {n} strands of {K} points, seed {groom.seed}\n")
         np.savetxt(f, groom.points.reshape(-1, 3), fmt="v %.6f %.6f %.6f")
+        line = "l" + " %d" * K
         for p, name in enumerate(groom.patch_names):
             rows = np.flatnonzero(groom.patch == p)
             if rows.size == 0:
                 continue
             f.write(f"g {name}\n")
-            seg = first[rows].ravel()
-            np.savetxt(f, np.stack([seg, seg + 1], axis=1), fmt="l %d %d")
+            np.savetxt(f, rows[:, None] * K + np.arange(K)[None, :] + 1, fmt=line)  # OBJ counts from 1

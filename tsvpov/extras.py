@@ -2,7 +2,7 @@
 
 The model (``tsvpov build``) needs only NumPy and click. Rendering needs OpenImageIO (images)
 and trimesh (head meshes), videos need imageio-ffmpeg, and Dask renders frames on a
-cluster; each is a ``pip install 'tsvpov[...]'`` extra (``[all]`` has every one, and
+cluster, and USD export needs usd-core; each is a ``pip install 'tsvpov[...]'`` extra (``[all]`` has every one, and
 ``make setup`` installs that).
 """
 
@@ -16,6 +16,7 @@ EXTRAS = {
     "trimesh": ("render", "head meshes", "trimesh"),
     "imageio_ffmpeg": ("video", "MP4 video", "imageio-ffmpeg"),
     "distributed": ("dask", "rendering on Dask", "dask[distributed]"),
+    "pxr": ("usd", "USD export", "usd-core"),
 }
 
 

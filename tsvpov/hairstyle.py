@@ -27,6 +27,9 @@ DEFAULT_RESOLUTION = (20, 20, 10)  # §6: "20x20x10 for all the TSVs in our test
 DEFAULT_TH = 0.0125
 MAX_RESOLUTION = 1000
 MAX_SAMPLES_PER_SEGMENT = 64
+#: World units in metres, unless a hairstyle says otherwise (``meters_per_unit``).
+DEFAULT_METERS_PER_UNIT = 0.1
+
 #: Patch names reach file formats and, later, POV-Ray identifiers: keep them plain.
 NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
 HEAD_FORMATS = (".obj", ".ply", ".stl", ".glb")
@@ -170,6 +173,9 @@ class Hairstyle:
     render : RenderSettings
     variation : Variation
         How strands differ from each other (:mod:`tsvpov.variation`).
+    meters_per_unit : float
+        How many metres one world unit is, for exports that record it (USD); the bundled
+        head is about 1.8 units across, a head 18 cm wide at the default 0.1.
     """
 
     source: str
@@ -182,6 +188,7 @@ class Hairstyle:
     patches: tuple
     render: RenderSettings
     variation: Variation = Variation()
+    meters_per_unit: float = DEFAULT_METERS_PER_UNIT
 
     @property
     def hairs(self):
@@ -282,8 +289,9 @@ def _read_hairstyle(top):
         if name in names[:i]:
             raise HairstyleError(top.source, f"patch[{i}].name", f"{name!r} is already the name of patch[{names.index(name)}]; names must differ.")
     render = _read_render(top.table("render"), center)
+    meters = top.number("meters_per_unit", DEFAULT_METERS_PER_UNIT, lo=0.0, lo_open=True, hi=1000.0)
     top.done()
-    return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches, render, variation)
+    return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches, render, variation, meters)
 
 
 def _read_variation(v):
