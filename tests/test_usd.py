@@ -102,3 +102,46 @@ def test_without_usd_core_build_says_which_extra_to_install(run, small_text, wri
     assert result.exit_code != 0 and "Traceback" not in result.output
     assert "usd-core" in result.output and "tsvpov[usd]" in result.output
     assert list(tmp_path.glob("*.usd*")) == []
+
+
+def test_an_animation_is_built_into_usd_time_samples(run, scenes, tmp_path):
+    from tsvpov.animation import Interpolator, load_animation
+    from tsvpov.build import build_from_particles
+
+    out = tmp_path / "plate3.usdc"
+    result = run("build", scenes / "plate3.toml", "--frames", "1-4", "-o", out, "-q")
+    assert result.exit_code == 0, result.output
+    anim = load_animation(scenes / "plate3.toml")
+    stage = Usd.Stage.Open(str(out))
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (1, 4)
+    assert stage.GetTimeCodesPerSecond() == stage.GetFramesPerSecond() == anim.fps
+    curves = curves_of(stage)
+    head = default_head()
+    interpolator = Interpolator(anim)
+    previous = None
+    for number in range(1, 5):
+        frame = interpolator.frame(number)
+        posed = head.posed(frame.pose)
+        groom = build_from_particles(frame.style, list(frame.particles), head=posed)
+        assert [c.GetName() for c in curves] == list(groom.patch_names)
+        for p, prim in enumerate(curves):
+            points = UsdGeom.BasisCurves(prim).GetPointsAttr()
+            assert points.GetTimeSamples() == [1.0, 2.0, 3.0, 4.0]
+            rows = np.flatnonzero(groom.patch == p)
+            np.testing.assert_array_equal(np.array(points.Get(number)), groom.points[rows].reshape(-1, 3).astype(np.float32))
+        mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Groom/Head"))
+        np.testing.assert_array_equal(np.array(mesh.GetPointsAttr().Get(number)), posed.vertices.astype(np.float32))
+        if previous is not None:  # the head turns and the hair morphs
+            assert not np.array_equal(previous, groom.points)
+        previous = groom.points
+    assert validation_errors(out) == []
+
+
+def test_an_animation_needs_a_usd_output(run, scenes, tmp_path, write_style, small_text):
+    result = run("build", scenes / "plate3.toml", "-o", tmp_path / "x.npz")
+    assert result.exit_code == 2 and "USD only" in result.output and "tsvpov animate" in result.output
+    result = run("build", write_style(small_text), "--frames", "1-2", "-o", tmp_path / "x.usda")
+    assert result.exit_code == 2 and "--frames applies to an animation" in result.output
+    result = run("build", scenes / "plate3.toml", "--frames", "1-99", "-o", tmp_path / "x.usda")
+    assert result.exit_code == 2 and "--frames" in result.output
+    assert list(tmp_path.glob("x.*")) == []

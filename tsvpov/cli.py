@@ -198,11 +198,16 @@ _memory_limit_opt = click.option(
                    "the head. The format follows the extension.")
 @_seed_opt
 @_hairs_opt
+@click.option("--frames", "frame_spec", metavar="RANGES",
+              help="For an animation: which frames, e.g. 1-48 or 1,5,10-20 (default: all).")
 @_limit_opt
 @_quiet_opt
 @_reports_errors
-def build(hairstyle, output, seed, hairs, quiet):
+def build(hairstyle, output, seed, hairs, frame_spec, quiet):
     """Run the model on HAIRSTYLE and write the combed strands to OUTPUT.
+
+    Given an animation file instead, builds every frame (or --frames) and writes them
+    into one USD file as time samples, at the animation's frame rate.
 
     Progress goes to standard error and a summary of what was built to standard
     output; --quiet silences both. The output is written to a temporary file and
@@ -213,11 +218,20 @@ def build(hairstyle, output, seed, hairs, quiet):
     from .export import write
     from .extras import require
     from .head import head_mesh
+    from .tomlfile import kind_of
     from .usd import FORMATS as USD_FORMATS
 
     start = time.perf_counter()
-    style = _load(hairstyle, seed, hairs)
     usd = output.suffix.lower() in USD_FORMATS
+    if kind_of(hairstyle) == "animation":
+        _build_animation(hairstyle, output, seed, hairs, frame_spec, quiet, usd)
+        if not quiet:
+            size = output.stat().st_size / 1e6
+            click.echo(f"wrote {output} ({size:.1f} MB) in {time.perf_counter() - start:.2f} s")
+        return
+    if frame_spec is not None:
+        raise click.UsageError("--frames applies to an animation file, not to a hairstyle.")
+    style = _load(hairstyle, seed, hairs)
     if usd:
         require("pxr")  # before the build, not after it
     groom = run(style, progress=_progress(quiet))
@@ -227,6 +241,35 @@ def build(hairstyle, output, seed, hairs, quiet):
         _report_build(style, groom)
         size = output.stat().st_size / 1e6
         click.echo(f"wrote {output} ({size:.1f} MB) in {time.perf_counter() - start:.2f} s")
+
+
+def _build_animation(path, output, seed, hairs, frame_spec, quiet, usd):
+    """``build`` given an animation: its frames as USD time samples."""
+    from .animation import load_animation
+    from .budget import check_animation
+    from .render import RenderOptions
+    from .sequence import FrameRangeError, parse_frames
+    from .usd import write_animation
+
+    if not usd:
+        raise click.UsageError(f"an animation is built into USD only: name a .usda, .usdc or .usd output, "
+                               f"not {output.name!r}; to render its frames, use `tsvpov animate`.")
+    if seed is not None or hairs is not None:
+        raise click.UsageError("--seed and --hairs apply to hairstyle files, not to an animation.")
+    limits = _limits_of(click.get_current_context())
+    anim = load_animation(path, limits=limits)
+    frames = None
+    if frame_spec:
+        try:
+            frames = parse_frames(frame_spec, anim.first, anim.last)
+        except FrameRangeError as e:
+            raise click.BadParameter(str(e), param_hint="'--frames'") from None
+    check_animation(anim, limits, RenderOptions())
+    total = len(frames) if frames else anim.last - anim.first + 1
+    bar = (click.progressbar(length=total, label="frames", show_pos=True, file=sys.stderr)
+           if not quiet else contextlib.nullcontext())
+    with bar:
+        write_animation(anim, output, frames, progress=None if quiet else (lambda done, n: bar.update(done - bar.pos)))
 
 
 @main.command()

@@ -35,6 +35,8 @@ frame, at the animation's frame rate.
 temporary file beside the target and renamed into place.
 """
 
+import contextlib
+
 import numpy as np
 
 from .extras import require
@@ -59,6 +61,36 @@ def write_usd(groom, path, *, head=None, meters_per_unit=0.1):
     """Write ``groom`` (and ``head``, a Mesh or None) as a USD stage at ``path``."""
     with UsdAnimation(path, groom, head=head, meters_per_unit=meters_per_unit) as out:
         out.add(groom, head=head)
+
+
+def write_animation(animation, path, frames=None, *, progress=None):
+    """Build the frames of an :class:`~tsvpov.animation.Animation` (all, or the numbers in
+    ``frames``, in order) and write them as one USD stage at ``path``, a time sample a frame.
+
+    The frames are built here, one after the other (each is a model build; nothing is
+    rendered). ``progress(done, total)`` is called as each is added.
+    """
+    from .animation import Interpolator
+    from .build import build_from_particles
+    from .head import head_mesh
+
+    require("pxr")
+    numbers = list(frames) if frames is not None else list(range(animation.first, animation.last + 1))
+    interpolator = Interpolator(animation)
+    base = animation.keys[0].hairstyle
+    mesh = head_mesh(base.render.head, source=base.source)
+    with contextlib.ExitStack() as stack:
+        out = None
+        for done, number in enumerate(numbers, 1):
+            frame = interpolator.frame(number)
+            head = mesh.posed(frame.pose) if mesh is not None else None
+            groom = build_from_particles(frame.style, list(frame.particles), head=head)
+            if out is None:  # the first frame fixes the prims
+                out = stack.enter_context(UsdAnimation(path, groom, head=mesh, meters_per_unit=base.meters_per_unit,
+                                                       frames=(numbers[0], numbers[-1], animation.fps)))
+            out.add(groom, head=head, frame=number)
+            if progress:
+                progress(done, len(numbers))
 
 
 class UsdAnimation:
