@@ -145,3 +145,24 @@ def test_an_animation_needs_a_usd_output(run, scenes, tmp_path, write_style, sma
     result = run("build", scenes / "plate3.toml", "--frames", "1-99", "-o", tmp_path / "x.usda")
     assert result.exit_code == 2 and "--frames" in result.output
     assert list(tmp_path.glob("x.*")) == []
+
+
+def test_a_stage_usd_cannot_export_is_a_clear_error_and_leaves_nothing(run, write_style, small_text, tmp_path,
+                                                                        monkeypatch):
+    import contextlib
+
+    @contextlib.contextmanager
+    def into_a_folder(path):  # the temporary file is a folder: USD's export fails
+        folder = tmp_path / ".hair.tmp.usdc"
+        folder.mkdir()
+        try:
+            yield folder
+        finally:
+            folder.rmdir()
+
+    monkeypatch.setattr("tsvpov.usd.atomic_path", into_a_folder)
+    out = tmp_path / "hair.usdc"
+    result = run("build", write_style(small_text), "-o", out)
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert f"cannot write {out}" in result.output
+    assert not out.exists() and not (tmp_path / ".hair.tmp.usdc").exists()

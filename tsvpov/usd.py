@@ -39,8 +39,9 @@ import contextlib
 
 import numpy as np
 
+from .errors import shown
 from .extras import require
-from .files import atomic_path
+from .files import OutputError, atomic_path
 
 #: The suffixes written as USD; ``.usd`` is binary (USD's own default).
 FORMATS = (".usda", ".usdc", ".usd")
@@ -164,10 +165,16 @@ class UsdAnimation:
     def __exit__(self, kind, value, tb):
         if kind is None:
             try:
-                self.stage.GetRootLayer().Export(str(self._tmp))
+                if not self.stage.GetRootLayer().Export(str(self._tmp)):
+                    raise OutputError(f"cannot write {self.path}: USD did not export the stage.")
             except BaseException as e:
+                if not isinstance(e, OutputError) and type(e).__module__.startswith("pxr"):
+                    # USD's errors read "Error in 'function' at line … in file … : 'what'"
+                    what = (str(e).strip().splitlines() or [""])[-1].split(" : ", 1)[-1].strip("'")
+                    e = OutputError(f"cannot write {self.path}: {shown(what, 160)}; check the folder and "
+                                    "the free space.")
                 self._atomic.__exit__(type(e), e, e.__traceback__)
-                raise
+                raise e from None
         return self._atomic.__exit__(kind, value, tb)
 
     def add(self, groom, *, head=None, frame=None):
