@@ -34,21 +34,32 @@ class Mesh:
     def sides(self):
         """The :class:`Sides` of this mesh, made on first use and kept for meshes of the
         same vertices and faces (an animation's frames pose one head many times)."""
-        key = hashlib.blake2b(self.vertices.tobytes() + self.faces.tobytes(), digest_size=16).digest()
+        return _kept(self, Sides)
+
+    @property
+    def buckets(self):
+        """The :class:`_Buckets` of this mesh's triangles, kept as :attr:`sides` is."""
+        return _kept(self, _Buckets)
+
+
+def _kept(mesh, make):
+    """``make(mesh)``, or the one made before for a mesh of the same vertices and faces."""
+    key = (make.__name__, hashlib.blake2b(mesh.vertices.tobytes() + mesh.faces.tobytes(), digest_size=16).digest())
+    with _SIDES_LOCK:
+        found = _SIDES.get(key)
+    if found is None:
+        found = make(mesh)
         with _SIDES_LOCK:
-            found = _SIDES.get(key)
-        if found is None:
-            found = Sides(self)
-            with _SIDES_LOCK:
-                _SIDES[key] = found
-                while len(_SIDES) > _SIDES_KEPT:
-                    _SIDES.pop(next(iter(_SIDES)))
-        return found
+            _SIDES[key] = found
+            while len(_SIDES) > _SIDES_KEPT:
+                _SIDES.pop(next(iter(_SIDES)))
+    return found
 
 
-#: The :class:`Sides` of the last few meshes, by a digest of their vertices and faces.
+#: The :class:`Sides` and :class:`_Buckets` of the last few meshes, by a digest of their
+#: vertices and faces.
 _SIDES = {}
-_SIDES_KEPT = 4
+_SIDES_KEPT = 8
 _SIDES_LOCK = threading.Lock()
 
 
@@ -303,6 +314,36 @@ class Sides:
         return out
 
 
+class _Buckets:
+    """A mesh's triangles sorted into a grid of ``_BUCKETS``² buckets over (x, y), each
+    bucket with the range of z its triangles span (:func:`_winding_inside`)."""
+
+    def __init__(self, mesh):
+        self.tri = tri = mesh.vertices[mesh.faces]  # (f, 3, 3)
+        self.lo, self.hi = lo, hi = mesh.vertices[:, :2].min(axis=0), mesh.vertices[:, :2].max(axis=0)
+        self.size = size = np.maximum(hi - lo, 1e-12) / _BUCKETS
+        self.top = tri[..., 2].max()
+        # every triangle in each bucket its (x, y) bounding box covers
+        tlo = np.minimum(((tri[..., :2].min(axis=1) - lo) / size).astype(np.intp), _BUCKETS - 1)
+        thi = np.minimum(((tri[..., :2].max(axis=1) - lo) / size).astype(np.intp), _BUCKETS - 1)
+        self.sign = np.sign(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])[:, 2])
+        span = (thi - tlo + 1)
+        count = span[:, 0] * span[:, 1]
+        owner = np.repeat(np.arange(len(tri)), count)
+        offset = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        bx = tlo[owner, 0] + offset // span[owner, 1]
+        by = tlo[owner, 1] + offset % span[owner, 1]
+        bucket_of = bx * _BUCKETS + by
+        border = np.argsort(bucket_of, kind="stable")
+        bucket_of, self.owner = bucket_of[border], owner[border]
+        self.starts = np.searchsorted(bucket_of, np.arange(_BUCKETS * _BUCKETS + 1))
+        # each bucket's range of z: only points within it can be inside
+        self.zlo = np.full(_BUCKETS * _BUCKETS, np.inf)
+        self.zhi = np.full(_BUCKETS * _BUCKETS, -np.inf)
+        np.minimum.at(self.zlo, bucket_of, tri[self.owner, :, 2].min(axis=1))
+        np.maximum.at(self.zhi, bucket_of, tri[self.owner, :, 2].max(axis=1))
+
+
 def _winding_inside(mesh, flat):
     """:func:`inside` for points (p, 3), each counted : (p,) bool.
 
@@ -314,34 +355,15 @@ def _winding_inside(mesh, flat):
     out = np.zeros(len(flat), dtype=bool)
     if len(flat) == 0:
         return out
-    tri = mesh.vertices[mesh.faces]  # (f, 3, 3)
-    lo, hi = mesh.vertices[:, :2].min(axis=0), mesh.vertices[:, :2].max(axis=0)
-    size = np.maximum(hi - lo, 1e-12) / _BUCKETS
-    candidates = np.all((flat[:, :2] >= lo) & (flat[:, :2] <= hi), axis=1) & (flat[:, 2] <= tri[..., 2].max())
+    b = mesh.buckets
+    tri, lo, size = b.tri, b.lo, b.size
+    candidates = np.all((flat[:, :2] >= lo) & (flat[:, :2] <= b.hi), axis=1) & (flat[:, 2] <= b.top)
     index = np.flatnonzero(candidates)
     if index.size == 0:
         return out
     cell = np.minimum(((flat[index, :2] - lo) / size).astype(np.intp), _BUCKETS - 1)
     key = cell[:, 0] * _BUCKETS + cell[:, 1]
-    # every triangle in each bucket its (x, y) bounding box covers
-    tlo = np.minimum(((tri[..., :2].min(axis=1) - lo) / size).astype(np.intp), _BUCKETS - 1)
-    thi = np.minimum(((tri[..., :2].max(axis=1) - lo) / size).astype(np.intp), _BUCKETS - 1)
-    sign = np.sign(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])[:, 2])
-    span = (thi - tlo + 1)
-    count = span[:, 0] * span[:, 1]
-    owner = np.repeat(np.arange(len(tri)), count)
-    offset = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-    bx = tlo[owner, 0] + offset // span[owner, 1]
-    by = tlo[owner, 1] + offset % span[owner, 1]
-    bucket_of = bx * _BUCKETS + by
-    border = np.argsort(bucket_of, kind="stable")
-    bucket_of, owner = bucket_of[border], owner[border]
-    starts = np.searchsorted(bucket_of, np.arange(_BUCKETS * _BUCKETS + 1))
-    # each bucket's range of z: only points within it can be inside
-    zlo = np.full(_BUCKETS * _BUCKETS, np.inf)
-    zhi = np.full(_BUCKETS * _BUCKETS, -np.inf)
-    np.minimum.at(zlo, bucket_of, tri[owner, :, 2].min(axis=1))
-    np.maximum.at(zhi, bucket_of, tri[owner, :, 2].max(axis=1))
+    sign, owner, starts, zlo, zhi = b.sign, b.owner, b.starts, b.zlo, b.zhi
     z = flat[index, 2]
     within = (z >= zlo[key]) & (z <= zhi[key])
     index, key = index[within], key[within]

@@ -1,0 +1,93 @@
+"""§5 reference-surface dynamics (tsvpov.dynamics): the boundary curves swing, lag and settle."""
+
+import numpy as np
+
+from tsvpov.dynamics import Dynamics, Simulation
+from tsvpov.head import default_head, inside
+from tsvpov.pose import Pose
+
+
+def sheet(out=(0.0, 0.0, 1.0), points=5, root_y=1.0):
+    """One patch: a root curve across x at height ``root_y``, the sides running ``out``."""
+    s = np.linspace(-0.5, 0.5, points)
+    u1 = np.stack([s, np.full(points, root_y), np.zeros(points)], axis=1)
+    t = np.linspace(0.0, 1.0, points)[:, None]
+    out = np.asarray(out, dtype=np.float64)
+    v1, v2 = u1[0] + t * out, u1[-1] + t * out
+    return {"u1": u1, "u2": u1 + out, "v1": v1, "v2": v2}
+
+
+def test_a_released_patch_falls_and_comes_to_rest_hanging():
+    rest = sheet()
+    sim = Simulation(Dynamics(stiffness=0.0, damping=2.0), [rest], fps=24, meters_per_unit=1.0)
+    energy = []
+    for _ in range(24 * 12):
+        sim.step([rest])
+        energy.append(sim.kinetic_energy())
+    tips = sim.curves()[0]["u2"]
+    # straight down from the root, its length kept
+    np.testing.assert_allclose(tips[:, 1], 0.0, atol=0.02)
+    np.testing.assert_allclose(tips[:, 2], 0.0, atol=0.05)
+    np.testing.assert_allclose(sim.curves()[0]["u1"], rest["u1"])
+    assert max(energy) > 1.0 and energy[-1] < 1e-6
+
+
+def turn(frame, stop=12, degrees=40.0):
+    return Pose.from_angles([0.0, degrees * min(frame, stop) / stop, 0.0], center=[0.0, 0.0, 0.0])
+
+
+def posed(curves, pose):
+    return {c: pose.points(p) for c, p in curves.items()}
+
+
+def test_during_a_turn_the_tips_lag_the_roots_then_overshoot_and_settle():
+    rest = sheet(out=(0.0, -1.0, 0.4), root_y=1.2)
+    dyn = Dynamics(gravity=(0.0, 0.0, 0.0), stiffness=60.0, damping=3.0)
+    sim = Simulation(dyn, [rest], fps=24, meters_per_unit=1.0)
+
+    def angle(p):  # about the y axis, in degrees
+        return np.degrees(np.arctan2(p[..., 0], p[..., 2]))
+
+    lag, total, kinetic = [], [], []
+    for frame in range(1, 97):
+        driven = posed(rest, turn(frame))
+        sim.step([driven])
+        now = sim.curves()[0]
+        lag.append(angle(driven["u2"][2]) - angle(now["u2"][2]))
+        # the energy of the motion: kinetic, and the springs' towards the driven shape
+        x, target = sim.x[sim.free], sim._gather([driven])[sim.free]
+        kinetic.append(sim.kinetic_energy())
+        total.append(sim.kinetic_energy() + 0.5 * dyn.stiffness * np.sum((x - target) ** 2))
+    lag = np.array(lag)
+    assert np.all(lag[2:12] > 0.5)  # turning: the tips trail behind
+    assert lag[12:30].min() < -0.5  # stopped: they swing past, then come back
+    assert abs(lag[-1]) < 0.2 < abs(lag[30:40]).max()  # and settle
+    # after the head stops, the motion's energy only falls, as the damping predicts: the
+    # velocity loses exp(-damping · h) a substep, and the energy is kinetic half the time,
+    # so it falls as exp(-damping · t)
+    after = np.array(total[14:])
+    assert np.all(np.diff(after) <= 0.0)
+    predicted = np.exp(-dyn.damping * (len(after) - 1) / 24)
+    assert 0.5 < (after[-1] / after[0]) / predicted < 2.0
+    # the kinetic energy's swings shrink: each second's peak below the one before
+    peaks = np.array(kinetic[14:14 + 72]).reshape(3, 24).max(axis=1)
+    assert np.all(np.diff(peaks) < 0)
+
+
+def test_no_control_point_ends_inside_the_head_and_runs_are_byte_identical():
+    head = default_head()
+    # a patch over the crown that gravity pulls into the skull
+    rest = sheet(out=(0.0, 0.0, -1.2), root_y=1.05)
+    runs = []
+    for _ in range(2):
+        sim = Simulation(Dynamics(stiffness=0.0), [rest], fps=24, meters_per_unit=0.1)
+        frames = []
+        for frame in range(1, 25):
+            pose = turn(frame, degrees=20.0)
+            sim.step([posed(rest, pose)], head=head.posed(pose))
+            points = np.concatenate(list(sim.curves()[0].values()))
+            free = sim.x[sim.free]
+            assert not inside(head.posed(pose), free).any(), frame
+            frames.append(points.tobytes())
+        runs.append(frames)
+    assert runs[0] == runs[1]
