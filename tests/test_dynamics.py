@@ -91,3 +91,31 @@ def test_no_control_point_ends_inside_the_head_and_runs_are_byte_identical():
             frames.append(points.tobytes())
         runs.append(frames)
     assert runs[0] == runs[1]
+
+
+def test_neighbouring_patches_stay_joined_and_a_style_at_rest_stays_put():
+    left = sheet(out=(0.0, -1.0, 0.3))
+    right = {c: p + [1.0, 0.0, 0.0] for c, p in left.items()}
+    right["v1"] = left["v2"].copy()  # the shared edge
+    sim = Simulation(Dynamics(), [left, right], fps=24, meters_per_unit=0.1)
+    assert len(sim.x) == 2 * (5 + 5 + 3 + 3) - 5  # the shared edge's points once
+    for frame in range(1, 25):  # gravity, springs: a style at rest does not move
+        sim.step([left, right])
+    np.testing.assert_allclose(sim.curves()[0]["u2"], left["u2"], atol=1e-9)
+    for frame in range(1, 25):  # a turn: both move, joined
+        pose = turn(frame)
+        sim.step([posed(left, pose), posed(right, pose)], rotation=pose.rotation)
+        a, b = sim.curves()
+        np.testing.assert_array_equal(a["v2"], b["v1"])
+    assert np.abs(a["u2"] - posed(left, turn(24))["u2"]).max() > 1e-3
+    # a tilt forwards: the hair droops towards the new down
+    tilt = Pose.from_angles([30.0, 0.0, 0.0], center=[0.0, 0.0, 0.0])
+    sim = Simulation(Dynamics(damping=6.0, stiffness=400.0), [left], fps=24, meters_per_unit=0.1)
+    for frame in range(1, 73):
+        sim.step([posed(left, tilt)], rotation=tilt.rotation)
+    def from_down(curves):  # the angle of each strand (root to tip) from the world's down
+        d = curves["u2"] - curves["u1"]
+        return np.degrees(np.arccos(-d[:, 1] / np.linalg.norm(d, axis=1)))
+
+    styled, now = from_down(posed(left, tilt)), from_down(sim.curves()[0])
+    assert np.all(now < styled - 3.0)

@@ -18,14 +18,17 @@ animation's seed, the same for every frame, so that it does not flicker.
 
 import collections
 import hashlib
+import zipfile
 from dataclasses import dataclass, fields, replace
+from pathlib import Path
 
 import numpy as np
 
-from . import tomlfile
+from . import __version__, tomlfile
 from .build import Combed, comb_patch
 from .constants import MAX_SEED
 from .coons import CoonsPatch, PatchError
+from .dynamics import MAX_ITERATIONS, MAX_SUBSTEPS, Dynamics, Simulation
 from .errors import HairstyleError
 from .hairstyle import Camera, RenderSettings, load
 from .pose import Pose
@@ -70,6 +73,7 @@ class Animation:
     fps: float
     keys: tuple
     poses: tuple
+    dynamics: object = None  # Dynamics, or None: the curves follow their keys and poses exactly
 
     @property
     def first(self):
@@ -144,8 +148,26 @@ def _read_animation(top, text):
         poses.append(PoseKey(frame, rotate, translate, offsets, p.choice("easing", "linear", tuple(EASINGS))))
         p.done()
     _increasing(top, "pose", [p.frame for p in poses])
+    dynamics = _read_dynamics(top.table("dynamics")) if "dynamics" in top.data else None
     top.done()
-    return Animation(top.source, text, seed, fps, tuple(keys), tuple(poses))
+    return Animation(top.source, text, seed, fps, tuple(keys), tuple(poses), dynamics)
+
+
+def _read_dynamics(t):
+    """The ``[dynamics]`` table (:class:`~tsvpov.dynamics.Dynamics`; defaults there)."""
+    d = Dynamics()
+    out = Dynamics(
+        gravity=t.vector("gravity", d.gravity, 3, lo=-1000.0, hi=1000.0),
+        damping=t.number("damping", d.damping, lo=0.0, hi=1000.0),
+        stiffness=t.number("stiffness", d.stiffness, lo=0.0, hi=1e5),
+        stretch=t.number("stretch", d.stretch, lo=0.0, hi=1.0),
+        bend=t.number("bend", d.bend, lo=0.0, hi=1.0),
+        substeps=t.number("substeps", d.substeps, lo=1, hi=MAX_SUBSTEPS, integer=True),
+        iterations=t.number("iterations", d.iterations, lo=1, hi=MAX_ITERATIONS, integer=True),
+        clearance=t.number("clearance", d.clearance, lo=0.0, hi=10.0),
+    )
+    t.done()
+    return out
 
 
 def _increasing(top, name, frames):
@@ -195,11 +217,21 @@ class Frame:
 
 
 class Interpolator:
-    """Frames of an animation; combs each key's hairstyle once."""
+    """Frames of an animation; combs each key's hairstyle once.
 
-    def __init__(self, animation):
+    With ``[dynamics]``, the boundary curves of each frame are simulated from the first
+    frame on (:mod:`.dynamics`), in order; ``checkpoints`` (a folder, or None) keeps the
+    simulation's state after every frame, so that a later run starts from the last one
+    before the frames it needs instead of from the first frame.
+    """
+
+    def __init__(self, animation, *, checkpoints=None):
         self.animation = animation
         self._combed = collections.OrderedDict()
+        self.checkpoints = checkpoints
+        self._sim = None  # (Simulation, the frame it is at)
+        self._simulated = collections.OrderedDict()
+        self._head = None
 
     #: Combed keys kept: frames go in order, so a span's two keys and the next one suffice;
     #: an animation of thousands of keys does not keep them all.
@@ -227,26 +259,30 @@ class Interpolator:
 
     def check(self, frames):
         """Build every frame's posed surfaces, combing nothing, so that a pose that is only
-        invalid at some frame is found before any frame renders."""
+        invalid at some frame is found before any frame renders. (Under ``[dynamics]`` the
+        surfaces as keyed and posed: the simulated ones are checked as each frame is made.)"""
         for number in frames:
-            self.style(number)
+            self.style(number, simulate=False)
 
-    def style(self, number):
+    def style(self, number, *, simulate=True):
         """The key span, its weight, the interpolated and posed hairstyle and the pose of a
-        frame. A pose that folds or collapses a patch there is bad input in the animation."""
+        frame. A pose that folds or collapses a patch there is bad input in the animation.
+        ``simulate=False`` leaves ``[dynamics]`` out: the curves as keyed and posed."""
         anim = self.animation
-        keys = anim.keys
-        i, w = _span([k.frame for k in keys], [k.easing for k in keys], number)
-        a, b = keys[i].hairstyle, keys[min(i + 1, len(keys) - 1)].hairstyle
-        pose, offsets = self.pose(number)
+        i, w, a, b, pose, curves = self._driven(number)
+        if anim.dynamics is not None and simulate:
+            curves = self.simulated(number)
         patches = []
-        for p, q in zip(a.patches, b.patches):
+        for p, q, c in zip(a.patches, b.patches, curves):
             try:
-                patches.append(_patch(p, q, w, offsets.get(p.name, {}), pose))
+                patches.append(_patch(p, q, w, c))
             except PatchError as e:
-                raise HairstyleError(anim.source, "pose" if anim.poses else "key",
-                                     f"at frame {number}, patch {p.name!r} is not a valid surface: {e}. Change "
-                                     "the poses (or keys) around that frame.") from None
+                key, change = (("dynamics", "Raise dynamics.stiffness or lower the poses' speed")
+                               if anim.dynamics is not None else
+                               ("pose" if anim.poses else "key", "Change the poses (or keys) around that frame"))
+                raise HairstyleError(anim.source, key,
+                                     f"at frame {number}, patch {p.name!r} is not a valid surface: {e}. "
+                                     f"{change}.") from None
         patches = tuple(patches)
         style = replace(
             a, source=f"{anim.source} frame {number}", seed=anim.seed, patches=patches,
@@ -258,6 +294,80 @@ class Interpolator:
             render=_render(a.render, b.render, w),
         )
         return i, w, style, pose
+
+    def _driven(self, number):
+        """The key span, its weight, its two hairstyles, the pose and, per patch, the
+        boundary curves' control points as keyed and posed at frame ``number``."""
+        keys = self.animation.keys
+        i, w = _span([k.frame for k in keys], [k.easing for k in keys], number)
+        a, b = keys[i].hairstyle, keys[min(i + 1, len(keys) - 1)].hairstyle
+        pose, offsets = self.pose(number)
+        curves = [_driven_curves(p, q, w, offsets.get(p.name, {}), pose) for p, q in zip(a.patches, b.patches)]
+        return i, w, a, b, pose, curves
+
+    #: Simulated frames kept: frames are asked for in order.
+    CACHED_FRAMES = 4
+
+    def simulated(self, number):
+        """Per patch, the boundary curves of frame ``number`` under ``[dynamics]``."""
+        if number in self._simulated:
+            return self._simulated[number]
+        number = max(number, self.animation.first)
+        if self._sim is None or self._sim[1] > number:
+            self._sim = self._resume(number)
+        sim, at = self._sim
+        while at < number:
+            at += 1
+            _, _, _, _, pose, driven = self._driven(at)
+            head = self._mesh()
+            sim.step(driven, head=head.posed(pose) if head is not None else None, rotation=pose.rotation)
+            self._save(sim, at)
+        self._sim = (sim, at)
+        self._simulated[number] = curves = sim.curves()
+        while len(self._simulated) > self.CACHED_FRAMES:
+            self._simulated.popitem(last=False)
+        return curves
+
+    def _mesh(self):
+        if self._head is None:
+            from .head import head_mesh
+
+            base = self.animation.keys[0].hairstyle
+            self._head = (head_mesh(base.render.head, source=base.source),)
+        return self._head[0]
+
+    def _new_simulation(self):
+        anim = self.animation
+        *_, driven = self._driven(anim.first)
+        return Simulation(anim.dynamics, driven, fps=anim.fps, meters_per_unit=anim.keys[0].hairstyle.meters_per_unit)
+
+    def _checkpoint(self, number):
+        return Path(self.checkpoints) / CHECKPOINT_NAME.format(number)
+
+    def _state_digest(self):
+        return hashlib.sha256(f"{__version__} {self.animation.digest()}".encode()).hexdigest()
+
+    def _resume(self, number):
+        """A simulation at the latest checkpointed frame up to ``number`` that belongs to
+        this animation, or at the first frame : (Simulation, frame)."""
+        sim = self._new_simulation()
+        if self.checkpoints is not None:
+            for frame in range(number, self.animation.first, -1):
+                state = _read_checkpoint(self._checkpoint(frame), self._state_digest(), sim.x.shape)
+                if state is not None:
+                    sim.x, sim.v, sim.target = state
+                    return sim, frame
+        return sim, self.animation.first
+
+    def _save(self, sim, number):
+        if self.checkpoints is None:
+            return
+        from .export import write_arrays
+
+        path = self._checkpoint(number)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_arrays(path, {"x": sim.x, "v": sim.v, "target": sim.target,
+                                                "digest": np.frombuffer(self._state_digest().encode(), np.uint8)})
 
     def pose(self, number):
         """The rigid :class:`~tsvpov.pose.Pose` about the first hairstyle's ``center`` and
@@ -309,13 +419,35 @@ def _mixv(a, b, w):
     return a + (b - a) * w
 
 
-def _patch(p, q, w, offsets, pose):
+def _driven_curves(p, q, w, offsets, pose):
+    """One patch's boundary control points between two keys, offset and posed : {curve: (m, 3)}."""
     curves = {}
     for c in CURVES:
         pts = _mixv(getattr(p.shell.surface, c).points, getattr(q.shell.surface, c).points, w)
         if c in offsets:
             pts = pts + offsets[c]
         curves[c] = pose.points(pts)
+    return curves
+
+
+#: A frame's simulation state in the output folder (``[dynamics]``), beside its image.
+CHECKPOINT_NAME = "dynamics/state_{:04d}.npz"
+
+
+def _read_checkpoint(path, digest, shape):
+    """``(x, v, target)`` from a checkpoint of this animation (``digest``) and these
+    particles (``shape``), or None for a missing, stale or unreadable one."""
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            if bytes(d["digest"]).decode() != digest:
+                return None
+            state = tuple(np.array(d[k], dtype=np.float64) for k in ("x", "v", "target"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, UnicodeDecodeError):
+        return None
+    return state if all(a.shape == shape and np.all(np.isfinite(a)) for a in state) else None
+
+
+def _patch(p, q, w, curves):
     surface = CoonsPatch.from_points(**curves)  # PatchError: the caller knows the frame
     shell = Shell(surface, _mix(p.shell.thickness, q.shell.thickness, w), p.shell.flip)
     color = tuple(_mixv(p.color, q.color, w))

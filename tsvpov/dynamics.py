@@ -9,6 +9,8 @@ particles of one position-based system (Müller, Heidelberger, Hennix and Ratcli
 - The other points move under gravity and a spring towards their driven positions
   (``stiffness``, 1/s²: 0 lets them hang free; larger keeps the styled shape), and lose
   speed at ``damping`` (1/s: the velocity is multiplied by ``exp(-damping · h)`` a substep).
+  The styled shape is taken to be where the hair rests: the springs also carry the gravity
+  it was styled under, turned with the head (:meth:`Simulation.step`).
 - Constraints keep, along each curve, the distance between neighbouring points (stretch)
   and between every other point (bend) at their rest lengths, those of the first frame;
   and, across the patch, the distance from each inner point of ``U2`` to the point of
@@ -18,7 +20,7 @@ particles of one position-based system (Müller, Heidelberger, Hennix and Ratcli
 - A point that ends a substep inside the head is moved out through the nearest face plane,
   ``clearance`` in front of it (:func:`.head.out_of`).
 
-Corners shared by two curves are one particle. Every step is NumPy on fixed-size arrays in a
+Corners shared by two curves, and points two patches share, are one particle. Every step is NumPy on fixed-size arrays in a
 fixed order, so the same frames give the same bytes.
 """
 
@@ -30,6 +32,9 @@ from .head import inside, out_of
 
 #: The boundary curves, in the order :class:`~tsvpov.coons.CoonsPatch` takes them.
 CURVES = ("u1", "u2", "v1", "v2")
+#: The most substeps a frame and constraint iterations a substep an animation may ask for.
+MAX_SUBSTEPS = 1000
+MAX_ITERATIONS = 100
 
 
 @dataclass(frozen=True)
@@ -55,7 +60,7 @@ class Dynamics:
 
     gravity: tuple = (0.0, -9.81, 0.0)
     damping: float = 3.0
-    stiffness: float = 60.0
+    stiffness: float = 100.0
     stretch: float = 1.0
     bend: float = 0.5
     substeps: int = 16
@@ -103,6 +108,18 @@ class Simulation:
             # the hair between the curves: each tip point hangs from the root point at its s
             roots = u1[np.rint(np.linspace(0, nu - 1, len(u2))).astype(np.intp)]
             pairs.append(np.stack([roots[1:-1], u2[1:-1]], axis=1))
+        # a point two patches share (their common edge) is one particle, so that they stay joined
+        x = np.zeros((count, 3))
+        for d, idx in zip(driven, index):
+            for c in ("v1", "v2", "u1", "u2"):
+                x[idx[c]] = np.asarray(d[c], dtype=np.float64)
+        _, first, merged = np.unique(x, axis=0, return_index=True, return_inverse=True)
+        renumber = np.argsort(np.argsort(first, kind="stable"), kind="stable")[merged.ravel()]  # in order of first use
+        count = len(first)
+        index = [{c: renumber[i] for c, i in idx.items()} for idx in index]
+        pinned = [renumber[p] for p in pinned]
+        pairs = [renumber[p] for p in pairs]
+        bends = [renumber[b] for b in bends]
         self.index = index
         self.free = np.ones(count, dtype=bool)
         self.free[np.concatenate(pinned)] = False
@@ -136,17 +153,27 @@ class Simulation:
         """½ Σ |v|² over the free points, in world units²/s² (unit masses)."""
         return 0.5 * float(np.sum(self.v[self.free] ** 2))
 
-    def step(self, driven, head=None):
+    def step(self, driven, head=None, rotation=None):
         """Advance one frame towards the frame's driven curves (per patch, as in the
-        constructor), colliding with ``head`` (the frame's posed Mesh, or None)."""
+        constructor), colliding with ``head`` (the frame's posed Mesh, or None).
+
+        ``rotation`` (3, 3), the head's at this frame: the styled shape is where the hair
+        rests under gravity, so the springs hold up the gravity the style was made under,
+        turned with the head (a turn about the vertical changes nothing; a tilt lets the
+        hair droop towards the new down). With ``stiffness`` 0 there are no springs, and
+        the hair hangs under gravity alone.
+        """
         d = self.dynamics
         start, goal = self.target, self._gather(driven)
         free, h = self.free, self.h
         fade = np.exp(-d.damping * h)
+        held = np.zeros(3)
+        if d.stiffness > 0.0:
+            held = (np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)) @ self.gravity
         for k in range(1, d.substeps + 1):
             target = start + (goal - start) * (k / d.substeps)
             before = self.x.copy()
-            accel = self.gravity + d.stiffness * (target - self.x)
+            accel = (self.gravity - held) + d.stiffness * (target - self.x)
             self.v[free] += h * accel[free]
             self.x[free] += h * self.v[free]
             self.x[~free] = target[~free]

@@ -96,8 +96,13 @@ def write_npz(groom, path):
     Written by hand rather than with ``numpy.savez``, which stamps each member with the
     current time: a fixed timestamp keeps the bytes identical for identical hair.
     """
+    write_arrays(path, npz_arrays(groom))
+
+
+def write_arrays(path, arrays):
+    """A ``.npz`` of ``arrays`` (name → array), the same bytes for the same arrays."""
     with atomic_output(path) as f, zipfile.ZipFile(f, "w", zipfile.ZIP_STORED) as zf:
-        for name, array in npz_arrays(groom).items():
+        for name, array in arrays.items():
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_STORED
             info.external_attr = 0o644 << 16

@@ -143,7 +143,7 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
     require_images()
     povray = find_povray()
     frames = frames or list(range(animation.first, animation.last + 1))
-    interpolator = Interpolator(animation)
+    interpolator = Interpolator(animation, checkpoints=directory)
     interpolator.check(frames)  # every frame's poses, before anything is written or rendered
     directory = Path(directory)
     try:
