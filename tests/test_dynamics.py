@@ -57,7 +57,7 @@ def test_during_a_turn_the_tips_lag_the_roots_then_overshoot_and_settle():
         # the energy of the motion: kinetic, and the springs' towards the driven shape
         x, target = sim.x[sim.free], sim._gather([driven])[sim.free]
         kinetic.append(sim.kinetic_energy())
-        total.append(sim.kinetic_energy() + 0.5 * dyn.stiffness * np.sum((x - target) ** 2))
+        total.append(sim.kinetic_energy() + 0.5 * dyn.stiffness * np.sum(sim.grip[sim.free, None] * (x - target) ** 2))
     lag = np.array(lag)
     assert np.all(lag[2:12] > 0.5)  # turning: the tips trail behind
     assert lag[12:30].min() < -0.5  # stopped: they swing past, then come back
@@ -119,3 +119,88 @@ def test_neighbouring_patches_stay_joined_and_a_style_at_rest_stays_put():
 
     styled, now = from_down(posed(left, tilt)), from_down(sim.curves()[0])
     assert np.all(now < styled - 3.0)
+
+
+def test_the_swing_scene_lags_overshoots_and_settles(scenes):
+    from tsvpov.animation import Interpolator, load_animation
+
+    anim = load_animation(scenes / "swing.toml")
+    assert anim.dynamics is not None and anim.dynamics.damping == 4.0
+    interpolator = Interpolator(anim)
+
+    def angle(p):
+        return np.degrees(np.arctan2(p[..., 0], p[..., 2]))
+
+    lag = []
+    for number in range(anim.first, anim.last + 1):
+        simulated = interpolator.simulated(number)
+        *_, driven = interpolator._driven(number)
+        turn = [(angle(d["u2"]) - angle(s["u2"]) + 180.0) % 360.0 - 180.0 for d, s in zip(driven, simulated)]
+        lag.append(np.mean(np.concatenate(turn)))
+        # the frame's surfaces are the simulated curves, the root curves on the posed head
+        style = interpolator.style(number)[2]
+        np.testing.assert_array_equal(style.patches[0].shell.surface.u2.points, simulated[0]["u2"])
+        np.testing.assert_allclose(simulated[0]["u1"], driven[0]["u1"])
+    lag = np.array(lag)
+    assert lag[:5].max() == 0.0  # before the turn nothing moves
+    assert lag[7:13].min() > 2.0  # turning (frames 6-14): the hair trails
+    assert lag[13:25].min() < -2.0  # stopped: it swings past
+    assert np.abs(lag[-12:]).max() < 0.06 * np.abs(lag).max()  # and settles: the last half second
+
+
+def test_checkpoints_resume_the_simulation_and_are_the_same_bytes(scenes, tmp_path, monkeypatch):
+    from tsvpov.animation import CHECKPOINT_NAME, Interpolator, load_animation
+
+    anim = load_animation(scenes / "swing.toml")
+    first, second = tmp_path / "a", tmp_path / "b"
+    for folder in (first, second):
+        Interpolator(anim, checkpoints=folder).simulated(20)
+    names = sorted(p.name for p in (first / "dynamics").iterdir())
+    assert names == [CHECKPOINT_NAME.format(f).split("/")[1] for f in range(2, 21)]
+    assert all((first / "dynamics" / n).read_bytes() == (second / "dynamics" / n).read_bytes() for n in names)
+    expected = Interpolator(anim).simulated(22)
+
+    steps = []
+    real = Simulation.step
+    monkeypatch.setattr(Simulation, "step", lambda self, *a, **k: (steps.append(1), real(self, *a, **k)))
+    # frames missing at the end: from the last checkpoint, not from frame 1
+    resumed = Interpolator(anim, checkpoints=first).simulated(22)
+    assert len(steps) == 2
+    for a, b in zip(resumed, expected):
+        for c in a:
+            np.testing.assert_array_equal(a[c], b[c])
+    # another animation file (here: other damping) does not take this one's states
+    steps.clear()
+    other = load_animation(scenes / "swing.toml")
+    other = type(other)(other.source, other.text + "\n# changed\n", other.seed, other.fps, other.keys,
+                        other.poses, other.dynamics)
+    Interpolator(other, checkpoints=first).simulated(5)
+    assert len(steps) == 4
+    # a damaged checkpoint is passed over
+    (first / "dynamics" / CHECKPOINT_NAME.format(22).split("/")[1]).write_bytes(b"not a zip")
+    steps.clear()
+    Interpolator(anim, checkpoints=first).simulated(22)
+    assert len(steps) == 1  # from frame 21
+
+
+def test_bad_dynamics_tables_are_refused(tmp_path, scenes):
+    import shutil
+
+    from tsvpov.animation import load_animation
+    from tsvpov.errors import HairstyleError
+
+    shutil.copy(scenes / "bob.toml", tmp_path / "bob.toml")
+    base = (scenes / "swing.toml").read_text().split("\n[dynamics]\n")[0] + "\n"
+    for table, key, words in [("damping = -1", "dynamics.damping", ">= 0"),
+                              ("stretch = 2", "dynamics.stretch", "<= 1"),
+                              ("substeps = 0", "dynamics.substeps", ">= 1"),
+                              ("gravity = [0, -9.81]", "dynamics.gravity", "3"),
+                              ("wind = 3", "dynamics.wind", "")]:
+        path = tmp_path / "anim.toml"
+        path.write_text(base + "[dynamics]\n" + table + "\n")
+        try:
+            load_animation(path)
+        except HairstyleError as e:
+            assert e.key == key and words in str(e), (table, e.key, str(e))
+        else:
+            raise AssertionError(f"{table} was accepted")

@@ -281,8 +281,8 @@ class Interpolator:
                                if anim.dynamics is not None else
                                ("pose" if anim.poses else "key", "Change the poses (or keys) around that frame"))
                 raise HairstyleError(anim.source, key,
-                                     f"at frame {number}, patch {p.name!r} is not a valid surface: {e}. "
-                                     f"{change}.") from None
+                                     f"at frame {number}, patch {p.name!r} is not a valid surface: "
+                                     f"{str(e).rstrip('.')}. {change}.") from None
         patches = tuple(patches)
         style = replace(
             a, source=f"{anim.source} frame {number}", seed=anim.seed, patches=patches,

@@ -14,6 +14,8 @@ name               what is counted                                              
 ``comb``           particles × comb passes, summed over patches (combing time)   1 000 000 000
 ``teeth``          particles × teeth, summed over comb passes (tooth search)     20 000 000 000
 ``keys``           key hairstyles of an animation (each is combed)               1 000
+``dynamics``       frames × substeps × (iterations + 1) × control points of the  10 000 000 000
+                   boundary curves, for ``[dynamics]`` (simulation time)
 ``scene_memory``   POV-Ray's memory, 0.82 KB a segment (0.5 KB in pieces)        6 GiB
 ``pixels``         width × height of one image                                   16 777 216
 =================  ============================================================  ===========
@@ -42,6 +44,7 @@ class Limits:
     comb: float = 1_000_000_000
     teeth: float = 20_000_000_000
     keys: float = 1_000
+    dynamics: float = 10_000_000_000
     scene_memory: float = 6 * 2**30
     pixels: float = 4096 * 4096
 
@@ -122,6 +125,7 @@ def check(source, costs, limits):
         if cost.value > limit:
             what = {"samples": "strand samples", "comb": "particle comb steps (particles × passes)",
                     "teeth": "tooth tests (particles × teeth)", "keys": "key hairstyles",
+                    "dynamics": "simulation steps (frames × substeps × iterations × points)",
                     "scene_memory": "bytes of POV-Ray memory", "pixels": "pixels"}[cost.name]
             raise BudgetError(source, cost.key, f"this asks for {cost.value:,.0f} {what}, more than the limit of "
                                                 f"{limit:,.0f} ('{cost.name}'). Ask for less here, or, if this "
@@ -137,7 +141,14 @@ def check_hairstyle(style, limits, options=None):
 
 
 def check_animation(animation, limits, options=None):
-    """Every key hairstyle's budget, and the number of keys."""
-    check(animation.source, [Cost("keys", len(animation.keys), "key")], limits)
+    """Every key hairstyle's budget, the number of keys and the simulation's work."""
+    costs = [Cost("keys", len(animation.keys), "key")]
+    d = animation.dynamics
+    if d is not None:
+        points = sum(len(getattr(p.shell.surface, c).points) for p in animation.keys[0].hairstyle.patches
+                     for c in ("u1", "u2", "v1", "v2"))
+        frames = animation.last - animation.first + 1
+        costs.append(Cost("dynamics", frames * d.substeps * (d.iterations + 1) * points, "dynamics.substeps"))
+    check(animation.source, costs, limits)
     for key in animation.keys:
         check_hairstyle(key.hairstyle, limits, options)

@@ -9,7 +9,8 @@ particles of one position-based system (Müller, Heidelberger, Hennix and Ratcli
 - The other points move under gravity and a spring towards their driven positions
   (``stiffness``, 1/s²: 0 lets them hang free; larger keeps the styled shape), and lose
   speed at ``damping`` (1/s: the velocity is multiplied by ``exp(-damping · h)`` a substep).
-  The styled shape is taken to be where the hair rests: the springs also carry the gravity
+  The springs are stiffer towards the root (``ROOT_GRIP``). The styled shape is taken to
+  be where the hair rests: the springs also carry the gravity
   it was styled under, turned with the head (:meth:`Simulation.step`).
 - Constraints keep, along each curve, the distance between neighbouring points (stretch)
   and between every other point (bend) at their rest lengths, those of the first frame;
@@ -32,6 +33,10 @@ from .head import inside, out_of
 
 #: The boundary curves, in the order :class:`~tsvpov.coons.CoonsPatch` takes them.
 CURVES = ("u1", "u2", "v1", "v2")
+#: How much stiffer the springs are at the root than at the tips: ``1 + ROOT_GRIP (1 - a)²``
+#: at a fraction ``a`` of the way along the strand. Hair is held firmly near the scalp, and a
+#: side curve that lagged right next to its pinned root would fold the surface there.
+ROOT_GRIP = 20.0
 #: The most substeps a frame and constraint iterations a substep an animation may ask for.
 MAX_SUBSTEPS = 1000
 MAX_ITERATIONS = 100
@@ -120,6 +125,13 @@ class Simulation:
         pinned = [renumber[p] for p in pinned]
         pairs = [renumber[p] for p in pairs]
         bends = [renumber[b] for b in bends]
+        # how far along its strand each point is: 0 on U1, 1 on U2, the V curves in between
+        along = np.zeros(count)
+        for idx in index:
+            for c in ("v1", "v2"):
+                along[idx[c]] = np.linspace(0.0, 1.0, len(idx[c]))
+            along[idx["u2"]] = 1.0
+        self.grip = 1.0 + ROOT_GRIP * (1.0 - along) ** 2
         self.index = index
         self.free = np.ones(count, dtype=bool)
         self.free[np.concatenate(pinned)] = False
@@ -173,7 +185,7 @@ class Simulation:
         for k in range(1, d.substeps + 1):
             target = start + (goal - start) * (k / d.substeps)
             before = self.x.copy()
-            accel = (self.gravity - held) + d.stiffness * (target - self.x)
+            accel = (self.gravity - held) + (d.stiffness * self.grip)[:, None] * (target - self.x)
             self.v[free] += h * accel[free]
             self.x[free] += h * self.v[free]
             self.x[~free] = target[~free]
