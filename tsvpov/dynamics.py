@@ -1,4 +1,5 @@
-"""§5: "a simple dynamics to the reference surface", with collision against the head.
+"""§5: "a simple dynamics to the reference surface", with collision against the head
+(docs/paper-notes.md, note 23).
 
 The control points of every patch's boundary curves (``U1``, ``U2``, ``V1``, ``V2``) are the
 particles of one position-based system (Müller, Heidelberger, Hennix and Ratcliff,
