@@ -55,6 +55,7 @@ bench: setup
 	$(BIN)/python bench/bench_antialias.py
 	$(BIN)/python bench/bench_scale.py
 	$(BIN)/python bench/bench_animation.py
+	$(BIN)/python bench/bench_dynamics.py
 
 clean:
 	rm -rf $(VENV) out tests/output .pytest_cache .hypothesis
