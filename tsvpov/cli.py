@@ -243,19 +243,12 @@ def build(hairstyle, output, seed, hairs, frame_spec, quiet):
         click.echo(f"wrote {output} ({size:.1f} MB) in {time.perf_counter() - start:.2f} s")
 
 
-def _build_animation(path, output, seed, hairs, frame_spec, quiet, usd):
-    """``build`` given an animation: its frames as USD time samples."""
+def _animation_frames(path, frame_spec):
+    """An animation file read under the command line's limits, and the frames ``--frames``
+    names (None: all) : (Animation, list or None, Limits)."""
     from .animation import load_animation
-    from .budget import check_animation
-    from .render import RenderOptions
     from .sequence import FrameRangeError, parse_frames
-    from .usd import write_animation
 
-    if not usd:
-        raise click.UsageError(f"an animation is built into USD only: name a .usda, .usdc or .usd output, "
-                               f"not {output.name!r}; to render its frames, use `tsvpov animate`.")
-    if seed is not None or hairs is not None:
-        raise click.UsageError("--seed and --hairs apply to hairstyle files, not to an animation.")
     limits = _limits_of(click.get_current_context())
     anim = load_animation(path, limits=limits)
     frames = None
@@ -264,6 +257,21 @@ def _build_animation(path, output, seed, hairs, frame_spec, quiet, usd):
             frames = parse_frames(frame_spec, anim.first, anim.last)
         except FrameRangeError as e:
             raise click.BadParameter(str(e), param_hint="'--frames'") from None
+    return anim, frames, limits
+
+
+def _build_animation(path, output, seed, hairs, frame_spec, quiet, usd):
+    """``build`` given an animation: its frames as USD time samples."""
+    from .budget import check_animation
+    from .render import RenderOptions
+    from .usd import write_animation
+
+    if not usd:
+        raise click.UsageError(f"an animation is built into USD only: name a .usda, .usdc or .usd output, "
+                               f"not {output.name!r}; to render its frames, use `tsvpov animate`.")
+    if seed is not None or hairs is not None:
+        raise click.UsageError("--seed and --hairs apply to hairstyle files, not to an animation.")
+    anim, frames, limits = _animation_frames(path, frame_spec)
     check_animation(anim, limits, RenderOptions())
     total = len(frames) if frames else anim.last - anim.first + 1
     bar = (click.progressbar(length=total, label="frames", show_pos=True, file=sys.stderr)
@@ -301,8 +309,9 @@ def check(hairstyle, seed, hairs):
         anim = load_animation(hairstyle, limits=limits)
         check_animation(anim, limits, RenderOptions())
         Interpolator(anim).check(range(anim.first, anim.last + 1))
+        dynamics = (f", dynamics ({anim.dynamics.substeps} substeps a frame)" if anim.dynamics is not None else "")
         click.echo(f"{hairstyle}: valid animation; frames {anim.first}-{anim.last} at {anim.fps:g} fps, "
-                   f"{len(anim.keys)} key(s), {len(anim.poses)} pose(s)")
+                   f"{len(anim.keys)} key(s), {len(anim.poses)} pose(s){dynamics}")
         return
 
     style = _load(hairstyle, seed, hairs, RenderOptions())
@@ -588,20 +597,11 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
     A frame that fails is reported with POV-Ray's message while the others render; the
     exit status is then 1.
     """
-    from .animation import load_animation
-    from .render import RenderOptions
-    from .sequence import FrameRangeError, animate as run, existing_frames, parse_frames
-
     from .budget import check_animation
+    from .render import RenderOptions
+    from .sequence import animate as run, existing_frames
 
-    limits = _limits_of(click.get_current_context())
-    anim = load_animation(animation, limits=limits)
-    frames = None
-    if frame_spec:
-        try:
-            frames = parse_frames(frame_spec, anim.first, anim.last)
-        except FrameRangeError as e:
-            raise click.BadParameter(str(e), param_hint="'--frames'") from None
+    anim, frames, limits = _animation_frames(animation, frame_spec)
     options = RenderOptions(width=width, height=height, preview=preview, aa=aa, samples=samples,
                             shading=shading, shadow=shadow, strands=strands, simplify=simplify, cull=cull,
                             time_limit=time_limit, memory_limit=memory_limit)
