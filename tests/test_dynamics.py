@@ -204,3 +204,17 @@ def test_bad_dynamics_tables_are_refused(tmp_path, scenes):
             assert e.key == key and words in str(e), (table, e.key, str(e))
         else:
             raise AssertionError(f"{table} was accepted")
+
+
+def test_the_swing_scenes_strands_stay_out_of_the_head(scenes):
+    from tsvpov.animation import Interpolator, load_animation
+    from tsvpov.build import build_from_particles
+
+    anim = load_animation(scenes / "swing.toml")
+    interpolator = Interpolator(anim)
+    head = default_head()
+    for number in (10, 17):  # turning; swinging past
+        frame = interpolator.frame(number)
+        posed = head.posed(frame.pose)
+        groom = build_from_particles(frame.style, list(frame.particles), head=posed)
+        assert not inside(posed, groom.points).any(), number

@@ -366,8 +366,8 @@ class Interpolator:
 
         path = self._checkpoint(number)
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_arrays(path, {"x": sim.x, "v": sim.v, "target": sim.target,
-                                                "digest": np.frombuffer(self._state_digest().encode(), np.uint8)})
+        digest = np.frombuffer(self._state_digest().encode(), np.uint8)
+        write_arrays(path, {"x": sim.x, "v": sim.v, "target": sim.target, "digest": digest})
 
     def pose(self, number):
         """The rigid :class:`~tsvpov.pose.Pose` about the first hairstyle's ``center`` and

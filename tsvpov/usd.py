@@ -122,8 +122,7 @@ class UsdAnimation:
             stage.SetEndTimeCode(last)
             stage.SetTimeCodesPerSecond(fps)
             stage.SetFramesPerSecond(fps)
-        n, K, _ = groom.points.shape
-        M = groom.stu.shape[1]
+        K, M = groom.points.shape[1], groom.stu.shape[1]
         self._curves = []
         for p, name in enumerate(groom.patch_names):
             rows = np.flatnonzero(groom.patch == p)
