@@ -6,6 +6,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -324,3 +325,50 @@ def test_encode_refuses_frames_of_different_sizes(tiny_frames, tmp_path):
     with pytest.raises(TsvpovError, match="share a size"):
         encode(tiny_frames, tmp_path / "video.gif", fps=10)
     assert not (tmp_path / "video.gif").exists()
+
+
+@pytest.mark.povray
+def test_animate_with_dynamics_resumes_from_its_checkpoints_and_repeats_its_bytes(animation_files, tmp_path,
+                                                                                   monkeypatch):
+    from tsvpov.dynamics import Simulation
+
+    text = animation_files.read_text() + textwrap.dedent("""
+        [[pose]]
+        frame = 1
+
+        [[pose]]
+        frame = 3
+        rotate = [0.0, 25.0, 0.0]
+
+        [[pose]]
+        frame = 5
+        rotate = [0.0, 25.0, 0.0]
+
+        [dynamics]
+        substeps = 8
+        """)
+    animation_files.write_text(text)
+    anim = load_animation(animation_files)
+    steps = []
+    real = Simulation.step
+    monkeypatch.setattr(Simulation, "step", lambda self, *a, **k: (steps.append(1), real(self, *a, **k)))
+    runs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        done = animate(anim, out, template=HAIR_ONLY, frames=[1, 2, 3, 4, 5], options=TINY, jobs=2)
+        assert sorted(done.rendered) == [1, 2, 3, 4, 5]
+        runs.append({p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*.*"))
+                     if p.name != "manifest.json"})
+    assert runs[0] == runs[1]  # frames and checkpoints, byte for byte
+    assert {str(p) for p in runs[0] if p.parts[0] == "dynamics"} == {f"dynamics/state_{f:04d}.npz" for f in (2, 3, 4, 5)}
+    # the last frames deleted: simulated again from the last checkpoint before them, not from frame 1
+    out = tmp_path / "a"
+    for f in (4, 5):
+        (out / f"frame_{f:04d}.png").unlink()
+        (out / f"dynamics/state_{f:04d}.npz").unlink()
+    steps.clear()
+    again = animate(load_animation(animation_files), out, template=HAIR_ONLY, frames=[1, 2, 3, 4, 5], options=TINY,
+                    jobs=2)
+    assert sorted(again.rendered) == [4, 5] and sorted(again.skipped) == [1, 2, 3]
+    assert len(steps) == 2  # frames 4 and 5, from frame 3's state
+    assert (out / "frame_0005.png").read_bytes() == runs[1][Path("frame_0005.png")]
