@@ -218,3 +218,59 @@ def test_the_swing_scenes_strands_stay_out_of_the_head(scenes):
         posed = head.posed(frame.pose)
         groom = build_from_particles(frame.style, list(frame.particles), head=posed)
         assert not inside(posed, groom.points).any(), number
+
+
+def free_swing(tmp_path, scenes, free_hairs=12):
+    """The swing scene with ``free_hairs`` free hairs in every patch of the bob."""
+    import re
+
+    text = re.sub(r"(?m)^hug = 0.04", f"hug = 0.04\nfree_hairs = {free_hairs}", (scenes / "bob.toml").read_text())
+    (tmp_path / "bob.toml").write_text(text)
+    (tmp_path / "swing.toml").write_text((scenes / "swing.toml").read_text())
+    return tmp_path / "swing.toml"
+
+
+def test_free_hairs_are_extra_uncombed_strands_without_the_tsv_shadow(tmp_path, scenes):
+    from tsvpov.animation import load_animation
+    from tsvpov.build import build
+
+    style = load_animation(free_swing(tmp_path, scenes)).keys[0].hairstyle
+    plain = build(load_animation(scenes / "swing.toml").keys[0].hairstyle)
+    groom = build(style)
+    patches = len(style.patches)
+    assert groom.n_strands == plain.n_strands + 12 * patches and groom.free.sum() == 12 * patches
+    tsv = ~groom.free
+    np.testing.assert_array_equal(groom.points[tsv], plain.points)  # the TSV hair is untouched
+    assert np.all(groom.shadow[groom.free] == 1.0) and groom.shadow[tsv].min() < 0.5
+    assert np.all(groom.combed[groom.free] == 0) and np.all(groom.stu[groom.free][..., 2] == 1.0)
+    for p in range(patches):  # each patch's free hairs after its own strands
+        rows = np.flatnonzero(groom.patch == p)
+        assert groom.free[rows].tolist() == [False] * style.patches[p].hairs + [True] * 12
+    assert not inside(default_head(), groom.points).any()
+
+
+def test_free_hairs_swing_further_than_the_tsv_hair_and_stay_out_of_the_head(tmp_path, scenes):
+    from tsvpov.animation import Interpolator, load_animation
+    from tsvpov.build import build_from_particles
+
+    anim = load_animation(free_swing(tmp_path, scenes))
+    interpolator = Interpolator(anim, checkpoints=tmp_path / "out")
+    head = default_head()
+    free_move, tsv_move = [], []
+    for number in range(1, 25):
+        frame = interpolator.frame(number)
+        rest = interpolator._free_rest(number)
+        simulated, (*_, driven) = interpolator.simulated(number), interpolator._driven(number)
+        free_move.append(max(np.abs(f - r).max() for f, r in zip(frame.free, rest)))
+        tsv_move.append(max(np.abs(s["u2"] - d["u2"]).max() for s, d in zip(simulated, driven)))
+        for f, r in zip(frame.free, rest):  # the roots stay on the posed scalp
+            np.testing.assert_allclose(f[:, 0], r[:, 0], atol=1e-12)
+        if number in (10, 17):
+            posed = head.posed(frame.pose)
+            groom = build_from_particles(frame.style, list(frame.particles), head=posed, free=frame.free)
+            assert not inside(posed, groom.points).any(), number
+    assert max(free_move[:5]) < 1e-9 and max(free_move) > 1.5 * max(tsv_move)  # still until the turn
+    # the free hairs are in the checkpoints: a run resumed at frame 24 gives the same hairs
+    again = Interpolator(anim, checkpoints=tmp_path / "out").frame(24)
+    for a, b in zip(again.free, frame.free):
+        np.testing.assert_array_equal(a, b)

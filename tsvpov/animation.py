@@ -28,7 +28,7 @@ from . import __version__, tomlfile
 from .build import Combed, comb_patch
 from .constants import MAX_SEED
 from .coons import CoonsPatch, PatchError
-from .dynamics import MAX_ITERATIONS, MAX_SUBSTEPS, Dynamics, Simulation
+from .dynamics import MAX_FREE_POINTS, MAX_ITERATIONS, MAX_SUBSTEPS, Dynamics, Simulation
 from .errors import HairstyleError
 from .hairstyle import Camera, RenderSettings, load
 from .pose import Pose
@@ -160,6 +160,8 @@ def _read_dynamics(t):
         gravity=t.vector("gravity", d.gravity, 3, lo=-1000.0, hi=1000.0),
         damping=t.number("damping", d.damping, lo=0.0, hi=1000.0),
         stiffness=t.number("stiffness", d.stiffness, lo=0.0, hi=1e5),
+        free_stiffness=t.number("free_stiffness", d.free_stiffness, lo=0.0, hi=1e5),
+        free_points=t.number("free_points", d.free_points, lo=2, hi=MAX_FREE_POINTS, integer=True),
         stretch=t.number("stretch", d.stretch, lo=0.0, hi=1.0),
         bend=t.number("bend", d.bend, lo=0.0, hi=1.0),
         substeps=t.number("substeps", d.substeps, lo=1, hi=MAX_SUBSTEPS, integer=True),
@@ -196,6 +198,8 @@ def _compatible(a, b):
         if p.hairs != q.hairs:
             fail(f"patch {q.name!r} has {q.hairs} hairs here and {p.hairs} there; strands are matched by "
                  "index, so the counts must be equal.")
+        if p.free_hairs != q.free_hairs:
+            fail(f"patch {q.name!r} has {q.free_hairs} free hairs here and {p.free_hairs} there.")
         if p.shell.flip != q.shell.flip:
             fail(f"patch {q.name!r} flips its normal in one file only.")
         for c in CURVES:
@@ -214,6 +218,7 @@ class Frame:
     style: object  # Hairstyle
     particles: tuple  # Combed per patch
     pose: Pose  # of the surfaces, and of the head with them
+    free: tuple = None  # per patch, its free hairs as [dynamics] moved them, (m, K, 3) or None
 
 
 class Interpolator:
@@ -231,6 +236,8 @@ class Interpolator:
         self.checkpoints = checkpoints
         self._sim = None  # (Simulation, the frame it is at)
         self._simulated = collections.OrderedDict()
+        self._simulated_chains = {}
+        self._rest = {}
         self._head = None
 
     #: Combed keys kept: frames go in order, so a span's two keys and the next one suffice;
@@ -255,7 +262,55 @@ class Interpolator:
         ca, cb = self.combed(i), self.combed(j)
         particles = tuple(Combed(_mixv(x.initial, y.initial, w), _mixv(x.stu, y.stu, w),
                                  np.maximum(x.combed, y.combed)) for x, y in zip(ca, cb))
-        return Frame(number, style, particles, pose)
+        free = self.free_strands(number) if self.animation.dynamics is not None and self._has_free else None
+        return Frame(number, style, particles, pose, free)
+
+    def _free_rest(self, number):
+        """Per patch, its free hairs as keyed and posed at frame ``number``, (m, K, 3), or
+        None: each key's free hairs at rest, mixed between the two keys and posed, as the
+        boundary curves are."""
+        i, w, _, _, pose, _ = self._driven(number)
+        j = min(i + 1, len(self.animation.keys) - 1)
+        a, b = self._free_key_rest(i), self._free_key_rest(j)
+        return [None if x is None else pose.points(_mixv(x, y, w)) for x, y in zip(a, b)]
+
+    def _free_key_rest(self, i):
+        """Per patch, the free hairs of key ``i``'s hairstyle at rest, unposed (kept)."""
+        from .build import free_particles, rest_free_strands
+        from .guides import patch_shell
+
+        if i not in self._rest:
+            style, head = self.animation.keys[i].hairstyle, self._mesh()
+            knots = self.combed(i)[0].stu[0, :, 1]  # every patch shares the particles' t
+            self._rest[i] = [None if not p.free_hairs else rest_free_strands(
+                p, patch_shell(p, head), free_particles(p, k, style, knots), head, style.look.samples_per_segment)
+                for k, p in enumerate(style.patches)]
+        return self._rest[i]
+
+    def _chains(self, strands):
+        """Free hairs' samples (m, K, 3) to the points of their chains (m, P, 3)."""
+        if strands is None:
+            return None
+        K = strands.shape[1]
+        return strands[:, np.rint(np.linspace(0, K - 1, min(self.animation.dynamics.free_points, K))).astype(np.intp)]
+
+    def free_strands(self, number):
+        """Per patch, its free hairs at frame ``number`` as the dynamics moved them,
+        (m, K, 3), or None: the rest shape plus the chain's displacement, interpolated
+        between its points along the strand."""
+        number = max(number, self.animation.first)
+        self.simulated(number)
+        rest, moved = self._free_rest(number), self._simulated_chains[number]
+        out = []
+        for strands, chain in zip(rest, moved):
+            if strands is None:
+                out.append(None)
+                continue
+            K, P = strands.shape[1], chain.shape[1]
+            at = np.rint(np.linspace(0, K - 1, P))
+            weight = np.stack([np.interp(np.arange(K), at, np.eye(P)[p]) for p in range(P)], axis=1)  # (K, P)
+            out.append(strands + np.einsum("kp,mpd->mkd", weight, chain - self._chains(strands)))
+        return tuple(out)
 
     def check(self, frames):
         """Build every frame's posed surfaces, combing nothing, so that a pose that is only
@@ -320,13 +375,21 @@ class Interpolator:
             at += 1
             _, _, _, _, pose, driven = self._driven(at)
             head = self._mesh()
-            sim.step(driven, head=head.posed(pose) if head is not None else None, rotation=pose.rotation)
+            chains = [self._chains(f) for f in self._free_rest(at)] if self._has_free else None
+            sim.step(driven, head=head.posed(pose) if head is not None else None, rotation=pose.rotation,
+                     chains=chains)
             self._save(sim, at)
         self._sim = (sim, at)
         self._simulated[number] = curves = sim.curves()
+        self._simulated_chains[number] = sim.chains()
         while len(self._simulated) > self.CACHED_FRAMES:
-            self._simulated.popitem(last=False)
+            gone, _ = self._simulated.popitem(last=False)
+            self._simulated_chains.pop(gone, None)
         return curves
+
+    @property
+    def _has_free(self):
+        return any(p.free_hairs for p in self.animation.keys[0].hairstyle.patches)
 
     def _mesh(self):
         if self._head is None:
@@ -339,7 +402,9 @@ class Interpolator:
     def _new_simulation(self):
         anim = self.animation
         *_, driven = self._driven(anim.first)
-        return Simulation(anim.dynamics, driven, fps=anim.fps, meters_per_unit=anim.keys[0].hairstyle.meters_per_unit)
+        chains = [self._chains(f) for f in self._free_rest(anim.first)] if self._has_free else None
+        return Simulation(anim.dynamics, driven, fps=anim.fps, meters_per_unit=anim.keys[0].hairstyle.meters_per_unit,
+                          chains=chains)
 
     def _checkpoint(self, number):
         return Path(self.checkpoints) / CHECKPOINT_NAME.format(number)

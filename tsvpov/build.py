@@ -8,7 +8,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .comb import comb
-from .constants import STREAM_COMB, STREAM_INITIAL, STREAM_SHADOW, STREAM_VARIATION
+from .constants import STREAM_COMB, STREAM_FREE, STREAM_INITIAL, STREAM_SHADOW, STREAM_VARIATION
 from .particles import initial_strands
 from .reconstruct import along_strands, particle_knots, reconstruct
 from .shadow import attenuation, particle_shadow
@@ -52,6 +52,8 @@ class Groom:
         The colour each strand turns to towards its tip (``color`` when there is no gradient).
     tip_blend : (K,) float64
         How much of ``tip_color`` each sample has, 0 at the root.
+    free : (n_strands,) bool
+        The free hairs (§5; ``patch.free_hairs``): each patch's come after its TSV strands.
     """
 
     stu_initial: np.ndarray
@@ -69,6 +71,7 @@ class Groom:
     length: np.ndarray = None
     tip_color: np.ndarray = None
     tip_blend: np.ndarray = None
+    free: np.ndarray = None
 
     def __post_init__(self):
         if self.length is None:
@@ -77,6 +80,8 @@ class Groom:
             object.__setattr__(self, "tip_color", self.color)
         if self.tip_blend is None:
             object.__setattr__(self, "tip_blend", np.zeros(self.t.shape))
+        if self.free is None:
+            object.__setattr__(self, "free", np.zeros(self.points.shape[0], dtype=bool))
 
     def base_colors(self):
         """The base colour of every sample, root colour to tip colour : (n, K, 3) float64."""
@@ -91,7 +96,8 @@ class Groom:
         """The same groom with no strands (for figures of the surfaces alone)."""
         return replace(self, stu_initial=self.stu_initial[:0], stu=self.stu[:0], patch=self.patch[:0],
                        points=self.points[:0], shadow=self.shadow[:0], color=self.color[:0],
-                       combed=self.combed[:0], length=self.length[:0], tip_color=self.tip_color[:0])
+                       combed=self.combed[:0], length=self.length[:0], tip_color=self.tip_color[:0],
+                       free=self.free[:0])
 
 
 def stage_rng(seed, *key):
@@ -144,6 +150,21 @@ def patch_strands(shell, index, hairstyle, stu):
     return t, points, lit
 
 
+def free_particles(patch, index, hairstyle, knots):
+    """The particles of a patch's free hairs : (free_hairs, M, 3) float64.
+
+    Each is at a random s (its own stream), on the outermost layer (u = 1), at the knots'
+    t: the strand rebuilt through them runs along the outside of the patch's hair.
+    """
+    rng = stage_rng(hairstyle.seed, index, STREAM_FREE)
+    s = rng.random(patch.free_hairs)
+    stu = np.empty((patch.free_hairs, knots.size, 3))
+    stu[..., 0] = s[:, None]
+    stu[..., 1] = knots[None, :]
+    stu[..., 2] = 1.0
+    return stu
+
+
 def _needed_head(hairstyle):
     """The head the strands need, or None: patches rooted on the scalp or hugging the head
     and ``strands.push_out`` must have one (``render.head``), and frizz and flyaways are
@@ -192,11 +213,13 @@ def build(hairstyle, *, head=None, progress=None):
     return build_from_particles(hairstyle, comb_all(hairstyle, progress=progress), head=head, progress=progress)
 
 
-def build_from_particles(hairstyle, particles, *, head=None, progress=None):
+def build_from_particles(hairstyle, particles, *, head=None, progress=None, free=None):
     """§4.1–4.2 through given particles, one :class:`Combed` per patch (an animation
     frame interpolates them; Plate 2 shows the hair before combing) : Groom.
 
-    ``head`` as for :func:`build`.
+    ``head`` as for :func:`build`. ``free``: per patch, the world-space samples of its free
+    hairs, (free_hairs, K, 3), as an animation's dynamics moved them (None: rebuilt through
+    their particles, at rest).
     """
     if len(particles) != len(hairstyle.patches):
         raise ValueError(f"{len(particles)} sets of particles for {len(hairstyle.patches)} patches")
@@ -221,21 +244,38 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
             color = vary_colors(color, variation, rng)
             if variation.frizz or variation.strays:
                 points = wander(points, t, variation, rng, head=head)
+        free_stu = np.zeros((0,) + c.stu.shape[1:])
+        if patch.free_hairs:
+            free_stu = free_particles(patch, i, hairstyle, particle_knots(c.stu))
+            if free is not None and free[i] is not None:
+                loose = np.array(free[i], dtype=np.float64)
+                if head is not None:  # the dynamics kept its chains' points out; now every sample
+                    loose, _ = push_out(loose, head, ROOT_CLEARANCE + look.root_radius)
+            else:
+                loose = rest_free_strands(patch, shell, free_stu, head, look.samples_per_segment)
+            loose_color = np.repeat(np.array([[patch.color, patch.tips]], dtype=np.float64), patch.free_hairs, axis=0)
+            if variation.color or variation.hue:
+                loose_color = vary_colors(loose_color, variation, stage_rng(hairstyle.seed, i, STREAM_FREE, 1))
+            points = np.concatenate([points, loose])
+            lit = np.concatenate([lit, np.ones(loose.shape[:2])])  # local illumination: no TSV shadow
+            color = np.concatenate([color, loose_color])
+            ends = np.concatenate([ends, np.ones(patch.free_hairs)])
         if look.push_out:
             points, _ = push_out(points, head, ROOT_CLEARANCE + look.root_radius)
-        return (t, points, lit), color, ends
+        return (t, points, lit), color, ends, free_stu
 
     # patches are independent (each draws from its own streams): built side by side, kept in order
     done = in_parallel(one, range(len(hairstyle.patches)))
-    parts, colors, lengths = ([d[j] for d in done] for j in range(3))
+    parts, colors, lengths, free_stu = ([d[j] for d in done] for j in range(4))
     t = parts[0][0]
     frac = (t - t[0]) / (t[-1] - t[0]) if t.size > 1 else np.zeros_like(t)
     x = np.clip((frac - look.tip_start) / (1.0 - look.tip_start), 0.0, 1.0)
     colors = np.concatenate(colors)
-    counts = [p.hairs for p in hairstyle.patches]
+    counts = [p.hairs + p.free_hairs for p in hairstyle.patches]
+    free_flag = [np.repeat([False, True], [p.hairs, p.free_hairs]) for p in hairstyle.patches]
     return Groom(
-        stu_initial=np.concatenate([c.initial for c in particles]),
-        stu=np.concatenate([c.stu for c in particles]),
+        stu_initial=np.concatenate([x for c, f in zip(particles, free_stu) for x in (c.initial, f)]),
+        stu=np.concatenate([x for c, f in zip(particles, free_stu) for x in (c.stu, f)]),
         patch=np.repeat(np.arange(len(parts), dtype=np.int32), counts),
         t=t,
         points=np.concatenate([p[1] for p in parts]),
@@ -244,9 +284,20 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None):
         color=colors[:, 0],
         resolution=np.array(hairstyle.resolution, dtype=np.int64),
         patch_names=tuple(p.name for p in hairstyle.patches),
-        combed=np.concatenate([c.combed for c in particles]),
+        combed=np.concatenate([x for c, f in zip(particles, free_stu)
+                               for x in (c.combed, np.zeros(len(f), dtype=c.combed.dtype))]),
         seed=hairstyle.seed,
         length=np.concatenate(lengths),
         tip_color=colors[:, 1],
         tip_blend=x * x * (3.0 - 2.0 * x),
+        free=np.concatenate(free_flag),
     )
+
+
+def rest_free_strands(patch, shell, stu, head, samples_per_segment):
+    """The free hairs of a patch at rest, rebuilt through their particles ``stu`` and, for
+    a patch rooted on the scalp, rooted there : (free_hairs, K, 3)."""
+    t, points = reconstruct(stu, shell, samples_per_segment)
+    if patch.root == "scalp":
+        points, _ = root_on_scalp(points, t, stu[:, 0, ::2], shell, head, grow=patch.root_grow)
+    return points

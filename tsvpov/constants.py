@@ -25,6 +25,7 @@ STREAM_INITIAL = 0
 STREAM_COMB = 1
 STREAM_SHADOW = 2
 STREAM_VARIATION = 3
+STREAM_FREE = 4
 
 #: The largest number of segments one strand may have in a .hair file (uint16 count).
 HAIR_MAX_SEGMENTS = 65535

@@ -40,6 +40,7 @@ CURVES = ("u1", "u2", "v1", "v2")
 ROOT_GRIP = 20.0
 #: The most substeps a frame and constraint iterations a substep an animation may ask for.
 MAX_SUBSTEPS = 1000
+MAX_FREE_POINTS = 200
 MAX_ITERATIONS = 100
 
 
@@ -54,6 +55,10 @@ class Dynamics:
     damping : float, 1/s, >= 0
     stiffness : float, 1/s², >= 0
         How strongly each point is pulled towards its driven position.
+    free_stiffness : float, 1/s², >= 0
+        The same for the free hairs (looser: they fly out further).
+    free_points : int
+        Points of each free hair's chain (its samples are moved with them).
     stretch, bend : float in [0, 1]
         The share of each constraint's error corrected per iteration.
     substeps : int
@@ -67,6 +72,8 @@ class Dynamics:
     gravity: tuple = (0.0, -9.81, 0.0)
     damping: float = 3.0
     stiffness: float = 100.0
+    free_stiffness: float = 20.0
+    free_points: int = 20
     stretch: float = 1.0
     bend: float = 0.5
     substeps: int = 16
@@ -86,9 +93,13 @@ class Simulation:
     fps : float
         Frames per second.
     meters_per_unit : float
+    chains : list or None
+        Per patch, its free hairs as chains of points, (m, P, 3) or None: each pinned at its
+        first point, its lengths kept (stretch and bend), pulled towards its driven shape
+        by ``free_stiffness``.
     """
 
-    def __init__(self, dynamics, driven, *, fps, meters_per_unit):
+    def __init__(self, dynamics, driven, *, fps, meters_per_unit, chains=None):
         self.dynamics = dynamics
         self.h = 1.0 / (fps * dynamics.substeps)
         self.gravity = np.asarray(dynamics.gravity, dtype=np.float64) / meters_per_unit
@@ -126,20 +137,39 @@ class Simulation:
         pinned = [renumber[p] for p in pinned]
         pairs = [renumber[p] for p in pairs]
         bends = [renumber[b] for b in bends]
+        curve_points = count
+        # the free hairs' chains after the curves' points, one particle a point
+        self.chain_index = []
+        for chain in chains if chains is not None else [None] * len(driven):
+            if chain is None or len(chain) == 0:
+                self.chain_index.append(None)
+                continue
+            m, P, _ = np.shape(chain)
+            idx = np.arange(count, count + m * P).reshape(m, P)
+            count += m * P
+            pinned.append(idx[:, 0])
+            pairs.append(np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], axis=1))
+            bends.append(np.stack([idx[:, :-2].ravel(), idx[:, 2:].ravel()], axis=1))
+            self.chain_index.append(idx)
         # how far along its strand each point is: 0 on U1, 1 on U2, the V curves in between
         along = np.zeros(count)
         for idx in index:
             for c in ("v1", "v2"):
                 along[idx[c]] = np.linspace(0.0, 1.0, len(idx[c]))
             along[idx["u2"]] = 1.0
+        for idx in self.chain_index:
+            if idx is not None:
+                along[idx] = np.linspace(0.0, 1.0, idx.shape[1])[None, :]
         self.grip = 1.0 + ROOT_GRIP * (1.0 - along) ** 2
+        self.stiffness = np.where(np.arange(count) < curve_points, dynamics.stiffness, dynamics.free_stiffness)
+        self.stiffness = self.stiffness * self.grip
         self.index = index
         self.free = np.ones(count, dtype=bool)
         self.free[np.concatenate(pinned)] = False
         self.constraints = np.concatenate(pairs + bends)
         self.weights = np.concatenate([np.full(sum(len(p) for p in pairs), dynamics.stretch),
                                        np.full(sum(len(b) for b in bends), dynamics.bend)])
-        self.x = self._gather(driven)
+        self.x = self._gather(driven, chains)
         self.v = np.zeros_like(self.x)
         self.target = self.x.copy()
         i, j = self.constraints.T
@@ -149,14 +179,26 @@ class Simulation:
         self._share = np.divide(np.stack([w[i], w[j]], axis=1), total[:, None], out=np.zeros((len(i), 2)),
                                 where=total[:, None] > 0)
         self._per_point = np.maximum(np.bincount(self.constraints.ravel(), minlength=count), 1)
+        self._ends = (np.ascontiguousarray(self.constraints[:, 0]), np.ascontiguousarray(self.constraints[:, 1]))
+        self._both = np.concatenate(self._ends)
 
-    def _gather(self, curves):
-        """(P, 3) particle positions from per-patch curves (corners taken from U1 and U2)."""
+    def _gather(self, curves, chains=None):
+        """(P, 3) particle positions from per-patch curves (corners taken from U1 and U2)
+        and chains."""
         x = np.zeros((len(self.free), 3))
         for d, idx in zip(curves, self.index):
             for c in ("v1", "v2", "u1", "u2"):  # U1 and U2 last: their corners win
                 x[idx[c]] = np.asarray(d[c], dtype=np.float64)
+        for chain, idx in zip(chains if chains is not None else [None] * len(self.chain_index), self.chain_index):
+            if idx is not None:
+                if chain is None:
+                    raise ValueError("a simulation with free hairs needs their chains at every step")
+                x[idx] = np.asarray(chain, dtype=np.float64)
         return x
+
+    def chains(self):
+        """Per patch, its free hairs' chains now, (m, P, 3), or None."""
+        return [None if idx is None else self.x[idx].copy() for idx in self.chain_index]
 
     def curves(self):
         """Per patch, ``{curve: (k, 3) control points}`` now."""
@@ -166,9 +208,9 @@ class Simulation:
         """½ Σ |v|² over the free points, in world units²/s² (unit masses)."""
         return 0.5 * float(np.sum(self.v[self.free] ** 2))
 
-    def step(self, driven, head=None, rotation=None):
+    def step(self, driven, head=None, rotation=None, chains=None):
         """Advance one frame towards the frame's driven curves (per patch, as in the
-        constructor), colliding with ``head`` (the frame's posed Mesh, or None).
+        constructor) and chains, colliding with ``head`` (the frame's posed Mesh, or None).
 
         ``rotation`` (3, 3), the head's at this frame: the styled shape is where the hair
         rests under gravity, so the springs hold up the gravity the style was made under,
@@ -177,16 +219,15 @@ class Simulation:
         the hair hangs under gravity alone.
         """
         d = self.dynamics
-        start, goal = self.target, self._gather(driven)
+        start, goal = self.target, self._gather(driven, chains)
         free, h = self.free, self.h
         fade = np.exp(-d.damping * h)
-        held = np.zeros(3)
-        if d.stiffness > 0.0:
-            held = (np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)) @ self.gravity
+        turned = (np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)) @ self.gravity
+        held = np.where((self.stiffness > 0.0)[:, None], turned[None, :], 0.0)  # no springs, nothing held
         for k in range(1, d.substeps + 1):
             target = start + (goal - start) * (k / d.substeps)
             before = self.x.copy()
-            accel = (self.gravity - held) + (d.stiffness * self.grip)[:, None] * (target - self.x)
+            accel = (self.gravity - held) + self.stiffness[:, None] * (target - self.x)
             self.v[free] += h * accel[free]
             self.x[free] += h * self.v[free]
             self.x[~free] = target[~free]
@@ -203,12 +244,13 @@ class Simulation:
 
     def _project(self):
         """One Jacobi pass over every stretch and bend constraint."""
-        i, j = self.constraints.T
+        i, j = self._ends
         delta = self.x[j] - self.x[i]
-        length = np.linalg.norm(delta, axis=1)
-        error = (length - self.rest) * self.weights
-        n = np.divide(delta, length[:, None], out=np.zeros_like(delta), where=length[:, None] > 0)
-        move = np.zeros_like(self.x)
-        np.add.at(move, i, (error * self._share[:, 0])[:, None] * n)
-        np.add.at(move, j, -(error * self._share[:, 1])[:, None] * n)
-        self.x += move / self._per_point[:, None]
+        length = np.sqrt(np.einsum("cd,cd->c", delta, delta))
+        scale = np.divide((length - self.rest) * self.weights, length, out=np.zeros_like(length), where=length > 0)
+        # each constraint moves its two ends towards each other, in shares; summed per point
+        pull = np.concatenate([scale * self._share[:, 0], -scale * self._share[:, 1]])
+        count = len(self.x)
+        for axis in range(3):
+            self.x[:, axis] += np.bincount(self._both, weights=pull * np.tile(delta[:, axis], 2),
+                                           minlength=count) / self._per_point

@@ -46,9 +46,9 @@ def write(groom, path, *, head=None, meters_per_unit=DEFAULT_METERS_PER_UNIT):
 
 #: The arrays of a ``.npz``, by name; each is a field of :class:`~tsvpov.build.Groom`.
 NPZ_ARRAYS = ("stu_initial", "stu", "patch", "points", "shadow", "resolution", "t", "radius", "color", "combed",
-              "patch_names", "seed", "length", "tip_color", "tip_blend")
+              "patch_names", "seed", "length", "tip_color", "tip_blend", "free")
 #: Arrays older ``.npz`` files may lack; the groom's defaults stand in for them.
-NPZ_OPTIONAL = ("length", "tip_color", "tip_blend")
+NPZ_OPTIONAL = ("length", "tip_color", "tip_blend", "free")
 
 
 def npz_arrays(groom):
@@ -69,6 +69,7 @@ def npz_arrays(groom):
         "length": groom.length,
         "tip_color": groom.tip_color,
         "tip_blend": groom.tip_blend,
+        "free": groom.free,
     }
 
 

@@ -80,6 +80,10 @@ class StrandLook:
 class Patch:
     """One reference surface with its shell, hair count and comb passes.
 
+    ``free_hairs`` more strands are free (§5): not combed, on the outermost layer at
+    random s, without the TSV shadow, and simulated strand by strand in an animation with
+    ``[dynamics]`` (:mod:`tsvpov.dynamics`).
+
     ``root`` is "surface" (strands start on the shell, as in the paper) or "scalp" (they
     start on the head and grow into the shell over the first ``root_grow`` of their
     length, :mod:`tsvpov.rooting`). ``tip_color`` is the colour its strands turn to
@@ -96,6 +100,7 @@ class Patch:
     root_grow: float = 0.15
     tip_color: tuple = None
     hug: float = 0.0
+    free_hairs: int = 0
 
     @property
     def tips(self):
@@ -216,7 +221,7 @@ class Hairstyle:
                 out = replace(out, look=replace(out.look, root_radius=out.look.root_radius * k,
                                                 tip_radius=out.look.tip_radius * k))
             for i, p in enumerate(out.patches):
-                _check_budget(out.source, f"patch[{i}]", p.hairs, out.resolution, out.look)
+                _check_budget(out.source, f"patch[{i}]", p.hairs + p.free_hairs, out.resolution, out.look)
         return out
 
 
@@ -384,17 +389,18 @@ def _read_patch(t, index, resolution, look):
     color = _color(t, look.color)
     tip_color = t.vector("tip_color", look.tip_color or color, 3, lo=0.0, hi=1.0)
     hug = t.number("hug", 0.0, lo=0.0, hi=10.0)
+    free_hairs = t.number("free_hairs", 0, lo=0, hi=MAX_HAIRS, integer=True)
     curves = {k: t.points(k, 3) for k in ("u1", "u2", "v1", "v2")}
     try:
         surface = CoonsPatch.from_points(**curves)
     except PatchError as e:
         key = f"{t.path}." + e.key.replace("/", " and ") if e.key else t.path
         raise HairstyleError(t.source, key, str(e)) from None
-    _check_budget(t.source, t.key("hairs"), hairs, resolution, look)
+    _check_budget(t.source, t.key("hairs"), hairs + free_hairs, resolution, look)
     combs = tuple(_read_comb(c) for c in t.tables("comb"))
     t.done()
     return Patch(name, Shell(surface, thickness, flip), hairs, combs, color, root, root_grow,
-                 tip_color=None if tip_color == color else tip_color, hug=hug)
+                 tip_color=None if tip_color == color else tip_color, hug=hug, free_hairs=free_hairs)
 
 
 def _read_comb(c):

@@ -39,6 +39,7 @@ def shade_groom(groom, settings, mode=None, *, shadow=None, head=None):
     visible = None
     if (shadow or settings.shadow) == "lights" and mode in BAKED:
         visible = transmittance(groom.points, groom.radius, settings.lights, opacity=settings.hair_opacity, head=head)
+        visible[groom.free] = 1.0  # free hairs: local illumination, as §5 has them
     return shade(groom.points, groom.base_colors(), groom.shadow, mode, eye=settings.camera.location,
                  lights=settings.lights, constants=settings.shading, fibre_constants=settings.fibre,
                  visible=visible)
@@ -133,6 +134,7 @@ def render_frame(frame, options, *, template, head, progress=None):
     """
     with temporary_folder("frame") as tmp:
         out = tmp / "frame.png"
-        render_groom(build_from_particles(frame.style, list(frame.particles), head=head), frame.style.render, out,
-                     options, template=template, head=head, frame=frame.number, progress=progress)
+        render_groom(build_from_particles(frame.style, list(frame.particles), head=head, free=frame.free),
+                     frame.style.render, out, options, template=template, head=head, frame=frame.number,
+                     progress=progress)
         return out.read_bytes()

@@ -23,6 +23,8 @@ primvars in the ``tsv`` namespace:
     The (s, t, u) of each strand's M particles, after combing.
 ``tsv:length`` (float, uniform)
     Where each strand ends, as a fraction of its shell's length.
+``tsv:free`` (int, uniform)
+    1 for a free hair (§5), 0 for a strand of the thin shell volume.
 
 Every strand keeps all its samples, so every frame of an animation has the same topology:
 a strand cut short (``[variation]``) ends in samples at its end point.
@@ -85,7 +87,7 @@ def write_animation(animation, path, frames=None, *, progress=None):
         for done, number in enumerate(numbers, 1):
             frame = interpolator.frame(number)
             head = mesh.posed(frame.pose) if mesh is not None else None
-            groom = build_from_particles(frame.style, list(frame.particles), head=head)
+            groom = build_from_particles(frame.style, list(frame.particles), head=head, free=frame.free)
             if out is None:  # the first frame fixes the prims
                 out = stack.enter_context(UsdAnimation(path, groom, head=mesh, meters_per_unit=base.meters_per_unit,
                                                        frames=(numbers[0], numbers[-1], animation.fps)))
@@ -142,6 +144,8 @@ class UsdAnimation:
             stu.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(groom.stu[rows].reshape(-1, 3), dtype=np.float32)))
             api.CreatePrimvar("tsv:length", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.uniform).Set(
                 Vt.FloatArray.FromNumpy(groom.length[rows].astype(np.float32)))
+            api.CreatePrimvar("tsv:free", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform).Set(
+                Vt.IntArray.FromNumpy(groom.free[rows].astype(np.int32)))
             self._curves.append((curves, rows))
         self._head = None
         if head is not None:
