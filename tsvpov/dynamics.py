@@ -245,12 +245,13 @@ class Simulation:
     def _project(self):
         """One Jacobi pass over every stretch and bend constraint."""
         i, j = self._ends
-        delta = self.x[j] - self.x[i]
-        length = np.sqrt(np.einsum("cd,cd->c", delta, delta))
+        coords = [np.ascontiguousarray(self.x[:, axis]) for axis in range(3)]  # one coordinate at a time
+        delta = [c[j] - c[i] for c in coords]
+        length = np.sqrt(delta[0] * delta[0] + delta[1] * delta[1] + delta[2] * delta[2])
         scale = np.divide((length - self.rest) * self.weights, length, out=np.zeros_like(length), where=length > 0)
         # each constraint moves its two ends towards each other, in shares; summed per point
-        pull = np.concatenate([scale * self._share[:, 0], -scale * self._share[:, 1]])
+        near, far = scale * self._share[:, 0], -scale * self._share[:, 1]
         count = len(self.x)
         for axis in range(3):
-            self.x[:, axis] += np.bincount(self._both, weights=pull * np.tile(delta[:, axis], 2),
-                                           minlength=count) / self._per_point
+            pull = np.concatenate([near * delta[axis], far * delta[axis]])
+            self.x[:, axis] = coords[axis] + np.bincount(self._both, weights=pull, minlength=count) / self._per_point
