@@ -151,7 +151,7 @@ def patch_strands(shell, index, hairstyle, stu):
 
 
 def free_particles(patch, index, hairstyle, knots):
-    """The particles of a patch's free hairs : (free_hairs, M, 3) float64.
+    """The particles of a patch's free hairs (docs/paper-notes.md, note 24) : (free_hairs, M, 3) float64.
 
     Each is at a random s (its own stream), on the outermost layer (u = 1), at the knots'
     t: the strand rebuilt through them runs along the outside of the patch's hair.
@@ -235,7 +235,10 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None, free
         t, points, lit = patch_strands(shell, i, hairstyle, c.stu)
         if patch.root == "scalp":
             points, _ = root_on_scalp(points, t, c.stu[:, 0, ::2], shell, head, grow=patch.root_grow)
-        color = np.repeat(np.array([[patch.color, patch.tips]], dtype=np.float64), patch.hairs, axis=0)
+        def base_colors(count):  # (count, 2, 3): root and tip colour per strand
+            return np.repeat(np.array([[patch.color, patch.tips]], dtype=np.float64), count, axis=0)
+
+        color = base_colors(patch.hairs)
         ends = np.ones(patch.hairs)
         if variation.any:  # the paper's hair draws nothing here: its bytes stay the same
             rng = stage_rng(hairstyle.seed, i, STREAM_VARIATION)
@@ -253,7 +256,7 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None, free
                     loose, _ = push_out(loose, head, ROOT_CLEARANCE + look.root_radius)
             else:
                 loose = rest_free_strands(patch, shell, free_stu, head, look.samples_per_segment)
-            loose_color = np.repeat(np.array([[patch.color, patch.tips]], dtype=np.float64), patch.free_hairs, axis=0)
+            loose_color = base_colors(patch.free_hairs)
             if variation.color or variation.hue:
                 loose_color = vary_colors(loose_color, variation, stage_rng(hairstyle.seed, i, STREAM_FREE, 1))
             points = np.concatenate([points, loose])

@@ -22,6 +22,10 @@ particles of one position-based system (Müller, Heidelberger, Hennix and Ratcli
 - A point that ends a substep inside the head is moved out through the nearest face plane,
   ``clearance`` in front of it (:func:`.head.out_of`).
 
+A patch's free hairs (``free_hairs``) join the same system as chains of ``free_points``
+particles each: the root pinned to the posed scalp, stretch and bend along the chain, looser
+springs (``free_stiffness``) towards its rest shape, and the same head test.
+
 Corners shared by two curves, and points two patches share, are one particle. Every step is NumPy on fixed-size arrays in a
 fixed order, so the same frames give the same bytes.
 """

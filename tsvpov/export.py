@@ -18,7 +18,7 @@ from .constants import HAIR_MAX_SEGMENTS
 from .errors import TsvpovError
 from .files import atomic_output
 from .hairstyle import DEFAULT_METERS_PER_UNIT
-from .usd import FORMATS as USD_FORMATS
+from .usd import FORMATS as USD_FORMATS, write_usd
 
 FORMATS = (".npz", ".hair", ".obj") + USD_FORMATS
 
@@ -35,8 +35,6 @@ def write(groom, path, *, head=None, meters_per_unit=DEFAULT_METERS_PER_UNIT):
     if not path.parent.is_dir():
         raise TsvpovError(f"{path}: the folder {path.parent} does not exist; create it first.")
     if suffix in USD_FORMATS:
-        from .usd import write_usd
-
         write_usd(groom, path, head=head, meters_per_unit=meters_per_unit)
     else:
         {".npz": write_npz, ".hair": write_hair, ".obj": write_obj}[suffix](groom, path)
@@ -211,8 +209,8 @@ def read_hair(path):
 def write_obj(groom, path):
     """Wavefront OBJ polylines: ``v`` per sample, one ``l`` per strand through all its samples.
 
-    Each patch is a group named after it, so that a reader (trimesh, for one: a ``Path3D``
-    of one entity a strand) keeps strands and patches apart.
+    Each patch is a group named after it, so that a reader that takes polylines (Blender's
+    importer, Houdini's) keeps strands and patches apart. (trimesh reads no ``l`` at all.)
     """
     n, K, _ = groom.points.shape
     with atomic_output(path, "w") as f:
