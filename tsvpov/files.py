@@ -11,10 +11,11 @@ import errno
 import os
 import re
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 
-from .errors import TsvpovError
+from .errors import TsvpovError, shown
 
 #: Paths POV-Ray can open: printable ASCII without quotes or backslashes (POV-Ray 3.7 opens
 #: no file whose path has other bytes, and the path is written into the scene language).
@@ -26,6 +27,53 @@ _TEMPORARY = re.compile(r"tsvpov-[a-z]+-(\d+)-.*")
 class OutputError(TsvpovError):
     """An output cannot be written: a missing, read-only or full folder, or a folder where
     a file should go. Not a bug, and not bad input: exit status 1."""
+
+
+class UnreadableInput(TsvpovError):
+    """A file that is not a plain regular file of a sensible size (a link, a FIFO, a
+    device, a folder, or far too large): bad input, exit status 2."""
+
+    exit_code = 2
+
+
+def read_regular(path, *, limit, what="file", follow=False):
+    """The bytes of ``path``, a regular file of at most ``limit`` bytes.
+
+    The file is opened without blocking (a FIFO does not hang) and, unless ``follow``,
+    without following a link in its last component (a link to ``/dev/zero`` or to a file
+    of someone else's is refused, not read); it is checked with ``fstat`` on the open
+    descriptor, so that it cannot be swapped between the check and the read. Raises
+    :class:`UnreadableInput` naming ``what`` and the path.
+    """
+    flags = os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC | (0 if follow else os.O_NOFOLLOW)
+    try:
+        fd = os.open(path, flags)
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise UnreadableInput(f"{shown(path, 200)}: the {what} is a symbolic link; tsvpov reads only plain "
+                                  "files here. Copy the file itself into place.") from None
+        raise UnreadableInput(describe_os_error(e, shown(path, 200), "read")) from None
+    st = os.fstat(fd)
+    with os.fdopen(fd, "rb", buffering=0) if stat.S_ISREG(st.st_mode) else contextlib.closing(_Fd(fd)) as f:
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a folder" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+                    else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "not a file")
+            raise UnreadableInput(f"{shown(path, 200)}: the {what} is {kind}, not a regular file.")
+        if st.st_size > limit:
+            raise UnreadableInput(f"{shown(path, 200)}: the {what} is {st.st_size:,} bytes, more than the "
+                                  f"{limit:,} tsvpov reads; it is not a {what} tsvpov wrote.")
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise UnreadableInput(f"{shown(path, 200)}: the {what} grew past {limit:,} bytes while it was read.")
+    return data
+
+
+class _Fd:
+    def __init__(self, fd):
+        self.fd = fd
+
+    def close(self):
+        os.close(self.fd)
 
 
 class UnsafePath(TsvpovError):
