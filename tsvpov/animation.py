@@ -105,10 +105,10 @@ def load_animation(path, *, limits=None):
     keys = table.data.get("key")
     if isinstance(keys, list):
         check(table.source, [Cost("keys", len(keys), "key")], limits or Limits())
-    return _read_animation(table, text)
+    return _read_animation(table, text, limits)
 
 
-def _read_animation(top, text):
+def _read_animation(top, text, limits=None):
     seed = top.number("seed", 0, lo=0, hi=MAX_SEED, integer=True)
     fps = top.number("fps", 24.0, lo=0.0, hi=1000.0, lo_open=True)
     keys = []
@@ -116,7 +116,7 @@ def _read_animation(top, text):
         frame = k.number("frame", lo=1, hi=MAX_FRAME, integer=True)
         easing = k.choice("easing", "linear", tuple(EASINGS))
         path = k.file("hairstyle", owner="animation", noun="hairstyle file")
-        style = load(path)
+        style = load(path, limits=limits)
         keys.append(Key(frame, style, easing, path.read_text(encoding="utf-8")))
         k.done()
     _increasing(top, "key", [k.frame for k in keys])

@@ -10,14 +10,24 @@ bigger machines raise them with ``--limit NAME=VALUE``.
 =================  ============================================================  ===========
 name               what is counted                                                default
 =================  ============================================================  ===========
-``samples``        strand samples of all patches together (memory of the model)  50 000 000
+``samples``        strand samples of all patches together, free hairs included   50 000 000
+                   (memory of the model)
+``control_points`` control points of all boundary curves (u1, u2, v1, v2),       10 000
+                   counted as written, before any curve is fitted
 ``comb``           particles × comb passes, summed over patches (combing time)   1 000 000 000
 ``teeth``          particles × teeth, summed over comb passes (tooth search)     20 000 000 000
 ``keys``           key hairstyles of an animation (each is combed)               1 000
+``frames``         frames × (strand samples of a frame + 5 000 a patch, for      2 000 000 000
+                   posing and checking it): building every frame (``check``
+                   poses them all, ``animate`` and ``build`` build them)
+``usd_memory``     frames × 32 bytes a strand sample (+ 24 a head vertex): a     6 GiB
+                   USD stage of an animation (``build -o X.usdc``) is held in
+                   memory until it is written
 ``dynamics``       frames × substeps × ((iterations + 1) × control points of the  10 000 000 000
                    boundary curves + 3 × free hairs' points), for ``[dynamics]``
                    (simulation time)
-``scene_memory``   POV-Ray's memory, 0.82 KB a segment (0.5 KB in pieces)        6 GiB
+``scene_memory``   POV-Ray's memory, 0.82 KB a segment (0.5 KB in pieces), free  6 GiB
+                   hairs included
 ``pixels``         width × height of one image                                   16 777 216
 =================  ============================================================  ===========
 """
@@ -31,6 +41,14 @@ from .errors import HairstyleError
 #: of ``pieces`` (0.47 KB on Plate 2; bench_scale.py).
 BYTES_PER_SEGMENT = 820
 BYTES_PER_PIECE_SEGMENT = 500
+#: A USD animation's bytes per strand sample and frame: points, colour (3 float32 each),
+#: width and shadow (1 each), all time-sampled (measured: 27 MB a frame of Plate 3's
+#: 847,000 samples), and per head vertex: point and normal.
+USD_BYTES_PER_SAMPLE = 32
+USD_BYTES_PER_HEAD_VERTEX = 24
+#: Posing and checking one patch at one frame, in strand samples of building it (3.4 ms,
+#: as long as building about 5,000 samples; measured on Plate 3).
+FRAME_PATCH_COST = 5_000
 
 
 class BudgetError(HairstyleError):
@@ -42,9 +60,12 @@ class Limits:
     """The most each cost may be (see the module docstring)."""
 
     samples: float = 50_000_000
+    control_points: float = 10_000
     comb: float = 1_000_000_000
     teeth: float = 20_000_000_000
     keys: float = 1_000
+    frames: float = 2_000_000_000
+    usd_memory: float = 6 * 2**30
     dynamics: float = 10_000_000_000
     scene_memory: float = 6 * 2**30
     pixels: float = 4096 * 4096
@@ -88,16 +109,32 @@ class Cost:
     key: str
 
 
+def control_point_cost(counts):
+    """The ``control_points`` cost of ``counts``, (key, number of control points) of each
+    boundary curve : Cost."""
+    counts = list(counts) or [("patch", 0)]
+    key, _ = max(counts, key=lambda c: c[1])
+    return Cost("control_points", sum(n for _, n in counts), key)
+
+
+def _samples_per_strand(style):
+    return (style.resolution[1] - 1) * style.look.samples_per_segment + 1
+
+
 def hairstyle_costs(style):
     """The model's costs of a hairstyle : list of Cost."""
     L, M, N = style.resolution
-    K = (M - 1) * style.look.samples_per_segment + 1
-    samples = [p.hairs * K for p in style.patches]
+    K = _samples_per_strand(style)
+    # free hairs are strands too (§5), rebuilt and rendered as the others
+    samples = [(p.hairs + p.free_hairs) * K for p in style.patches]
     comb = [p.hairs * M * len(p.combs) for p in style.patches]
     teeth = [(i, j, p.hairs * M * c.teeth) for i, p in enumerate(style.patches) for j, c in enumerate(p.combs)]
     big = max(range(len(samples)), key=samples.__getitem__)
     busy = max(range(len(comb)), key=comb.__getitem__)
-    costs = [Cost("samples", sum(samples), f"patch[{big}].hairs"),
+    free = style.patches[big].free_hairs > style.patches[big].hairs
+    costs = [Cost("samples", sum(samples), f"patch[{big}].{'free_hairs' if free else 'hairs'}"),
+             control_point_cost((f"patch[{i}].{c}", len(getattr(p.shell.surface, c).points))
+                                for i, p in enumerate(style.patches) for c in ("u1", "u2", "v1", "v2")),
              Cost("comb", sum(comb), f"patch[{busy}].comb")]
     if teeth:
         i, j, _ = max(teeth, key=lambda x: x[2])
@@ -113,9 +150,10 @@ def render_costs(style, options):
     # the strands are built, so the estimate is the most it can be
     per_strand = {"segments": (K - 1) * BYTES_PER_SEGMENT, "pieces": (K - 1) * BYTES_PER_PIECE_SEGMENT,
                   "smooth": (M + 2) * BYTES_PER_SEGMENT}[options.strands]
-    hairs = [p.hairs for p in style.patches]
+    hairs = [p.hairs + p.free_hairs for p in style.patches]
     big = max(range(len(hairs)), key=hairs.__getitem__)
-    return [Cost("scene_memory", sum(hairs) * per_strand, f"patch[{big}].hairs"),
+    free = style.patches[big].free_hairs > style.patches[big].hairs
+    return [Cost("scene_memory", sum(hairs) * per_strand, f"patch[{big}].{'free_hairs' if free else 'hairs'}"),
             Cost("pixels", options.width * options.height, "--width and --height")]
 
 
@@ -124,14 +162,45 @@ def check(source, costs, limits):
     for cost in costs:
         limit = getattr(limits, cost.name)
         if cost.value > limit:
-            what = {"samples": "strand samples", "comb": "particle comb steps (particles × passes)",
-                    "teeth": "tooth tests (particles × teeth)", "keys": "key hairstyles",
-                    "dynamics": "simulation steps (frames × substeps × passes × points)",
-                    "scene_memory": "bytes of POV-Ray memory", "pixels": "pixels"}[cost.name]
-            raise BudgetError(source, cost.key, f"this asks for {cost.value:,.0f} {what}, more than the limit of "
-                                                f"{limit:,.0f} ('{cost.name}'). Ask for less here, or, if this "
+            what = WHAT[cost.name]
+            if cost.name in BYTES:
+                asks, most = f"{cost.value:,.0f} bytes of {what} ({human_bytes(cost.value)})", human_bytes(limit)
+            else:
+                asks, most = f"{cost.value:,.0f} {what}", f"{limit:,.0f}"
+            raise BudgetError(source, cost.key, f"this asks for {asks}, more than the limit of "
+                                                f"{most} ('{cost.name}'). Ask for less here, or, if this "
                                                 f"machine can afford it, raise the limit with "
                                                 f"--limit {cost.name}=VALUE.")
+
+
+#: What each cost counts, for messages.
+WHAT = {"samples": "strand samples", "control_points": "control points of boundary curves",
+        "comb": "particle comb steps (particles × passes)", "teeth": "tooth tests (particles × teeth)",
+        "keys": "key hairstyles", "frames": "strand samples built over the frames (frames × samples a frame)",
+        "usd_memory": "memory for the USD stage of every frame",
+        "dynamics": "simulation steps (frames × substeps × passes × points)",
+        "scene_memory": "POV-Ray memory", "pixels": "pixels"}
+#: The costs counted in bytes.
+BYTES = ("scene_memory", "usd_memory")
+
+
+def human_bytes(n):
+    """A byte count as people read it, in the binary units of ``--limit`` (8G is 8 GiB):
+    ``1.2 GiB``, ``640 KiB``, ``12 bytes``."""
+    for unit, size in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} bytes"
+
+
+def shown_cost(cost, limit):
+    """One cost against its limit, for ``check``: the value, the limit and the share."""
+    if cost.name in BYTES:
+        value, most = human_bytes(cost.value), human_bytes(limit)
+    else:
+        value, most = f"{cost.value:,.0f}", f"{limit:,.0f}"
+    share = cost.value / limit if limit else float("inf") if cost.value else 0.0
+    return f"cost {cost.name:14s} {value:>16} of at most {most} ({share:.1%})"
 
 
 def check_hairstyle(style, limits, options=None):
@@ -141,9 +210,32 @@ def check_hairstyle(style, limits, options=None):
         check(style.source, render_costs(style, options), limits)
 
 
-def check_animation(animation, limits, options=None):
-    """Every key hairstyle's budget, the number of keys and the simulation's work."""
+def animation_costs(animation, *, frames=None, usd=False, head_vertices=0):
+    """The costs of an animation's frames, ``frames`` (a list of frame numbers; None: all),
+    and with ``usd`` those of holding them in one USD stage : list of Cost."""
+    keys, poses = animation.keys, animation.poses
+    if frames is not None:
+        count, key = len(frames), "--frames"
+    else:
+        count = animation.last - animation.first + 1
+        # the key or pose that sets the last frame is the one to move
+        key = (f"key[{len(keys) - 1}].frame" if keys[-1].frame == animation.last else
+               f"pose[{max(range(len(poses)), key=lambda j: poses[j].frame)}].frame")
+    styles = [k.hairstyle for k in keys]
+    samples = max(sum(p.hairs + p.free_hairs for p in s.patches) * _samples_per_strand(s) for s in styles)
+    patches = max(len(s.patches) for s in styles)
+    costs = [Cost("frames", count * (samples + patches * FRAME_PATCH_COST), key)]
+    if usd:
+        costs.append(Cost("usd_memory", count * (samples * USD_BYTES_PER_SAMPLE
+                                                 + head_vertices * USD_BYTES_PER_HEAD_VERTEX), key))
+    return costs
+
+
+def check_animation(animation, limits, options=None, *, frames=None, usd=False, head_vertices=0):
+    """Every key hairstyle's budget, the number of keys, the frames' work (for ``frames``,
+    None: all), with ``usd`` the USD stage's memory, and the simulation's work."""
     costs = [Cost("keys", len(animation.keys), "key")]
+    costs += animation_costs(animation, frames=frames, usd=usd, head_vertices=head_vertices)
     d = animation.dynamics
     if d is not None:
         points = sum(len(getattr(p.shell.surface, c).points) for p in animation.keys[0].hairstyle.patches

@@ -247,18 +247,35 @@ def _share(total, weights):
     return [int(b) + 1 for b in base]
 
 
-def load(path):
-    """Read and check a hairstyle file; raise :class:`HairstyleError` on any problem."""
+def load(path, *, limits=None):
+    """Read and check a hairstyle file; raise :class:`HairstyleError` on any problem.
+
+    ``limits`` (:class:`~tsvpov.budget.Limits`, default ones when None) bound the control
+    points of its curves before any curve is fitted."""
     table, _ = tomlfile.read(path, kind="hairstyle")
-    return _read_hairstyle(table)
+    return _read_hairstyle(table, limits)
 
 
-def loads(text, *, source="<hairstyle>"):
+def loads(text, *, source="<hairstyle>", limits=None):
     """Parse and check hairstyle TOML text."""
-    return _read_hairstyle(tomlfile.loads(text, source=source))
+    return _read_hairstyle(tomlfile.loads(text, source=source), limits)
 
 
-def _read_hairstyle(top):
+def _written_control_points(top):
+    """(key, count) of every boundary curve as the file writes it, read before any check:
+    the count alone decides whether fitting them is affordable."""
+    patches = top.data.get("patch")
+    for i, p in enumerate(patches if isinstance(patches, list) else []):
+        for c in ("u1", "u2", "v1", "v2"):
+            value = p.get(c) if isinstance(p, dict) else None
+            if isinstance(value, list):
+                yield f"patch[{i}].{c}", len(value)
+
+
+def _read_hairstyle(top, limits=None):
+    from .budget import Limits, check, control_point_cost
+
+    check(top.source, [control_point_cost(_written_control_points(top))], limits or Limits())
     seed = top.number("seed", 0, lo=0, hi=MAX_SEED, integer=True)
     center = top.vector("center", (0.0, 0.0, 0.0), 3)
     resolution = top.vector("resolution", DEFAULT_RESOLUTION, 3, lo=1, hi=MAX_RESOLUTION, integer=True)

@@ -43,6 +43,21 @@ def tangent_matrix(knots):
     return D
 
 
+def _tangent_entries(x, rows, cols):
+    """``tangent_matrix(x)[rows, cols]``, elementwise, without the dense (m, m) matrix: a
+    curve of many control points costs memory linear in them (the same numbers)."""
+    m = x.size
+    a = np.clip(rows - 1, 0, m - 3)
+    out = np.zeros(np.broadcast(rows, cols).shape)
+    xi = x[rows]
+    for j in range(3):
+        o0, o1 = [x[a + k] for k in range(3) if k != j]
+        xj = x[a + j]
+        value = ((xi - o0) + (xi - o1)) / ((xj - o0) * (xj - o1))
+        np.copyto(out, value, where=cols == a + j)
+    return out
+
+
 def weights(knots, x, *, order=CUBIC):
     """Basis weights of the curve and their derivatives, over a window of knots.
 
@@ -88,13 +103,12 @@ def weights(knots, x, *, order=CUBIC):
     t2, t3 = t * t, t * t * t
     h00, h10, h01, h11 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2
     d00, d10, d01, d11 = 6 * t2 - 6 * t, 3 * t2 - 4 * t + 1, -6 * t2 + 6 * t, 3 * t2 - 2 * t
-    D = tangent_matrix(knots)
     w = np.empty((p, x.size))
     dw = np.empty((p, x.size))
     for a in range(p):
         j = index[a]
         at_i, at_next = (j == i).astype(np.float64), (j == i + 1).astype(np.float64)
-        slope_i, slope_next = D[i, j] * width, D[i + 1, j] * width
+        slope_i, slope_next = _tangent_entries(knots, i, j) * width, _tangent_entries(knots, i + 1, j) * width
         w[a] = h00 * at_i + h01 * at_next + h10 * slope_i + h11 * slope_next
         dw[a] = (d00 * at_i + d01 * at_next + d10 * slope_i + d11 * slope_next) / width
     return index, w, dw

@@ -226,7 +226,8 @@ def quick_inside_head(style, mesh, hairs=300):
     from .build import build
 
     few = style.with_overrides(hairs=min(style.hairs, hairs * len(style.patches)))
-    few = replace(few, patches=tuple(replace(p, combs=()) for p in few.patches))
+    # as few free hairs too: 640,000 of them would otherwise all be built for an estimate
+    few = replace(few, patches=tuple(replace(p, combs=(), free_hairs=min(p.free_hairs, hairs)) for p in few.patches))
     return inside_head(build(few, head=mesh), mesh)
 
 
