@@ -32,11 +32,14 @@ def tiny_render(run, tmp_path, template_text, *options):
                "--height", "8", "--template", template, *options, "-q")
 
 
-def fake_povray(folder, body):
-    """A stand-in POV-Ray: says it is 3.7 when asked, else runs ``body`` (sh)."""
+def fake_povray(folder, body, *, image_out=False):
+    """A stand-in POV-Ray: says it is 3.7 when asked, else runs ``body`` (sh), whose
+    standard output goes where POV-Ray's messages go (standard error) unless ``image_out``
+    (where POV-Ray sends the image)."""
     folder.mkdir(parents=True, exist_ok=True)
     fake = folder / "povray"
-    fake.write_text("#!/bin/sh\ncase \"$1\" in --version) echo 'POV-Ray 3.7.0.10' >&2; exit 0;; esac\n" + body)
+    fake.write_text("#!/bin/sh\ncase \"$1\" in --version) echo 'POV-Ray 3.7.0.10' >&2; exit 0;; esac\n"
+                    + ("" if image_out else "exec 1>&2\n") + body)
     fake.chmod(0o755)
     return fake
 

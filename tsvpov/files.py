@@ -21,7 +21,7 @@ from .errors import TsvpovError, shown
 #: no file whose path has other bytes, and the path is written into the scene language).
 POV_PATH = re.compile(r"[ !#-\[\]-~]+")
 #: The temporaries' names: ``tsvpov-KIND-PID-RANDOM``.
-_TEMPORARY = re.compile(r"tsvpov-[a-z]+-(\d+)-.*")
+TEMPORARY = re.compile(r"tsvpov-[a-z]+-(\d+)-.*")
 
 
 class OutputError(TsvpovError):
@@ -126,7 +126,7 @@ def temporary_folder(kind):
     Folders that dead tsvpov runs left behind are removed first.
     """
     base = temporary_base()
-    _sweep(base, _TEMPORARY)
+    _sweep(base, TEMPORARY)
     with tempfile.TemporaryDirectory(prefix=f"tsvpov-{kind}-{os.getpid()}-", dir=base) as folder:
         yield Path(folder)
 

@@ -7,17 +7,23 @@ never runs with more than its render's own folders. POV-Ray's own guard (``povra
 and a scene can read and write anywhere the user can. The real guard is the operating
 system's: bubblewrap (``bwrap``) runs POV-Ray
 
-* with a read-only view of ``/usr`` (and ``/etc/povray``), and only the output's folder
-  writable; the scene's folders are read-only;
+* with a read-only view of ``/usr`` (and ``/etc/povray``) and of the scene's folders, and
+  no writable folder of the host at all: the image comes back on POV-Ray's standard output
+  (``+O-``), so nothing POV-Ray creates outlives it (no planted program, no output that is
+  a link to someone else's file);
 * with no network, no other process in sight, and a new session (no terminal to inject
   into);
 * as the unprivileged uid 65534 in a user namespace of its own, with every capability
-  dropped and no further user namespaces, so that even when tsvpov runs as root (containers,
-  CI, render workers) nothing inside can remount a read-only folder writable;
+  dropped and no further user namespaces. When tsvpov runs as root (containers, CI, render
+  workers) bubblewrap itself is started as the host's uid 65534 ("nobody"), so that the
+  sandbox's user is nobody outside it too, not root without capabilities; the folders it
+  reads are handed to it as open descriptors (``--ro-bind-fd``) and opened to group 65534
+  only, inside tsvpov's private (0700) temporary folders;
 * with an empty environment but ``HOME`` and ``PATH`` (no secrets passed in), a read-only
   ``HOME`` and an empty read-only working folder, so that no ``povray.ini`` a scene writes
   is read by a later pass;
-* under a time limit (the process is killed) and a memory limit (``RLIMIT_AS``).
+* under a time limit (the process is killed) and a memory limit (``RLIMIT_AS``, never above
+  the hard limit tsvpov itself runs under).
 
 ``TSVPOV_SANDBOX=off`` runs it bare (the limits and the clean environment still apply), for
 scenes you trust on machines without bubblewrap.
@@ -26,7 +32,9 @@ scenes you trust on machines without bubblewrap.
 import functools
 import os
 import re
+import resource
 import selectors
+import stat
 import shutil
 import subprocess
 import time
@@ -34,7 +42,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import TsvpovError
-from ..files import POV_PATH, temporary_folder
+from ..files import POV_PATH, TEMPORARY, temporary_base, temporary_folder
 
 MIN_VERSION = (3, 7)
 #: Adaptive supersampling, jitter off: the same image every time.
@@ -58,8 +66,12 @@ forbidden
 read* = /usr/share/povray-3.7/include
 {paths}
 """
-#: The uid and gid POV-Ray runs as inside the sandbox ("nobody").
+#: The uid and gid POV-Ray runs as inside the sandbox ("nobody"), and, when tsvpov runs as
+#: root, outside it too.
 SANDBOX_ID = "65534"
+NOBODY = int(SANDBOX_ID)
+#: Less address space than this and POV-Ray cannot even load its libraries.
+MIN_MEMORY = 64 * 2**20
 #: One POV-Ray run's limits, by default: generous for a 512² still of 100k strands, small
 #: enough that a runaway template cannot take a shared machine down.
 DEFAULT_TIME_LIMIT = 1800.0
@@ -142,10 +154,16 @@ def hand_command(scene, *, width, height):
     return ["povray", f"+W{width}", f"+H{height}", "-D", *supersample_aa(3), str(scene)]
 
 
-def sandbox(binary, *, read, write, home, cwd):
+def _as_nobody():
+    """Whether POV-Ray (and bubblewrap) is started as the host's uid 65534: when tsvpov
+    runs as root and the sandbox is on."""
+    return os.geteuid() == 0 and os.environ.get("TSVPOV_SANDBOX", "bwrap") != "off"
+
+
+def sandbox(binary, *, read, home, cwd):
     """The command prefix that confines POV-Ray (empty when sandboxing is off).
 
-    ``read`` folders are visible read-only, ``write`` folders read-write; ``home`` and
+    ``read`` folders are visible read-only, nothing of the host is writable; ``home`` and
     ``cwd`` become its read-only ``HOME`` and working folder.
     """
     mode = os.environ.get("TSVPOV_SANDBOX", "bwrap")
@@ -167,19 +185,40 @@ def sandbox(binary, *, read, write, home, cwd):
             prefix += ["--symlink", os.readlink(p), top]
         elif p.is_dir():
             prefix += ["--ro-bind", top, top]
-    for extra in ("/etc/povray", "/etc/ld.so.cache", "/etc/alternatives", str(Path(binary).resolve().parent)):
+    for extra in ("/etc/povray", "/etc/ld.so.cache", "/etc/alternatives"):
         if Path(extra).exists():
             prefix += ["--ro-bind", extra, extra]
     prefix += ["--proc", "/proc", "--dev", "/dev"]
-    _check_sandbox(tuple(prefix))
-    for folder in read:
-        prefix += ["--ro-bind", str(folder), str(folder)]
-    for folder in write:
-        prefix += ["--bind", str(folder), str(folder)]
-    prefix += ["--ro-bind", str(home), str(home), "--ro-bind", str(cwd), str(cwd), "--chdir", str(cwd)]
+    _check_sandbox(tuple(prefix), _as_nobody())
+    for folder in dict.fromkeys([Path(binary).resolve().parent, *read, home, cwd]):
+        if not Path(folder).is_relative_to("/usr"):
+            prefix += ["--ro-bind", str(folder), str(folder)]
+    prefix += ["--chdir", str(cwd)]
     for name, value in _environment(home).items():
         prefix += ["--setenv", name, value]
     return prefix
+
+
+def _open_to_nobody(folder):
+    """Let the sandbox's group read ``folder``, inside one of tsvpov's own temporary folders
+    (which stays closed to everyone else): group 65534, 0750 folders, files readable by the
+    group, from the temporary folder down. Folders of the user's are left as they are."""
+    base = Path(temporary_base())
+    try:
+        top = base / folder.relative_to(base).parts[0]
+    except (ValueError, IndexError):
+        return
+    if not TEMPORARY.fullmatch(top.name) or top.is_symlink():
+        return
+    for root, dirs, files in os.walk(top):
+        for name in [None, *dirs, *files]:
+            path = os.path.join(root, name) if name else root
+            st = os.lstat(path)
+            if stat.S_ISLNK(st.st_mode):
+                continue
+            os.chown(path, -1, NOBODY, follow_symlinks=False)
+            group = 0o050 if stat.S_ISDIR(st.st_mode) or st.st_mode & 0o100 else 0o040
+            os.chmod(path, group | (st.st_mode & 0o700))
 
 
 def _environment(home):
@@ -188,9 +227,10 @@ def _environment(home):
 
 
 @functools.lru_cache(maxsize=4)
-def _check_sandbox(prefix):
+def _check_sandbox(prefix, as_nobody):
     try:
-        out = subprocess.run([*prefix, "true"], capture_output=True, text=True, timeout=60)
+        out = subprocess.run([*prefix, "true"], capture_output=True, text=True, timeout=60, cwd="/",
+                             **_user(as_nobody))
     except (OSError, subprocess.TimeoutExpired) as e:
         out = None
         detail = str(e)
@@ -201,12 +241,33 @@ def _check_sandbox(prefix):
                           "unconfined, only for scenes you trust.")
 
 
+def _user(as_nobody):
+    """Popen's keywords that start a process as nobody, or none."""
+    return dict(user=NOBODY, group=NOBODY, extra_groups=[]) if as_nobody else {}
+
+
+def memory_limit(requested):
+    """The address-space limit for POV-Ray : bytes, or 0 for none. Never above the hard
+    limit this process runs under (``ulimit -v`` could not raise it); raises PovRayError
+    when that is too little for POV-Ray to start."""
+    hard = resource.getrlimit(resource.RLIMIT_AS)[1]
+    hard = 0 if hard == resource.RLIM_INFINITY else hard
+    limit = min(requested, hard) if requested and hard else requested or hard
+    if limit and limit < MIN_MEMORY:
+        why = (f"--memory-limit {format_size(requested)}" if limit == requested
+               else f"the hard address-space limit of {format_size(hard)} tsvpov runs under (ulimit -v)")
+        raise PovRayError(f"{why} is too little for POV-Ray, which needs at least {format_size(MIN_MEMORY)} "
+                          "to load; raise it.")
+    return limit
+
+
 def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, quality=9, declares=None,
            source=None, line_offset=0, limits=Limits(), read=(), progress=None, alpha=False):
     """Render the scene file ``scene`` to ``output``, a linear 16-bit PNG.
 
-    The folder of ``output`` is the only one POV-Ray may write; the folder of ``scene`` and
-    those in ``read`` it may read. Paths must be absolute, in plain ASCII.
+    POV-Ray may read the folder of ``scene`` and those in ``read`` (absolute paths, plain
+    ASCII) and write nothing: it sends the image on its standard output, and tsvpov writes
+    ``output`` itself, a new file (never through a link).
 
     Parameters
     ----------
@@ -235,45 +296,84 @@ def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, qu
     PovRayError
         With POV-Ray's own message (file and line) when it fails, or the limit it broke.
     """
-    scene, output = Path(scene).resolve(), Path(output).resolve()
-    write = [output.parent]
-    read = [f for f in dict.fromkeys([scene.parent, *(Path(r).resolve() for r in read)]) if f not in write]
-    for folder in (*read, *write):
+    scene, output = Path(scene).resolve(), Path(output)
+    read = list(dict.fromkeys([scene.parent, *(Path(r).resolve() for r in read)]))
+    for folder in read:
         if not POV_PATH.fullmatch(str(folder)):
             raise PovRayError(f"{folder}: POV-Ray cannot open files in this folder: its path must be plain "
                               "ASCII without quotes or backslashes. Move the scene or choose another folder.")
-    args = [f"+I{scene}", f"+O{output}", "+FN16", "File_Gamma=1.0", f"+W{width}", f"+H{height}", "-D", "-P",
+    args = [f"+I{scene}", "+O-", "+FN16", "File_Gamma=1.0", f"+W{width}", f"+H{height}", "-D", "-P",
             f"+WT{max(1, threads)}", f"+Q{quality}", "+V", "+UA" if alpha else "-UA"]
     args += list(antialias)
     args += [f"Declare={k}={v!r}" for k, v in (declares or {}).items()]
+    memory = memory_limit(limits.memory)
+    nobody = _as_nobody()
     with temporary_folder("run") as run:
         home, cwd = run / "home", run / "cwd"
         conf = home / ".povray" / "3.7"
         conf.mkdir(parents=True)
         cwd.mkdir()
-        paths = [f"read* = {f}" for f in read] + [f"read+write = {f}" for f in write]
-        (conf / "povray.conf").write_text(POVRAY_CONF.format(paths="\n".join(paths)))
-        cmd = [*sandbox(povray.binary, read=read, write=write, home=home, cwd=cwd), povray.binary, *args]
-        if limits.memory:
+        (conf / "povray.conf").write_text(POVRAY_CONF.format(paths="\n".join(f"read* = {f}" for f in read)))
+        binary = povray.binary
+        if nobody and not Path(binary).resolve().is_relative_to("/usr"):
+            # nobody may not reach it where it is (under /root, say): a copy in the run's folder
+            (run / "bin").mkdir()
+            binary = str(shutil.copy(Path(binary).resolve(), run / "bin" / "povray"))
+        if nobody:
+            for folder in (run, *read):
+                _open_to_nobody(folder)
+        cmd = [*sandbox(binary, read=read, home=home, cwd=cwd), binary, *args]
+        if memory:
             # The address-space limit is set by a shell that then becomes the command.
             cmd = ["/bin/sh", "-c", 'ulimit -v "$1" || exit 97; shift; exec "$@"', "sh",
-                   str(max(1, limits.memory // 1024)), *cmd]
+                   str(max(1, memory // 1024)), *cmd]
         try:
-            returncode, log = _run(cmd, cwd=cwd, env=_environment(home), timeout=limits.seconds or None,
-                                   progress=progress)
+            returncode, log, image = _run(cmd, env=_environment(home), timeout=limits.seconds or None,
+                                          progress=progress, image_limit=_png_bound(width, height),
+                                          **_user(nobody))
         except subprocess.TimeoutExpired:
             raise PovRayError(f"POV-Ray was stopped after the time limit of {limits.seconds:g} s "
-                              f"({source or scene.name}); raise it with --time-limit, or look for a "
-                              "loop in the template that does not end.") from None
+                              f"({source or scene.name}); {_slow_hint(source)}") from None
         except OSError as e:
             raise PovRayError(f"{povray.binary} could not be started ({e}).") from None
-    if returncode != 0 or not output.is_file():
+    if image is None:
+        raise PovRayError(f"POV-Ray wrote more than a {width}x{height} image can hold on its output, and was "
+                          "stopped.")
+    if returncode != 0:
         message = _failure(log, scene.name, source, line_offset)
-        if limits.memory and re.search(r"bad_alloc|[Oo]ut of memory|[Cc]annot allocate", log):
-            message += (f" POV-Ray ran out of memory within the limit of {format_size(limits.memory)}; "
+        if memory and (returncode == 97 or re.search(r"bad_alloc|[Oo]ut of memory|[Cc]annot allocate|"
+                                                     r"failed to map segment|error while loading shared", log)):
+            message += (f" POV-Ray ran out of memory within the limit of {format_size(memory)}; "
                         "raise it with --memory-limit, or use fewer hairs.")
         raise PovRayError(message)
+    if not image.startswith(PNG_SIGNATURE):
+        raise PovRayError(f"POV-Ray ({povray.binary}) finished without writing a PNG image on its output; "
+                          "it may not be POV-Ray 3.7.")
+    fd = os.open(output, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
+    with os.fdopen(fd, "wb") as f:
+        f.write(image)
     return log
+
+
+#: The first bytes of every PNG file.
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _png_bound(width, height):
+    """The most bytes a 16-bit RGBA PNG of ``width`` × ``height`` takes, stored raw (POV-Ray
+    compresses it, so the real one is smaller), with room for its chunks."""
+    return 8 * width * height + height + (1 << 20) + (8 * width * height) // 64
+
+
+def _slow_hint(source):
+    """What to do about a POV-Ray run over its time limit: a bundled template is slow by its
+    scene's size alone; the user's own may loop."""
+    from .template import TEMPLATES
+
+    hint = "raise it with --time-limit, or render fewer hairs, a smaller image or with --preview"
+    if source is not None and Path(source).resolve().parent != TEMPLATES:
+        hint += ", and look for a loop in the template that does not end"
+    return hint + "."
 
 
 #: POV-Ray's words as it works (it ends them with a carriage return, not a newline).
@@ -283,44 +383,44 @@ _TRACING = re.compile(rb"Rendered (\d+) of (\d+) pixels")
 _REPORT_EVERY = 2.0
 
 
-def _run(cmd, *, cwd, env, timeout, progress):
-    """Run POV-Ray, telling ``progress`` how it goes : (return code, its output as text).
+def _run(cmd, *, env, timeout, progress, image_limit, **user):
+    """Run POV-Ray, telling ``progress`` how it goes : (return code, its messages as text,
+    the image it wrote on its standard output as bytes, or None when that exceeded
+    ``image_limit`` bytes and POV-Ray was stopped).
 
     Raises :class:`subprocess.TimeoutExpired` (after killing it) past ``timeout`` seconds.
     """
-    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(cmd, cwd="/", env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, **user)
     deadline = None if timeout is None else time.monotonic() + timeout
-    chunks, said, last = [], None, 0.0
+    chunks, image, size, said, last = [], [], 0, None, 0.0
     with selectors.DefaultSelector() as sel:
         sel.register(proc.stdout, selectors.EVENT_READ)
+        sel.register(proc.stderr, selectors.EVENT_READ)
+        open_streams = 2
         try:
-            while True:
+            while open_streams:
                 wait = None if deadline is None else deadline - time.monotonic()
                 if wait is not None and wait <= 0:
                     raise subprocess.TimeoutExpired(cmd, timeout)
-                if not sel.select(timeout=1.0 if wait is None else min(wait, 1.0)):
-                    continue
-                data = os.read(proc.stdout.fileno(), 1 << 16)
-                if not data:
-                    break
-                chunks.append(data)
-                if progress is None:
-                    continue
-                tail = b"".join(chunks[-2:])[-4096:]
-                now = time.monotonic()
-                traced = list(_TRACING.finditer(tail))
-                parsed = list(_PARSING.finditer(tail))
-                if traced:
-                    done, total = (int(g) for g in traced[-1].groups())
-                    message = f"POV-Ray tracing: {100 * done // max(total, 1)}% of {total:,} pixels"
-                elif parsed:
-                    message = f"POV-Ray parsing: {int(parsed[-1].group(1)) / 1000:.1f}M tokens"
-                else:
-                    continue
-                if message != said and now - last >= _REPORT_EVERY:
-                    progress(message)
-                    said, last = message, now
+                for key, _ in sel.select(timeout=1.0 if wait is None else min(wait, 1.0)):
+                    data = os.read(key.fileobj.fileno(), 1 << 16)
+                    if not data:
+                        sel.unregister(key.fileobj)
+                        open_streams -= 1
+                    elif key.fileobj is proc.stdout:
+                        size += len(data)
+                        if size > image_limit:
+                            proc.kill()
+                            image = None
+                            sel.unregister(key.fileobj)
+                            open_streams -= 1
+                        else:
+                            image.append(data)
+                    else:
+                        chunks.append(data)
+                        if progress is not None:
+                            said, last = _tell(progress, chunks, said, last)
             proc.wait(timeout=None if deadline is None else max(deadline - time.monotonic(), 0.1))
         except BaseException:
             proc.kill()
@@ -328,7 +428,28 @@ def _run(cmd, *, cwd, env, timeout, progress):
             raise
         finally:
             proc.stdout.close()
-    return proc.returncode, b"".join(chunks).decode("utf-8", "replace")
+            proc.stderr.close()
+    return proc.returncode, b"".join(chunks).decode("utf-8", "replace"), None if image is None else b"".join(image)
+
+
+def _tell(progress, chunks, said, last):
+    """Tell ``progress`` what POV-Ray's latest words say it is doing, at most every
+    :data:`_REPORT_EVERY` seconds : the (message, time) last told."""
+    tail = b"".join(chunks[-2:])[-4096:]
+    now = time.monotonic()
+    traced = list(_TRACING.finditer(tail))
+    parsed = list(_PARSING.finditer(tail))
+    if traced:
+        done, total = (int(g) for g in traced[-1].groups())
+        message = f"POV-Ray tracing: {100 * done // max(total, 1)}% of {total:,} pixels"
+    elif parsed:
+        message = f"POV-Ray parsing: {int(parsed[-1].group(1)) / 1000:.1f}M tokens"
+    else:
+        return said, last
+    if message != said and now - last >= _REPORT_EVERY:
+        progress(message)
+        return message, now
+    return said, last
 
 
 def camera_rays(log):
