@@ -450,6 +450,12 @@ def render(hairstyle, output, width, height, shading, shadow, strands, simplify,
     if not quiet:
         _warn_orientation(style)
         _warn_inside(style)
+        if alpha:
+            from .errors import shown
+            from .render import ALPHA_UNUSED, uses_alpha
+
+            if not uses_alpha(template.text):
+                click.echo(f"warning: the template {shown(template.name, 200)} {ALPHA_UNUSED}", err=True)
     times = render_still(style, output, options, template=template, progress=_progress(quiet))
     if not quiet:
         click.echo(f"wrote {output} ({width}x{height}) in {times['total']:.1f} s: model {times['build']:.2f} s, "
@@ -491,35 +497,47 @@ def scene(hairstyle, output, width, height, shading, shadow, strands, simplify, 
         click.echo(f"or, unconfined (only for hairstyles and templates you trust): {command}")
 
 
+class _Pixels(click.ParamType):
+    """An image side in pixels, 1 to MAX_SIZE; a long number is shown shortened."""
+
+    name = "integer"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= MAX_SIZE:
+            return value
+        text = str(value).strip()
+        if text.isascii() and text.isdigit() and len(text) <= 6 and 1 <= int(text) <= MAX_SIZE:
+            return int(text)
+        from .errors import shown
+
+        self.fail(f"{shown(text, 24)} is not a number of pixels from 1 to {MAX_SIZE}.", param, ctx)
+
+
 @main.command()
 @click.argument("folder", type=click.Path(file_okay=False, exists=True, path_type=Path))
 @_image_opt
-@click.option("--width", type=click.IntRange(1, MAX_SIZE), help="Image width (default: the scene's).")
-@click.option("--height", type=click.IntRange(1, MAX_SIZE), help="Image height (default: the scene's).")
+@click.option("--width", type=_Pixels(), help="Image width (default: the scene's, or its aspect at --height).")
+@click.option("--height", type=_Pixels(), help="Image height (default: the scene's, or its aspect at --width).")
 @_trace_options
 @_quiet_opt
 @_reports_errors
 def trace(folder, output, width, height, aa, samples, threads, preview, alpha, time_limit, memory_limit, quiet):
     """Render a scene FOLDER written by `tsvpov scene` into the image OUTPUT.
 
-    POV-Ray runs in the same sandbox, with the same options and limits, as for `render`:
-    the folder is read-only to it and nothing else of the machine is visible. This is
-    the safe way to render a scene folder; running povray on it by hand is not confined.
+    POV-Ray runs in the same sandbox, with the same options and limits, as for `render`,
+    on a private copy of the folder's plain files (links, FIFOs and devices are refused):
+    nothing else of the machine is visible. This is the safe way to render a scene folder;
+    running povray on it by hand is not confined.
     """
-    from .budget import Cost, check
-    from .pov.scene import framed_view
     from .render import RenderOptions, trace_folder
 
-    view = framed_view(folder)
-    width = width or (view.width if view else 512)
-    height = height or (view.height if view else 512)
-    check("command line", [Cost("pixels", width * height, "--width and --height")],
-          _limits_of(click.get_current_context()))
-    options = RenderOptions(width=width, height=height, threads=threads, preview=preview, aa=aa, samples=samples,
-                            alpha=alpha, time_limit=time_limit, memory_limit=memory_limit)
-    times = trace_folder(folder, output, options, progress=_progress(quiet))
+    options = RenderOptions(threads=threads, preview=preview, aa=aa, samples=samples, alpha=alpha,
+                            time_limit=time_limit, memory_limit=memory_limit)
+    times = trace_folder(folder, output, options, width=width, height=height,
+                         limits=_limits_of(click.get_current_context()), progress=_progress(quiet),
+                         warn=None if quiet else (lambda message: click.echo(message, err=True)))
     if not quiet:
-        click.echo(f"wrote {output} ({width}x{height}) in {times['povray']:.1f} s" + _rays(times))
+        click.echo(f"wrote {output} ({times['width']}x{times['height']}) in {times['povray']:.1f} s" + _rays(times))
 
 
 @main.command()

@@ -143,6 +143,17 @@ def check_output(path, *, kind="file"):
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OutputError(f"{path}: the folder {parent} is not writable; choose another folder or change "
                           "its permissions.")
+    # os.access answers yes to root everywhere (/sys, /proc, a read-only mount): make and
+    # remove the temporary the output will be written to, named as atomic_path names it
+    # (a probe a killed run leaves is swept like its temporaries).
+    try:
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.stem}.{os.getpid()}.", suffix=path.suffix)
+    except OSError as e:
+        raise OutputError(f"{shown(path, 200)}: cannot write a file in {shown(parent, 200)}: "
+                          f"{describe_os_error(OSError(e.errno, e.strerror), 'it').split(': ', 1)[-1]} "
+                          "Choose another folder.") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def describe_os_error(e, what, verb="write"):

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from .build import build, build_from_particles
-from .files import POV_PATH, OutputError, UnsafePath, describe_os_error, staging_folder, temporary_folder
+from .files import POV_PATH, OutputError, UnsafePath, check_output, describe_os_error, staging_folder, temporary_folder
 from .head import head_mesh
 from .image import require_images
 from .pov.povray import find_povray
@@ -84,6 +84,7 @@ def render_still(style, output, options=RenderOptions(), *, template, progress=N
         Seconds spent: ``build``, ``shade``, ``emit``, ``povray``, ``total``.
     """
     start = time.perf_counter()
+    check_output(output, kind="image")
     require_images()
     find_povray()
     head = head_mesh(style.render.head, source=style.source)

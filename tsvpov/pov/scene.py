@@ -234,13 +234,18 @@ def write_setup(path, groom, setup, view, *, baked, has_head):
 
 def framed_view(directory):
     """The :class:`View` a scene folder was written for, read back from its setup include
-    (None when it does not say)."""
+    (None when it does not say).
+
+    Read as it comes (``trace`` reads it from its own copy of a scene folder), at most its
+    first megabyte; a number of more than 12 digits reads as 10¹², for the caller to refuse.
+    """
     try:
-        text = (Path(directory) / SETUP).read_text(errors="replace")
+        with open(Path(directory) / SETUP, "rb") as f:
+            text = f.read(2**20).decode("utf-8", "replace")
     except OSError:
         return None
     m = re.search(r"#declare TSV_ImageWidth = (\d+); #declare TSV_ImageHeight = (\d+);", text)
-    return View(int(m.group(1)), int(m.group(2))) if m else None
+    return View(*(int(g) if len(g) <= 12 else 10**12 for g in m.groups())) if m else None
 
 
 def write_head(path, mesh):
