@@ -669,11 +669,12 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
 @_reports_errors
 def encode(folder, output, fps):
     """Assemble the frames already in FOLDER (frame_0001.png, …) into a video."""
-    from .sequence import check_frames, existing_frames, frames_fps
-    from .video import encode as run
+    from .sequence import MANIFEST, check_frames, existing_frames, frames_fps
+    from .video import check_fps, check_frame_files, encode as run
 
-    fps = fps or frames_fps(folder) or DEFAULT_FPS
+    fps = fps or check_fps(frames_fps(folder) or DEFAULT_FPS, source=str(folder / MANIFEST))
     found = existing_frames(folder)
+    check_frame_files([p for _, p in found])  # before anything opens them
     check_frames(folder, found)
     run([p for _, p in found], output, fps=fps)
     click.echo(f"wrote {output}: {len(found)} frames at {fps:g} fps")
