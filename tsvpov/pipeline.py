@@ -18,6 +18,7 @@ from .head import head_mesh
 from .image import require_images
 from .pov.povray import find_povray
 from .pov.scene import Setup
+from .progress import meter
 from .render import RenderOptions, render_written, write_render_folder
 from .shading import BAKED, shade
 from .shadowmap import transmittance
@@ -28,21 +29,26 @@ def scene_setup(settings):
     return Setup(settings.camera, settings.lights, settings.background, settings.head_color)
 
 
-def shade_groom(groom, settings, mode=None, *, shadow=None, head=None):
+def shade_groom(groom, settings, mode=None, *, shadow=None, head=None, progress=None):
     """§4.3 for a built groom under a hairstyle's camera and lights : StrandColors.
 
     ``mode`` and ``shadow`` default to the hairstyle's ``render.model`` and
     ``render.shadow``; with ``shadow = "lights"`` the hair and ``head`` shadow each light
-    (:mod:`tsvpov.shadowmap`), for the modes that bake their lighting.
+    (:mod:`tsvpov.shadowmap`), for the modes that bake their lighting. ``progress`` is told
+    each step and, every few seconds, its share done and the time left.
     """
+    say = progress or (lambda message: None)
     mode = mode or settings.model
     visible = None
     if (shadow or settings.shadow) == "lights" and mode in BAKED:
-        visible = transmittance(groom.points, groom.radius, settings.lights, opacity=settings.hair_opacity, head=head)
+        say(f"shadow maps: {len(settings.lights)} light(s), {groom.n_strands:,} strands")
+        visible = transmittance(groom.points, groom.radius, settings.lights, opacity=settings.hair_opacity, head=head,
+                                progress=meter(progress, "shadow maps"))
         visible[groom.free] = 1.0  # free hairs: local illumination, as §5 has them
+    say(f"shading: {mode}, {groom.n_strands:,} strands")
     return shade(groom.points, groom.base_colors(), groom.shadow, mode, eye=settings.camera.location,
                  lights=settings.lights, constants=settings.shading, fibre_constants=settings.fibre,
-                 visible=visible)
+                 visible=visible, progress=meter(progress, "shading"))
 
 
 def render_groom(groom, settings, output, options=RenderOptions(), *, template, head, frame=None, overlay=None,
@@ -58,7 +64,7 @@ def render_groom(groom, settings, output, options=RenderOptions(), *, template, 
         Seconds spent: ``shade``, ``emit``, ``povray``.
     """
     t0 = time.perf_counter()
-    colors = shade_groom(groom, settings, options.shading, shadow=options.shadow, head=head)
+    colors = shade_groom(groom, settings, options.shading, shadow=options.shadow, head=head, progress=progress)
     shaded = time.perf_counter() - t0
     scene, what = [groom, colors], f"{groom.n_strands} strands"
     del groom, colors
@@ -114,7 +120,8 @@ def write_scene_folder(style, folder, options=RenderOptions(), *, template, prog
                           "without quotes or backslashes (it is written into the scene). Choose another folder.")
     head = head_mesh(style.render.head, source=style.source)
     groom = build(style, head=head, progress=progress)
-    colors = shade_groom(groom, style.render, options.shading, shadow=options.shadow, head=head)
+    colors = shade_groom(groom, style.render, options.shading, shadow=options.shadow, head=head,
+                         progress=progress)
     with staging_folder(folder) as staging:
         write_render_folder(staging, groom, colors, scene_setup(style.render), options, template=template,
                             head=head, folder=folder)

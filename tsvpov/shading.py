@@ -28,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .threads import in_parallel
-
 from .constants import TINY_LENGTH
+from .progress import counter
+from .threads import in_parallel
 
 #: ``kajiya-kay``: §4.3, computed here and baked into the colours. ``fibre``: the
 #: Marschner-style fibre model, baked likewise. ``povray``: the base colour darkened by the
@@ -75,22 +75,25 @@ class StrandColors:
     baked: bool
 
 
-def shade(points, base, shadow, mode, *, eye, lights, constants, fibre_constants=None, visible=None):
+def shade(points, base, shadow, mode, *, eye, lights, constants, fibre_constants=None, visible=None,
+          progress=None):
     """The shading stage: colours per strand sample in one of :data:`SHADING_MODES`.
 
     Parameters are those of :func:`kajiya_kay` and :func:`fibre`; ``visible`` (n, K,
     lights) is the light-aware shadow, or None for §4.2's alone. ``povray`` uses only
-    ``base`` and ``shadow``: POV-Ray traces its own shadows.
+    ``base`` and ``shadow``: POV-Ray traces its own shadows. ``progress(done, total)``, if
+    given, is told the strands shaded as each block of them is.
 
     Returns
     -------
     StrandColors
     """
     if mode == "kajiya-kay":
-        rgb = kajiya_kay(points, base, shadow, eye=eye, lights=lights, constants=constants, visible=visible)
+        rgb = kajiya_kay(points, base, shadow, eye=eye, lights=lights, constants=constants, visible=visible,
+                         progress=progress)
     elif mode == "fibre":
         rgb = fibre(points, base, shadow, eye=eye, lights=lights, constants=fibre_constants or FibreConstants(),
-                    visible=visible)
+                    visible=visible, progress=progress)
     elif mode == "povray":
         rgb = _per_sample(base) * np.asarray(shadow, dtype=np.float64)[..., None]
     else:
@@ -105,8 +108,9 @@ def tangents(points):
     return np.divide(d, length, out=np.zeros_like(d), where=length > 0)
 
 
-def kajiya_kay(points, base, shadow, *, eye, lights, constants, visible=None):
-    """Shaded colour of every strand sample.
+def kajiya_kay(points, base, shadow, *, eye, lights, constants, visible=None, progress=None):
+    """Shaded colour of every strand sample, in blocks of strands shaded side by side (each
+    sample's colour depends only on its own strand: the blocks give the same bytes as one).
 
     Parameters
     ----------
@@ -122,12 +126,35 @@ def kajiya_kay(points, base, shadow, *, eye, lights, constants, visible=None):
     constants : ShadingConstants
     visible : (n, K, lights) float64 or None
         The light-aware shadow; None: ``shadow`` multiplies everything (the paper).
+    progress : callable(done, total) or None
+        Told the strands shaded as each block is.
 
     Returns
     -------
     (n, K, 3) float64, linear RGB, not clipped.
     """
     points = np.asarray(points, dtype=np.float64)
+    base = np.asarray(base, dtype=np.float64)
+    shadow = np.asarray(shadow, dtype=np.float64)
+    out = np.empty(points.shape)
+    step = max(1, SHADING_BLOCK // max(points.shape[1], 1))
+    done = counter(progress, points.shape[0])
+
+    def block(a):
+        rows = slice(a, a + step)
+        out[rows] = _kajiya_kay_block(points[rows], base[rows], shadow[rows], eye, lights, constants,
+                                      None if visible is None else visible[rows])
+        done(len(out[rows]))
+
+    in_parallel(block, range(0, points.shape[0], step))
+    return out
+
+
+#: Strand samples shaded at once by Kajiya-Kay: the block's temporaries stay in cache.
+SHADING_BLOCK = 1 << 16
+
+
+def _kajiya_kay_block(points, base, shadow, eye, lights, constants, visible):
     t = tangents(points)
     e = _unit(np.asarray(eye, dtype=np.float64) - points)
     te = np.einsum("nkd,nkd->nk", t, e)
@@ -260,14 +287,14 @@ def fibre_lobes(t, wi, wo, sigma_a, constants):
     return r, tt, trt
 
 
-def fibre(points, base, shadow, *, eye, lights, constants, visible=None):
+def fibre(points, base, shadow, *, eye, lights, constants, visible=None, progress=None):
     """Shaded colour of every strand sample under the fibre model : (n, K, 3), not clipped.
 
     ``base · (ambient · shadow + Σ V_l · diffuse · cos θi · light_l)
     + Σ V_l · specular · cos θi · (R + TT + TRT) · light_l``, the lobes of
     :func:`fibre_lobes` with the absorption of each sample's base colour
     (:func:`absorption`). Without ``visible`` the shadow multiplies everything, as in
-    :func:`kajiya_kay`.
+    :func:`kajiya_kay`. ``progress(done, total)`` is told the strands shaded as each block is.
     """
     points = np.asarray(points, dtype=np.float64)
     base = np.broadcast_to(_per_sample(base), points.shape)
@@ -276,12 +303,14 @@ def fibre(points, base, shadow, *, eye, lights, constants, visible=None):
     # in single precision and in blocks of strands: the lobes' transcendentals dominate, and
     # their temporaries stay small enough to be reused from cache
     step = max(1, FIBRE_BLOCK // max(points.shape[1], 1))
+    done = counter(progress, points.shape[0])
 
     def block(a):  # blocks are independent: shaded side by side
         rows = slice(a, a + step)
         out[rows] = _fibre_block(points[rows].astype(np.float32), base[rows].astype(np.float32),
                                  shadow[rows].astype(np.float32), eye, lights, constants,
                                  None if visible is None else visible[rows].astype(np.float32))
+        done(len(out[rows]))
 
     in_parallel(block, range(0, points.shape[0], step))
     return out

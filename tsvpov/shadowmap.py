@@ -29,6 +29,7 @@ eight map values per sample, plus ``HEAD_MAP_SIZE²`` rays at the head.
 import numpy as np
 
 from .head import ray_mesh
+from .progress import counter
 from .threads import in_parallel
 
 #: The shadow shading multiplies: §4.2's depth in the shell (the paper's), or the hair and
@@ -51,7 +52,7 @@ MAX_PIECES = 8
 
 
 def transmittance(points, radius, lights, *, opacity, head=None,
-                  size=SHADOW_MAP_SIZE, slices=SHADOW_SLICES, head_size=HEAD_MAP_SIZE):
+                  size=SHADOW_MAP_SIZE, slices=SHADOW_SLICES, head_size=HEAD_MAP_SIZE, progress=None):
     """The fraction of each light that reaches each strand sample : (n, K, lights) float64.
 
     Parameters
@@ -67,6 +68,10 @@ def transmittance(points, radius, lights, *, opacity, head=None,
         The occluding head.
     size, slices, head_size : int
         Map resolution (see the module constants).
+    progress : callable(done, total) or None
+        Told the work done as each block of strands is (a block through one pass over the
+        strands for one light: framing the map, laying the hair on it, looking it up, the
+        head's shadow).
     """
     # single precision: a map cell is a thousandth of the hair's extent, far coarser than
     # float32's resolution, and the arrays are the size of the groom
@@ -79,10 +84,12 @@ def transmittance(points, radius, lights, *, opacity, head=None,
     width = radius[:-1] + radius[1:]  # 2 r at each segment's midpoint
     # strands a block at a time: a light's work holds a few arrays of one block, not of the groom
     blocks = [slice(a, a + STRANDS_PER_BLOCK) for a in range(0, n, STRANDS_PER_BLOCK)]
+    passes = 1 + (2 if opacity > 0.0 else 0) + (1 if head is not None else 0)
+    done = counter(progress, len(lights) * passes * n)
 
     def one(i):  # one light's map; the lights' maps are made side by side
         origin = np.asarray(lights[i].position, dtype=np.float32)
-        view = _View(origin, points, size, slices, blocks)
+        view = _View(origin, points, size, slices, blocks, done=done)
         if opacity > 0.0:
             grid = np.zeros((size + 1) * (size + 1) * slices)
             for rows in blocks:
@@ -96,13 +103,16 @@ def transmittance(points, radius, lights, *, opacity, head=None,
                                   where=length > 0)
                 area = width * length * np.sqrt(np.clip(1.0 - along * along, 0.0, 1.0))
                 view.splat(grid, (x, y, depth, dist), area)
+                done(len(p))
             counts = view.crossings(grid)
             for rows in blocks:
                 out[rows, :, i] *= np.exp(-opacity * view.look_up(counts, view.coordinates(points[rows])))
+                done(len(out[rows]))
         if head is not None:
             surface = view.head_surface(head, head_size)
             for rows in blocks:
                 out[rows, :, i] *= 1.0 - view.behind(surface, head_size, view.coordinates(points[rows]))
+                done(len(out[rows]))
 
     in_parallel(one, range(len(lights)))
     return out
@@ -130,7 +140,7 @@ class _View:
     along the axis from the light to the hair's centre, ``depth`` along that axis and
     ``dist`` from the light, worked out for a block of strands at a time."""
 
-    def __init__(self, origin, points, size, slices, blocks):
+    def __init__(self, origin, points, size, slices, blocks, done=lambda n: None):
         self.origin = origin
         f = points.reshape(-1, 3).mean(axis=0, dtype=np.float64) - origin
         norm = np.linalg.norm(f)
@@ -153,6 +163,7 @@ class _View:
             any_lo, any_hi = np.minimum(any_lo, xy.min(axis=0)), np.maximum(any_hi, xy.max(axis=0))
             near, far = min(near, float(dist.min())), max(far, float(dist.max()))
             reach.append(np.hypot(np.diff(x, axis=1), np.diff(y, axis=1)))
+            done(len(x))
         if not np.all(np.isfinite(lo)):
             lo, hi = any_lo, any_hi
         span = float(max(hi - lo)) * (1.0 + 2.0 * MARGIN) + 1e-12
