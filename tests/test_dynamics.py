@@ -1,6 +1,7 @@
 """§5 reference-surface dynamics (tsvpov.dynamics): the boundary curves swing, lag and settle."""
 
 import numpy as np
+import pytest
 
 from tsvpov.dynamics import Dynamics, Simulation
 from tsvpov.head import default_head, inside
@@ -172,7 +173,7 @@ def test_the_swing_scene_lags_overshoots_and_settles(scenes):
 
 
 def test_checkpoints_resume_the_simulation_and_are_the_same_bytes(scenes, tmp_path, monkeypatch):
-    from tsvpov.animation import CHECKPOINT_NAME, Interpolator, load_animation
+    from tsvpov.animation import CHECKPOINT_NAME, Interpolator, UntrustedCheckpoint, load_animation
 
     anim = load_animation(scenes / "swing.toml")
     first, second = tmp_path / "a", tmp_path / "b"
@@ -199,11 +200,11 @@ def test_checkpoints_resume_the_simulation_and_are_the_same_bytes(scenes, tmp_pa
                         other.poses, other.dynamics)
     Interpolator(other, checkpoints=first).simulated(5)
     assert len(steps) == 4
-    # a damaged checkpoint is passed over
+    # a damaged checkpoint is not one tsvpov wrote: refused, not passed over
+    # (tests/test_hostile_checkpoints.py has the rest)
     (first / "dynamics" / CHECKPOINT_NAME.format(22).split("/")[1]).write_bytes(b"not a zip")
-    steps.clear()
-    Interpolator(anim, checkpoints=first).simulated(22)
-    assert len(steps) == 1  # from frame 21
+    with pytest.raises(UntrustedCheckpoint, match="state_0022.npz: the dynamics checkpoint is not one tsvpov"):
+        Interpolator(anim, checkpoints=first).simulated(22)
 
 
 def test_bad_dynamics_tables_are_refused(tmp_path, scenes):

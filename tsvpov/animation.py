@@ -18,7 +18,8 @@ animation's seed, the same for every frame, so that it does not flicker.
 
 import collections
 import hashlib
-import zipfile
+import os
+import stat
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
@@ -26,10 +27,11 @@ import numpy as np
 
 from . import __version__, tomlfile
 from .build import Combed, comb_patch
-from .constants import MAX_SEED
+from .constants import CHECKPOINT_MIN_LIMIT, CHECKPOINT_OVERHEAD, CHECKPOINT_SIZE_FACTOR, MAX_SEED
 from .coons import CoonsPatch, PatchError
-from .dynamics import MAX_FREE_POINTS, MAX_ITERATIONS, MAX_SUBSTEPS, Dynamics, Simulation
-from .errors import HairstyleError
+from .dynamics import MAX_FREE_POINTS, MAX_ITERATIONS, MAX_SUBSTEPS, STATE_ARRAYS, Dynamics, Simulation
+from .errors import HairstyleError, TsvpovError, shown
+from .files import OutputError, UnreadableInput, describe_os_error, read_regular
 from .hairstyle import Camera, load
 from .pose import Pose
 from .shading import Light
@@ -331,7 +333,10 @@ class Interpolator:
     def check(self, frames):
         """Build every frame's posed surfaces, combing nothing, so that a pose that is only
         invalid at some frame is found before any frame renders. (Under ``[dynamics]`` the
-        surfaces as keyed and posed: the simulated ones are checked as each frame is made.)"""
+        surfaces as keyed and posed: the simulated ones are checked as each frame is made.)
+        A checkpoints' folder that is not one of ours is refused here too."""
+        if self.checkpoints is not None:
+            self._checkpoint_folder()
         for number in frames:
             self.style(number, simulate=False)
 
@@ -425,6 +430,29 @@ class Interpolator:
     def _checkpoint(self, number):
         return Path(self.checkpoints) / CHECKPOINT_NAME.format(number)
 
+    def _checkpoint_folder(self):
+        """``OUTPUT/dynamics``, or None while there is none. One that is a link, not a folder
+        or another user's is refused (:class:`UntrustedCheckpoint`): checkpoints would be
+        read from, and written to, wherever it leads."""
+        folder = Path(self.checkpoints) / Path(CHECKPOINT_NAME).parent
+        try:
+            st = os.lstat(folder)
+        except (FileNotFoundError, NotADirectoryError):
+            return None
+        where = shown(folder, 200)
+        if stat.S_ISLNK(st.st_mode):
+            raise UntrustedCheckpoint(f"{where}: the dynamics checkpoints' folder is a symbolic link; tsvpov reads "
+                                      "and writes checkpoints only in a folder of its own. Remove the link and run "
+                                      "again (the folder is made anew), or render into another folder.")
+        if not stat.S_ISDIR(st.st_mode):
+            raise UntrustedCheckpoint(f"{where}: is not a folder, and tsvpov keeps the dynamics checkpoints "
+                                      "there. Remove it and run again, or render into another folder.")
+        if st.st_uid != os.geteuid():
+            raise UntrustedCheckpoint(f"{where}: the dynamics checkpoints' folder belongs to another user (uid "
+                                      f"{st.st_uid}); tsvpov reads and writes checkpoints only in a folder of its "
+                                      "own. Remove it and run again, or render into another folder.")
+        return folder
+
     def _state_digest(self):
         return hashlib.sha256(f"{__version__} {self.animation.digest()}".encode()).hexdigest()
 
@@ -432,7 +460,7 @@ class Interpolator:
         """A simulation at the latest checkpointed frame up to ``number`` that belongs to
         this animation, or at the first frame : (Simulation, frame)."""
         sim = self._new_simulation()
-        if self.checkpoints is not None:
+        if self.checkpoints is not None and self._checkpoint_folder() is not None:
             for frame in range(number, self.animation.first, -1):
                 state = _read_checkpoint(self._checkpoint(frame), self._state_digest(), sim.state())
                 if state is not None:
@@ -446,7 +474,12 @@ class Interpolator:
         from .export import write_arrays
 
         path = self._checkpoint(number)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        if self._checkpoint_folder() is None:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise OutputError(describe_os_error(e, path.parent)) from None
+            self._checkpoint_folder()  # what stands there now: a link made meanwhile is refused
         digest = np.frombuffer(self._state_digest().encode(), np.uint8)
         write_arrays(path, {**sim.state(), "digest": digest})
 
@@ -515,19 +548,42 @@ def _driven_curves(p, q, w, offsets, pose):
 CHECKPOINT_NAME = "dynamics/state_{:04d}.npz"
 
 
+class UntrustedCheckpoint(TsvpovError):
+    """A dynamics checkpoint, or its folder, that tsvpov did not write (a link, a FIFO, a
+    pickle, a compressed or damaged archive, arrays of other shapes): bad input, exit 2."""
+
+    exit_code = 2
+
+
 def _read_checkpoint(path, digest, like):
     """The arrays of a checkpoint of this animation (``digest``) by name, the names and
-    shapes of ``like`` (:meth:`.Simulation.state`), or None for a missing, stale or
-    unreadable one."""
-    try:
-        with np.load(path, allow_pickle=False) as d:
-            if bytes(d["digest"]).decode() != digest or set(d.files) != set(like) | {"digest"}:
-                return None
-            state = {k: np.array(d[k], dtype=np.float64) for k in like}
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, UnicodeDecodeError):
+    shapes of ``like`` (:meth:`.Simulation.state`), or None for a missing one, one tsvpov
+    wrote for another animation or version, or one whose simulation had blown up (not
+    finite). Anything else is refused (:class:`UntrustedCheckpoint`): the file is read as
+    a plain file of bounded size, and parsed without inflating or unpickling anything."""
+    from .export import ArchiveError, stored_arrays
+
+    where = shown(path, 200)
+    advice = (f" Checkpoints only save time: remove the folder {shown(Path(path).parent, 200)} and run again (the "
+              "simulation starts from the first frame), or render into another folder.")
+    if not os.path.lexists(path):
         return None
-    fits = all(a.shape == np.shape(like[k]) and np.all(np.isfinite(a)) for k, a in state.items())
-    return state if fits else None
+    size = sum(np.asarray(a).nbytes for a in like.values()) + 64 + CHECKPOINT_OVERHEAD * (len(like) + 2)
+    try:
+        data = read_regular(path, limit=max(CHECKPOINT_SIZE_FACTOR * size, CHECKPOINT_MIN_LIMIT),
+                            what="dynamics checkpoint")
+    except UnreadableInput as e:
+        raise UntrustedCheckpoint(str(e).replace(" Copy the file itself into place.", "") + advice) from None
+    try:
+        mark = stored_arrays(data, {"digest": (np.uint8, (64,))}, allowed=STATE_ARRAYS + ("digest",))["digest"]
+        if mark.tobytes() != digest.encode():
+            return None  # another animation's, or another version's
+        state = stored_arrays(data, {k: (np.float64, np.shape(a)) for k, a in like.items()},
+                              allowed=tuple(like) + ("digest",))
+    except ArchiveError as e:
+        raise UntrustedCheckpoint(f"{where}: the dynamics checkpoint is not one tsvpov wrote for this animation "
+                                  f"({e}); tsvpov does not read it.{advice}") from None
+    return state if all(np.all(np.isfinite(a)) for a in state.values()) else None
 
 
 def _patch(p, q, w, curves):

@@ -77,6 +77,15 @@ MAX_HEAD_FACES = 2_000_000
 #: The largest hairstyle or animation file read, in bytes: real ones are a few kilobytes.
 MAX_INPUT_BYTES = 4 * 2**20
 
+#: A dynamics checkpoint is read only up to this many times the size of this animation's
+#: own, or this many bytes if more: room for one another (larger) animation wrote there, so
+#: that it can be told stale and passed over, and no room for a file that fills memory.
+CHECKPOINT_SIZE_FACTOR = 4
+CHECKPOINT_MIN_LIMIT = 16 * 2**20
+#: Bytes a checkpoint takes besides its arrays, at most: per member, its zip headers and
+#: its ``.npy`` header; and once, the end of the zip.
+CHECKPOINT_OVERHEAD = 1024
+
 #: |forward · y| above which the camera looks (nearly) straight up or down, and "up" in
 #: the image is taken from -z instead of +y, whose cross product with forward vanishes.
 CAMERA_VERTICAL = 0.999

@@ -41,6 +41,9 @@ import numpy as np
 
 from .head import inside_coordinates, out_of
 
+#: The names of the arrays :meth:`Simulation.state` may hold (the last three with free hairs).
+STATE_ARRAYS = ("x", "v", "target", "hair_x", "hair_v", "hair_target")
+
 #: The boundary curves, in the order :class:`~tsvpov.coons.CoonsPatch` takes them.
 CURVES = ("u1", "u2", "v1", "v2")
 #: How much stiffer the springs are at the root than at the tips: ``1 + ROOT_GRIP (1 - a)²``
@@ -214,7 +217,7 @@ class Simulation:
         return 0.5 * float(np.sum(self.v[self.free] ** 2)) + hairs
 
     def state(self):
-        """The arrays a checkpoint keeps, by name : dict."""
+        """The arrays a checkpoint keeps, by name (of :data:`STATE_ARRAYS`) : dict."""
         out = {"x": self.x, "v": self.v, "target": self.target}
         if self.hairs is not None:
             out.update({"hair_x": self.hairs.x, "hair_v": self.hairs.v, "hair_target": self.hairs.target})
