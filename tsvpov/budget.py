@@ -17,7 +17,7 @@ name               what is counted                                              
 ``comb``           particles × comb passes, summed over patches (combing time)   1 000 000 000
 ``teeth``          particles × teeth, summed over comb passes (tooth search)     20 000 000 000
 ``keys``           key hairstyles of an animation (each is combed)               1 000
-``frames``         frames × (strand samples of a frame + 5 000 a patch, for      2 000 000 000
+``frames``         frames × (strand samples of a frame + 5 000 a patch, for      1 000 000 000
                    posing and checking it): building every frame (``check``
                    poses them all, ``animate`` and ``build`` build them)
 ``usd_memory``     frames × 32 bytes a strand sample (+ 24 a head vertex): a     6 GiB
@@ -64,7 +64,7 @@ class Limits:
     comb: float = 1_000_000_000
     teeth: float = 20_000_000_000
     keys: float = 1_000
-    frames: float = 2_000_000_000
+    frames: float = 1_000_000_000
     usd_memory: float = 6 * 2**30
     dynamics: float = 10_000_000_000
     scene_memory: float = 6 * 2**30
@@ -211,8 +211,9 @@ def check_hairstyle(style, limits, options=None):
 
 
 def animation_costs(animation, *, frames=None, usd=False, head_vertices=0):
-    """The costs of an animation's frames, ``frames`` (a list of frame numbers; None: all),
-    and with ``usd`` those of holding them in one USD stage : list of Cost."""
+    """The costs of an animation: its keys, its frames' work for ``frames`` (a list of
+    frame numbers; None: all), with ``usd`` the memory of holding them in one USD stage
+    (``head_vertices`` a frame besides the strands), and its simulation : list of Cost."""
     keys, poses = animation.keys, animation.poses
     if frames is not None:
         count, key = len(frames), "--frames"
@@ -224,27 +225,25 @@ def animation_costs(animation, *, frames=None, usd=False, head_vertices=0):
     styles = [k.hairstyle for k in keys]
     samples = max(sum(p.hairs + p.free_hairs for p in s.patches) * _samples_per_strand(s) for s in styles)
     patches = max(len(s.patches) for s in styles)
-    costs = [Cost("frames", count * (samples + patches * FRAME_PATCH_COST), key)]
+    costs = [Cost("keys", len(keys), "key"), Cost("frames", count * (samples + patches * FRAME_PATCH_COST), key)]
     if usd:
         costs.append(Cost("usd_memory", count * (samples * USD_BYTES_PER_SAMPLE
                                                  + head_vertices * USD_BYTES_PER_HEAD_VERTEX), key))
+    d = animation.dynamics
+    if d is not None:
+        points = sum(len(getattr(p.shell.surface, c).points) for p in styles[0].patches
+                     for c in ("u1", "u2", "v1", "v2"))
+        # a free hair's point: a bend pass, the sweep and the head test, each substep; the
+        # simulation runs from the first frame whichever frames are asked for
+        free = sum(p.free_hairs for p in styles[0].patches) * d.free_points
+        every = animation.last - animation.first + 1
+        costs.append(Cost("dynamics", every * d.substeps * ((d.iterations + 1) * points + 3 * free),
+                          "dynamics.substeps"))
     return costs
 
 
 def check_animation(animation, limits, options=None, *, frames=None, usd=False, head_vertices=0):
-    """Every key hairstyle's budget, the number of keys, the frames' work (for ``frames``,
-    None: all), with ``usd`` the USD stage's memory, and the simulation's work."""
-    costs = [Cost("keys", len(animation.keys), "key")]
-    costs += animation_costs(animation, frames=frames, usd=usd, head_vertices=head_vertices)
-    d = animation.dynamics
-    if d is not None:
-        points = sum(len(getattr(p.shell.surface, c).points) for p in animation.keys[0].hairstyle.patches
-                     for c in ("u1", "u2", "v1", "v2"))
-        # a free hair's point: a bend pass, the sweep and the head test, each substep
-        free = sum(p.free_hairs for p in animation.keys[0].hairstyle.patches) * d.free_points
-        frames = animation.last - animation.first + 1
-        costs.append(Cost("dynamics", frames * d.substeps * ((d.iterations + 1) * points + 3 * free),
-                          "dynamics.substeps"))
-    check(animation.source, costs, limits)
+    """The animation's budget (:func:`animation_costs`) and every key hairstyle's."""
+    check(animation.source, animation_costs(animation, frames=frames, usd=usd, head_vertices=head_vertices), limits)
     for key in animation.keys:
         check_hairstyle(key.hairstyle, limits, options)

@@ -10,8 +10,9 @@ from pathlib import Path
 import click
 
 from . import __version__
+from .budget import Limits
 from .constants import MAX_HAIRS, MAX_SEED
-from .errors import TsvpovError
+from .errors import TsvpovError, shown
 from .export import FORMATS as GROOM_FORMATS
 from .image import FORMAT_HELP as IMAGE_FORMAT_HELP, FORMATS as IMAGE_FORMATS
 from .pov.scene import STRAND_FORMS
@@ -25,8 +26,15 @@ class _Failure(click.ClickException):
     """A :class:`TsvpovError` shown as one paragraph, with the error's own exit status."""
 
     def __init__(self, error):
-        super().__init__(str(error))
+        super().__init__(_printable(str(error)))
         self.exit_code = error.exit_code
+
+
+def _printable(text):
+    """A message with every control character but its line breaks escaped: a path from the
+    command line or a file that names itself with terminal escapes reaches no terminal raw
+    (whichever module worded the message; most already pass paths through ``shown``)."""
+    return "\n".join(shown(line, len(line) * 10 + 1) for line in text.split("\n"))
 
 
 def _reports_errors(command):
@@ -50,7 +58,7 @@ def _reports_errors(command):
             # The machine, not tsvpov: a full disk, a read-only or vanished folder.
             from .files import describe_os_error
 
-            raise click.ClickException(describe_os_error(e, "a file", "use") + " Free space, fix the "
+            raise click.ClickException(_printable(describe_os_error(e, "a file", "use")) + " Free space, fix the "
                                        "folder's permissions or choose another, and run again.") from None
         except MemoryError:
             raise click.ClickException("out of memory; use fewer hairs or a coarser resolution.") from None
@@ -58,7 +66,7 @@ def _reports_errors(command):
             if ctx.obj and ctx.obj.get("debug"):
                 raise
             raise click.ClickException(
-                f"internal error: {type(e).__name__}: {e}. This is a bug in tsvpov; "
+                f"internal error: {type(e).__name__}: {_printable(str(e))}. This is a bug in tsvpov; "
                 "run again with --debug for the traceback and report it."
             ) from None
 
@@ -143,8 +151,9 @@ def _load(path, seed, hairs, options=None):
     from .budget import check_hairstyle
     from .hairstyle import load
 
-    style = load(path).with_overrides(seed=seed, hairs=hairs)
-    check_hairstyle(style, _limits_of(click.get_current_context()), options)
+    limits = _limits_of(click.get_current_context())
+    style = load(path, limits=limits).with_overrides(seed=seed, hairs=hairs)
+    check_hairstyle(style, limits, options)
     return style
 
 
@@ -163,7 +172,7 @@ def _suffix(allowed, help_text=None):
 
     def check(ctx, param, value):
         if value is not None and value.suffix.lower() not in allowed:
-            raise click.BadParameter(f"{value.suffix or 'no extension'} is not one of "
+            raise click.BadParameter(f"{shown(value.suffix) or 'no extension'} is not one of "
                                      f"{help_text or ', '.join(allowed)}", ctx=ctx, param=param)
         return value
 
@@ -179,8 +188,8 @@ _hairs_opt = click.option("--hairs", type=click.IntRange(1, MAX_HAIRS),
 _quiet_opt = click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
 _limit_opt = click.option(
     "--limit", multiple=True, metavar="NAME=VALUE", expose_value=False, callback=_limits, is_eager=True,
-    help="Raise a budget for bigger machines, e.g. --limit samples=2e8 (names: samples, comb, teeth, keys, "
-         "scene_memory, pixels; see the README). May be repeated.")
+    help="Raise a budget for bigger machines, e.g. --limit samples=2e8 or --limit usd_memory=20G (names: "
+         f"{', '.join(Limits.names())}; see the README). May be repeated.")
 _time_limit_opt = click.option(
     "--time-limit", type=click.FloatRange(0, 10**7), default=1800, show_default=True, metavar="SECONDS",
     help="Stop a POV-Ray run that takes longer; 0 for no limit.")
@@ -227,7 +236,7 @@ def build(hairstyle, output, seed, hairs, frame_spec, quiet):
         _build_animation(hairstyle, output, seed, hairs, frame_spec, quiet, usd)
         if not quiet:
             size = output.stat().st_size / 1e6
-            click.echo(f"wrote {output} ({size:.1f} MB) in {time.perf_counter() - start:.2f} s")
+            click.echo(f"wrote {shown(output, 300)} ({size:.1f} MB) in {time.perf_counter() - start:.2f} s")
         return
     if frame_spec is not None:
         raise click.UsageError("--frames applies to an animation file, not to a hairstyle.")
@@ -240,7 +249,7 @@ def build(hairstyle, output, seed, hairs, frame_spec, quiet):
     if not quiet:
         _report_build(style, groom)
         size = output.stat().st_size / 1e6
-        click.echo(f"wrote {output} ({size:.1f} MB) in {time.perf_counter() - start:.2f} s")
+        click.echo(f"wrote {shown(output, 300)} ({size:.1f} MB) in {time.perf_counter() - start:.2f} s")
 
 
 def _animation_frames(path, frame_spec):
@@ -268,11 +277,15 @@ def _build_animation(path, output, seed, hairs, frame_spec, quiet, usd):
 
     if not usd:
         raise click.UsageError(f"an animation is built into USD only: name a .usda, .usdc or .usd output, "
-                               f"not {output.name!r}; to render its frames, use `tsvpov animate`.")
+                               f"not {shown(repr(output.name))}; to render its frames, use `tsvpov animate`.")
     if seed is not None or hairs is not None:
         raise click.UsageError("--seed and --hairs apply to hairstyle files, not to an animation.")
     anim, frames, limits = _animation_frames(path, frame_spec)
-    check_animation(anim, limits, RenderOptions())
+    base = anim.keys[0].hairstyle
+    mesh = _head_or_none(base)
+    # the stage holds every frame until it is written: its memory is counted before any frame
+    check_animation(anim, limits, RenderOptions(), frames=frames, usd=True,
+                    head_vertices=0 if mesh is None else len(mesh.vertices))
     total = len(frames) if frames else anim.last - anim.first + 1
     bar = (click.progressbar(length=total, label="frames", show_pos=True, file=sys.stderr)
            if not quiet else contextlib.nullcontext())
@@ -294,36 +307,29 @@ def check(hairstyle, seed, hairs):
     cost of building it and of rendering it at 512x512 against the limits (see --limit).
     Given an animation, checks it, every key hairstyle and every frame's poses.
     """
-    from .budget import hairstyle_costs, render_costs
+    from .budget import hairstyle_costs, render_costs, shown_cost
     from .render import RenderOptions
     from .shell import outward_fraction
     from .tomlfile import kind_of
 
+    limits = _limits_of(click.get_current_context())
     if kind_of(hairstyle) == "animation":
         if seed is not None or hairs is not None:
             raise click.UsageError("--seed and --hairs apply to hairstyle files, not to an animation.")
-        from .animation import Interpolator, load_animation
-        from .budget import check_animation
-
-        limits = _limits_of(click.get_current_context())
-        anim = load_animation(hairstyle, limits=limits)
-        check_animation(anim, limits, RenderOptions())
-        Interpolator(anim).check(range(anim.first, anim.last + 1))
-        dynamics = (f", dynamics ({anim.dynamics.substeps} substeps a frame)" if anim.dynamics is not None else "")
-        click.echo(f"{hairstyle}: valid animation; frames {anim.first}-{anim.last} at {anim.fps:g} fps, "
-                   f"{len(anim.keys)} key(s), {len(anim.poses)} pose(s){dynamics}")
+        _check_animation(hairstyle, limits)
         return
 
     style = _load(hairstyle, seed, hairs, RenderOptions())
+    mesh = _head_or_none(style)  # a broken head mesh is found before the file is called valid
     L, M, N = style.resolution
-    click.echo(f"{hairstyle}: valid; seed {style.seed}, TSV {L}x{M}x{N}, {style.hairs} hairs "
+    click.echo(f"{shown(hairstyle, 300)}: valid; seed {style.seed}, TSV {L}x{M}x{N}, {style.hairs} hairs "
                f"in {len(style.patches)} patch(es)")
     for p in style.patches:
         out = outward_fraction(p.shell, style.center)
-        click.echo(f"  {p.name}: {p.hairs} hairs, thickness {p.shell.thickness:g}, "
+        free = f" (+{p.free_hairs} free)" if p.free_hairs else ""
+        click.echo(f"  {p.name}: {p.hairs} hairs{free}, thickness {p.shell.thickness:g}, "
                    f"{len(p.combs)} comb pass(es), normals outward {out:.0%}")
-        click.echo(_orientation_warning(p.name, out), nl=False)
-    mesh = _head_or_none(style)
+        click.echo(_orientation_warning(p, out), nl=False)
     if mesh is not None:
         from .metrics import quick_inside_head
 
@@ -331,10 +337,54 @@ def check(hairstyle, seed, hairs):
         click.echo("  inside the head (uncombed estimate): "
                    + ", ".join(f"{p.name} {f:.1%}" for p, f in zip(style.patches, fractions)))
         _warn_inside(style, fractions)
-    limits = _limits_of(click.get_current_context())
     for cost in hairstyle_costs(style) + render_costs(style, RenderOptions()):
-        limit = getattr(limits, cost.name)
-        click.echo(f"  cost {cost.name:12s} {cost.value:>16,.0f} of at most {limit:,.0f} ({cost.value / limit:.1%})")
+        click.echo("  " + shown_cost(cost, getattr(limits, cost.name)))
+
+
+#: ``check`` of an animation shows its frames' check as a bar from this many frames.
+_CHECK_BAR_FRAMES = 200
+
+
+def _check_animation(path, limits):
+    """``check`` given an animation: its budgets and every key's, every frame's poses,
+    the head, and each key hairstyle's warnings."""
+    from .animation import Interpolator, load_animation
+    from .budget import animation_costs, check_animation, hairstyle_costs, render_costs, shown_cost
+    from .render import RenderOptions
+    from .shell import outward_fraction
+
+    anim = load_animation(path, limits=limits)
+    styles = list({k.hairstyle.source: k.hairstyle for k in anim.keys}.values())
+    meshes = [_head_or_none(style) for style in styles]  # broken heads before any frame
+    vertices = max((len(m.vertices) for m in meshes if m is not None), default=0)
+    check_animation(anim, limits, RenderOptions())
+    numbers = range(anim.first, anim.last + 1)
+    interpolator = Interpolator(anim)
+    if len(numbers) < _CHECK_BAR_FRAMES:
+        interpolator.check(numbers)
+    else:
+        with click.progressbar(numbers, label="checking frames", show_pos=True, file=sys.stderr) as bar:
+            for number in bar:
+                interpolator.check([number])
+    dynamics = (f", dynamics ({anim.dynamics.substeps} substeps a frame)" if anim.dynamics is not None else "")
+    click.echo(f"{shown(path, 300)}: valid animation; frames {anim.first}-{anim.last} at {anim.fps:g} fps, "
+               f"{len(anim.keys)} key(s), {len(anim.poses)} pose(s){dynamics}")
+    for style in styles:
+        for p in style.patches:
+            click.echo(_orientation_warning(p, outward_fraction(p.shell, style.center), style.source), nl=False)
+    for style, mesh in zip(styles, meshes):
+        if mesh is not None:
+            _warn_inside(style)
+    costs = animation_costs(anim, usd=True, head_vertices=vertices)
+    # each key hairstyle's costs: the largest over the keys, the first a limit refuses
+    by_name = {}
+    for style in styles:
+        for cost in hairstyle_costs(style) + render_costs(style, RenderOptions()):
+            if cost.name not in by_name or cost.value > by_name[cost.name].value:
+                by_name[cost.name] = cost
+    for cost in costs + list(by_name.values()):
+        note = " if built into USD (build -o X.usdc)" if cost.name == "usd_memory" else ""
+        click.echo("  " + shown_cost(cost, getattr(limits, cost.name)) + note)
 
 
 _template_opt = click.option(
@@ -733,8 +783,10 @@ def stats(source, as_json, seed, hairs):
         if m.inside_head is not None:
             click.echo(f"  inside the head   {m.inside_head:.2%} of strand samples")
             click.echo(f"  root to scalp     {m.root_to_scalp:.4f} at most")
-        click.echo("  u-layers          " + " ".join(f"{a:.3f}>{b:.3f}" for a, b in zip(m.layers_initial, m.layers))
-                   + " (share before > after combing, innermost first)")
+        # two rows, not "0.102>0.102" pairs, which read as comparisons
+        click.echo("  u-layers before   " + " ".join(f"{a:.3f}" for a in m.layers_initial)
+                   + " (share of particles in each depth layer, innermost first)")
+        click.echo("  u-layers after    " + " ".join(f"{b:.3f}" for b in m.layers) + " (after combing)")
         for t, row in zip(m.profile_t, m.density_per_cell()):
             click.echo(f"  density at t={t:.2f} " + " ".join(f"{x:.2f}" for x in row))
 
@@ -771,11 +823,17 @@ def plates(output, which, size, jobs, quiet):
         click.echo(f"wrote {', '.join(f'{output}/plate{n}.png' for n in chosen)} in {time.perf_counter() - start:.0f} s")
 
 
-def _orientation_warning(name, outward):
+def _orientation_warning(patch, outward, source=None):
+    """The warning of a patch whose normals mostly point towards the head centre, or "";
+    led by ``source`` (a key hairstyle of an animation) when given."""
     if outward >= 0.5:
         return ""
-    return (f"  warning: most of {name}'s normals point towards the head centre, so its shell "
-            "grows inward; set flip_normal = true for it (or fix 'center').\n")
+    # flip_normal already reverses this patch's normals: the fix is the other way round
+    fix = ("remove flip_normal = true from it (it reverses normals that already point outward)"
+           if patch.shell.flip else "set flip_normal = true for it")
+    where = f"{shown(source, 300)}:" if source is not None else ""
+    return (f"{where}  warning: most of {patch.name}'s normals point towards the head centre, so its shell "
+            f"grows inward; {fix}, or fix 'center' if it is not the head's centre.\n")
 
 
 def _warn_orientation(style):
@@ -783,9 +841,9 @@ def _warn_orientation(style):
     from .shell import outward_fraction
 
     for p in style.patches:
-        warning = _orientation_warning(p.name, outward_fraction(p.shell, style.center))
+        warning = _orientation_warning(p, outward_fraction(p.shell, style.center), style.source)
         if warning:
-            click.echo(f"{style.source}:{warning.rstrip()}", err=True)
+            click.echo(warning.rstrip(), err=True)
 
 
 def _head_or_none(style):
@@ -810,7 +868,7 @@ def _warn_inside(style, fractions=None):
         fractions = quick_inside_head(style, mesh)
     for p, f in zip(style.patches, fractions):
         if f > INSIDE_WARNING:
-            click.echo(f"{style.source}:  warning: {f:.1%} of {p.name}'s strand samples lie inside the head; "
+            click.echo(f"{shown(style.source, 300)}:  warning: {f:.1%} of {p.name}'s strand samples lie inside the head; "
                        "move its reference surface (or its shell's normal) out of the head, let the patch hug the head "
                        "(hug = 0.05), or push the hair out (strands.push_out = true).", err=True)
 
@@ -820,13 +878,13 @@ def _report_build(style, groom):
 
     L, M, N = style.resolution
     n, K, _ = groom.points.shape
-    click.echo(f"built {style.source} (seed {style.seed}): {n} strands x {K} samples, TSV {L}x{M}x{N}")
-    for p in patch_summaries(groom, style.patches, style.center):
+    click.echo(f"built {shown(style.source, 300)} (seed {style.seed}): {n} strands x {K} samples, TSV {L}x{M}x{N}")
+    for patch, p in zip(style.patches, patch_summaries(groom, style.patches, style.center)):
         lo, hi, mean = p.shadow
         click.echo(f"  {p.name}: {p.hairs} hairs, {p.passes} comb pass(es), {p.combed:.0%} of strands combed, "
                    f"mean depth u {p.u_moved:.2f} moved / {p.u_unmoved:.2f} not moved, "
                    f"shadow {lo:.2f}-{hi:.2f} (mean {mean:.2f}), normals outward {p.outward:.0%}")
-        click.echo(_orientation_warning(p.name, p.outward), nl=False)
+        click.echo(_orientation_warning(patch, p.outward), nl=False)
     mesh = _head_or_none(style)
     if mesh is not None:
         fractions = inside_head(groom, mesh)

@@ -2,6 +2,7 @@
 
 import hashlib
 import threading
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -174,11 +175,14 @@ def load_head(path):
         raise TsvpovError(f"{path}: the head mesh is {path.stat().st_size:,} bytes, more than the "
                           f"{MAX_HEAD_BYTES:,} tsvpov reads; simplify it.")
     try:
-        mesh = trimesh.load(str(path), force="mesh")
+        # trimesh's readers warn (RuntimeWarning of a cast) on the way to their errors
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            mesh = trimesh.load(str(path), force="mesh")
     except BaseException as e:  # trimesh raises anything for bad files, even assertions
         if isinstance(e, (KeyboardInterrupt, SystemExit, MemoryError)):
             raise
-        raise TsvpovError(f"{path}: cannot read the head mesh ({type(e).__name__}: {shown(str(e))}).") from None
+        raise _unreadable(path, e) from None
     faces = getattr(mesh, "faces", None)
     if faces is None or len(faces) == 0:
         raise TsvpovError(f"{path}: the head mesh has no triangles.")
@@ -193,6 +197,26 @@ def load_head(path):
     if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
         raise TsvpovError(f"{path}: the head mesh's faces do not index its vertices.")
     return _mesh(mesh)
+
+
+#: The mesh formats, as messages name them.
+_FORMAT_NAMES = {".obj": "Wavefront OBJ", ".ply": "PLY", ".stl": "STL", ".glb": "glTF binary (.glb)"}
+
+
+def _unreadable(path, error):
+    """The one line for a mesh file trimesh fails on : TsvpovError. Its exception names
+    trimesh's internals (a missing optional module, a bare AssertionError, a KeyError of a
+    property), not what is wrong with the file, so only a plain ValueError's words are kept."""
+    kind = _FORMAT_NAMES.get(path.suffix.lower(), "mesh")
+    text = str(error).strip().rstrip("!.")
+    if isinstance(error, ImportError):  # trimesh guesses the encoding of text that is not UTF-8
+        why = "its text is not UTF-8, or it is binary data that is not such a mesh"
+    elif type(error) in (ValueError, NotImplementedError) and text and not text.startswith(
+            ("invalid literal", "could not convert")):
+        why = shown(text, 120)
+    else:
+        why = "it is damaged, truncated or of another format"
+    return TsvpovError(f"{shown(path, 300)}: cannot read the head mesh: it is not a valid {kind} file ({why}).")
 
 
 def _mesh(mesh):

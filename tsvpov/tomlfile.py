@@ -44,8 +44,25 @@ _MAGIC = (
     (b"II*\x00", "a TIFF image"),
     (b"MM\x00*", "a TIFF image"),
     (b"GIF8", "a GIF image"),
+    (b"PXR-USDC", "a binary USD file (.usdc or .usd), an output of `tsvpov build`; open it in usdview, Blender "
+                  "or another USD reader"),
+    (b"#usda", "a USD text file (.usda), an output of `tsvpov build`; open it in usdview, Blender or another "
+               "USD reader"),
+    (b"glTF", "a glTF binary mesh (.glb): a hairstyle names a head mesh as render.head, beside it"),
+    (b"ply\n", "a PLY mesh: a hairstyle names a head mesh as render.head, beside it"),
+    (b"ply\r\n", "a PLY mesh: a hairstyle names a head mesh as render.head, beside it"),
 )
-_OBJ_LINE = re.compile(r"(v|vn|vt|f|l|g|o|usemtl|mtllib)\s")
+_OBJ_LINE = re.compile(r"(v|vn|vt|f|l|g|o|usemtl|mtllib)\s[^=]*$")
+#: How much of a file is read to tell what it is, before its size is held against it.
+_SNIFF_BYTES = 64 * 2**10
+#: Files told by their extension alone: a binary STL has no signature.
+_SUFFIXES = {
+    ".stl": "an STL mesh: a hairstyle names a head mesh as render.head, beside it",
+    ".pov": "a POV-Ray scene file, such as a template: `tsvpov render --template FILE` takes a template, and "
+            "`tsvpov trace` renders a scene folder written by `tsvpov scene`",
+    ".inc": "a POV-Ray include file (a scene folder's part): `tsvpov trace` renders the scene folder it is in",
+}
+_POV_LINE = re.compile(r"\s*(#(include|declare|version|local|macro)\b|(camera|light_source|sphere_sweep|global_settings)\s*\{)")
 
 
 def read(path, *, kind):
@@ -55,15 +72,18 @@ def read(path, *, kind):
         if not path.is_file():  # a FIFO or a device would hang or never end
             what = "does not exist" if not path.exists() else "is not a regular file"
             raise HairstyleError(path, "", f"cannot read the file: it {what}. Give {_a(kind)} file (TOML).")
-        if path.stat().st_size > MAX_INPUT_BYTES:
-            raise HairstyleError(path, "", f"is {path.stat().st_size:,} bytes; {_a(kind)} file is a few kilobytes "
-                                           f"of TOML, and at most {MAX_INPUT_BYTES:,} are read.")
+        size = path.stat().st_size
+        with open(path, "rb") as f:
+            start = f.read(_SNIFF_BYTES)
+        what = _identify(path, start)
+        if what is not None:
+            raise HairstyleError(path, "", f"is {what}, not {_a(kind)} file (TOML).")
+        if size > MAX_INPUT_BYTES:
+            raise HairstyleError(path, "", f"is {size / 2**20:.1f} MiB; {_a(kind)} file is a few kilobytes "
+                                           f"of TOML, and at most {MAX_INPUT_BYTES // 2**20} MiB are read.")
         raw = path.read_bytes()
     except OSError as e:
         raise HairstyleError(path, "", f"cannot read the file ({e.strerror}).") from None
-    for magic, what in _MAGIC:
-        if raw.startswith(magic):
-            raise HairstyleError(path, "", f"is {what}, not {_a(kind)} file (TOML).")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
@@ -72,10 +92,8 @@ def read(path, *, kind):
     try:
         data = _parse(text)
     except tomllib.TOMLDecodeError as e:
-        if _looks_like_obj(text):
-            raise HairstyleError(path, "", f"is a Wavefront OBJ file (strands from `tsvpov build`, or a mesh, "
-                                           f"which a hairstyle names as render.head), not {_a(kind)} file."
-                                 ) from None
+        if _looks_like_pov(text):
+            raise HairstyleError(path, "", f"is {_SUFFIXES['.pov']}, not {_a(kind)} file (TOML).") from None
         raise HairstyleError(path, "", f"is not valid TOML: {e}. Fix the syntax there.") from None
     own, _ = KINDS[kind]
     for other, (table, takes) in KINDS.items():
@@ -122,6 +140,30 @@ def _parse(text):
 
 def _a(kind):
     return f"an {kind}" if kind[0] in "aeiou" else f"a {kind}"
+
+
+def _identify(path, start):
+    """What a file other than TOML is, from its first bytes ``start`` and its extension,
+    worded for "is …, not a hairstyle file" : str, or None for (possibly) TOML."""
+    for magic, what in _MAGIC:
+        if start.startswith(magic):
+            return what
+    suffix = path.suffix.lower()
+    if suffix in _SUFFIXES:
+        return _SUFFIXES[suffix]
+    text = start.decode("utf-8", "replace")
+    if len(start) == _SNIFF_BYTES:  # the last line may be cut
+        text = text[:text.rfind("\n") + 1]
+    if _looks_like_obj(text):
+        return ("a Wavefront OBJ file: strands written by `tsvpov build`, or a mesh, which a hairstyle names "
+                "as render.head, beside it")
+    return None
+
+
+def _looks_like_pov(text):
+    """POV-Ray SDL (asked only of text that is not TOML: ``#include`` is a TOML comment)."""
+    lines = [l for l in text.splitlines()[:50] if l.strip() and not l.lstrip().startswith("//")]
+    return bool(lines) and bool(_POV_LINE.match(lines[0]))
 
 
 def _looks_like_obj(text):
@@ -171,8 +213,8 @@ class Table:
             return self.data[name]
         if default is MISSING:
             strangers = [k for k in self.data if isinstance(k, str) and k not in self.used]
-            close = difflib.get_close_matches(name, strangers, n=1)
-            hint = f" The file has {shown(repr(close[0]))}: did you mean {name!r}?" if close else ""
+            close = _near(name, strangers)
+            hint = f" The file has {shown(repr(close))}: did you mean {name!r}?" if close else ""
             self.fail(name, f"is required: give {expected}.{hint}")
         return default
 
@@ -303,10 +345,21 @@ class Table:
         """Reject keys nobody asked for: they are almost always typos."""
         for name in self.data:
             if name not in self.used:
-                close = difflib.get_close_matches(name, sorted(self.used), n=1)
-                hint = f" Did you mean {close[0]!r}?" if close else ""
+                close = _near(name, sorted(self.used)) if isinstance(name, str) else None
+                hint = f" Did you mean {close!r}?" if close else ""
                 self.fail(name, f"is not a known key here.{hint} Known keys: "
                                 f"{', '.join(sorted(str(k) for k in self.used))}.")
+
+
+def _near(name, candidates):
+    """The candidate ``name`` is most likely a misspelling of, or None: one that differs in
+    case only first (``U1`` for ``u1``, which difflib finds too far), then a close one."""
+    same = [c for c in candidates if isinstance(c, str) and c.lower() == name.lower()]
+    if same:
+        return same[0]
+    lower = {c.lower(): c for c in candidates if isinstance(c, str)}
+    close = difflib.get_close_matches(name.lower(), list(lower), n=1)
+    return lower[close[0]] if close else None
 
 
 def describe(value):
