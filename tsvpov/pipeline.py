@@ -45,7 +45,8 @@ def shade_groom(groom, settings, mode=None, *, shadow=None, head=None, progress=
         visible = transmittance(groom.points, groom.radius, settings.lights, opacity=settings.hair_opacity, head=head,
                                 progress=meter(progress, "shadow maps"))
         visible[groom.free] = 1.0  # free hairs: local illumination, as §5 has them
-    say(f"shading: {mode}, {groom.n_strands:,} strands")
+    if groom.n_strands:
+        say(f"shading: {mode}, {groom.n_strands:,} strands")
     return shade(groom.points, groom.base_colors(), groom.shadow, mode, eye=settings.camera.location,
                  lights=settings.lights, constants=settings.shading, fibre_constants=settings.fibre,
                  visible=visible, progress=meter(progress, "shading"))

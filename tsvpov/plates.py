@@ -61,17 +61,35 @@ def _chosen(count, only):
     return range(count) if only is None else sorted(set(only))
 
 
-def plate1(out, options, *, scale=1.0, only=None):
+def _steps(progress, plate, count):
+    """``step(label)``, called before each of a plate's ``count`` panels: tells ``progress``
+    "Plate n, panel k of count: label" (nothing when ``progress`` is None)."""
+    done = [0]
+
+    def step(label):
+        done[0] += 1
+        if progress:
+            progress(f"Plate {plate}, panel {done[0]} of {count}: {label}")
+
+    return step
+
+
+def plate1(out, options, *, scale=1.0, only=None, progress=None):
     style = scaled(load(SCENES / "plate1.toml"), scale)
     colored = replace(style, patches=tuple(replace(p, color=PATCH_COLORS[i % len(PATCH_COLORS)])
                                            for i, p in enumerate(style.patches)))
     panels = [("patches", "each patch its own colour", colored), ("natural", "natural colour and shading", style)]
-    return [_panel(out, key, label, s, build(s), options) for key, label, s in (panels[i] for i in _chosen(2, only))]
+    chosen = [panels[i] for i in _chosen(2, only)]
+    step = _steps(progress, 1, len(chosen))
+    return [_panel(out, key, label, s, lambda s=s: build(s), options, step=step, progress=progress)
+            for key, label, s in chosen]
 
 
-def plate2(out, options, *, scale=1.0, only=None):
+def plate2(out, options, *, scale=1.0, only=None, progress=None):
     style = scaled(load(SCENES / "plate2.toml"), scale)
     patch = style.patches[0]
+    if progress:
+        progress("Plate 2: the model, combed once for all four panels")
     groom = build(style)  # (c) takes its initial particles: the hair is combed once
     surface = Overlay(surfaces=((surface_mesh(patch.shell), SURFACE_COLOR),))
     comb = Overlay(surfaces=surface.surfaces,
@@ -88,11 +106,13 @@ def plate2(out, options, *, scale=1.0, only=None):
         ("c-initial", "(c) before combing", initial, None),
         ("d-combed", "(d) combed", lambda: groom, None),
     ]
-    return [_panel(out, key, label, style, make(), options, overlay=overlay)
-            for key, label, make, overlay in (panels[i] for i in _chosen(4, only))]
+    chosen = [panels[i] for i in _chosen(4, only)]
+    step = _steps(progress, 2, len(chosen))
+    return [_panel(out, key, label, style, make, options, overlay=overlay, step=step, progress=progress)
+            for key, label, make, overlay in chosen]
 
 
-def plate3(out, options, *, scale=1.0, only=None, frames=6, jobs=1):
+def plate3(out, options, *, scale=1.0, only=None, frames=6, jobs=1, progress=None):
     """Frames of the morph, rendered by the animation machinery into ``out`` itself (with
     its manifest, so that re-running renders only what changed)."""
     from .animation import load_animation
@@ -103,32 +123,49 @@ def plate3(out, options, *, scale=1.0, only=None, frames=6, jobs=1):
         anim = replace(anim, keys=tuple(replace(k, hairstyle=scaled(k.hairstyle, scale)) for k in anim.keys))
     numbers = sorted(set(np.linspace(anim.first, anim.last, frames).round().astype(int).tolist()))
     numbers = [numbers[i] for i in _chosen(len(numbers), only)]
-    outcome = animate(anim, out, template=resolve_template(TEMPLATE), frames=numbers, options=options, jobs=jobs)
+
+    def frames_done(done, total):
+        if progress and done:
+            progress(f"Plate 3: {done} of {total} frames")
+
+    if progress:
+        progress(f"Plate 3: {len(numbers)} frames of the morph, {jobs} at a time")
+    outcome = animate(anim, out, template=resolve_template(TEMPLATE), frames=numbers, options=options, jobs=jobs,
+                      progress=frames_done)
     if outcome.failed:
         raise TsvpovError("Plate 3: " + "; ".join(f"frame {n}: {m}" for n, m in sorted(outcome.failed.items())))
     return [(f"frame {n}", Path(out) / FRAME_NAME.format(n)) for n in numbers]
 
 
-def plate4(out, options, *, scale=1.0, only=None):
+def plate4(out, options, *, scale=1.0, only=None, progress=None):
     rows = [(teeth, variant, shape) for teeth in (40, 20, 12) for variant, shape in (("a", "gentle stroke"),
                                                                                       ("b", "S stroke"))]
+    chosen = [rows[i] for i in _chosen(len(rows), only)]
+    step = _steps(progress, 4, len(chosen))
     panels = []
-    for teeth, variant, shape in (rows[i] for i in _chosen(len(rows), only)):
+    for teeth, variant, shape in chosen:
         style = scaled(load(SCENES / f"plate4-{teeth}{variant}.toml"), scale)
-        panels.append(_panel(out, f"{teeth}{variant}", f"{teeth} teeth, {shape}", style, build(style), options))
+        panels.append(_panel(out, f"{teeth}{variant}", f"{teeth} teeth, {shape}", style, lambda s=style: build(s),
+                             options, step=step, progress=progress))
     return panels
 
 
 PLATES = {1: (plate1, 2), 2: (plate2, 4), 3: (plate3, 6), 4: (plate4, 2)}
 
 
-def _panel(out, key, label, style, groom, options, *, overlay=None):
-    """Render one panel: a built groom of ``style`` : (label, path)."""
+def _panel(out, key, label, style, make, options, *, overlay=None, step=None, progress=None):
+    """Render one panel, the groom of ``style`` that ``make()`` builds : (label, path).
+
+    ``step(label)`` is told first; ``progress`` then hears the render's own stages (its
+    shading and POV-Ray's progress).
+    """
+    if step is not None:
+        step(label)
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{key}.png"
-    render_groom(groom, style.render, path, options, template=resolve_template(TEMPLATE),
-                 head=head_mesh(style.render.head, source=style.source), overlay=overlay)
+    render_groom(make(), style.render, path, options, template=resolve_template(TEMPLATE),
+                 head=head_mesh(style.render.head, source=style.source), overlay=overlay, progress=progress)
     return label, path
 
 
@@ -153,17 +190,21 @@ def contact_sheet(panels, columns, output, *, title):
 
 
 def plates(out, which=(1, 2, 3, 4), *, size=512, scale=1.0, jobs=1, progress=None):
-    """Render the plates into ``out``: ``plateN.png`` contact sheets, panels in ``plateN/``."""
+    """Render the plates into ``out``: ``plateN.png`` contact sheets, panels in ``plateN/``.
+
+    ``progress`` is told each plate, each panel before it is made, and the panel's render's
+    own progress (shading, POV-Ray's parsing and tracing); Plate 3's frames as they finish.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     options = RenderOptions(width=size, height=size)
     made = {}
-    for n in which:
+    for k, n in enumerate(which):
         make, columns = PLATES[n]
         if progress:
-            progress(f"Plate {n}")
+            progress(f"Plate {n} ({k + 1} of {len(which)} plates)")
         kwargs = {"jobs": jobs} if n == 3 else {}
-        panels = make(out / f"plate{n}", options, scale=scale, **kwargs)
+        panels = make(out / f"plate{n}", options, scale=scale, progress=progress, **kwargs)
         contact_sheet(panels, columns, out / f"plate{n}.png", title=f"Plate {n}")
         made[n] = panels
     return made

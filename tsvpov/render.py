@@ -37,7 +37,8 @@ from .errors import TsvpovError, shown
 from .files import check_output, describe_os_error, read_regular, temporary_folder
 from .image import read_linear, require_images, write_image
 from .pov import povray as pov
-from .pov.scene import HAIR, HEAD, HEADER_LINES, SCENE, SETUP, STRAND_FORMS, View, framed_view, write_scene
+from .pov.scene import (HAIR, HEAD, HEADER_LINES, SCENE, SETUP, STRAND_FORMS, View, estimated_tokens, framed_view,
+                         write_scene)
 from .shadowmap import SHADOW_MODES
 from .shading import SHADING_MODES
 
@@ -515,9 +516,11 @@ def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(),
     linear float64 pixels, and the camera rays traced per pixel (None if POV-Ray did not say).
 
     Each pass renders in a temporary folder of its own; ``scene``'s folder (and ``read``)
-    are readable, nothing else is.
+    are readable, nothing else is. ``progress`` hears POV-Ray's parse as a share of the
+    tokens of ``scene``'s folder (:func:`~tsvpov.pov.scene.estimated_tokens`).
     """
     say = progress or (lambda message: None)
+    tokens = estimated_tokens(Path(scene).parent) if progress else None
     threads = options.threads or os.cpu_count() or 1
     accumulate = options.aa == "accumulate" and not options.preview
     shifts = subpixel_offsets(options.passes)
@@ -536,7 +539,7 @@ def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(),
             log = pov.render(povray, scene, out / "pass.png", width=options.width, height=options.height,
                              threads=threads, antialias=options.antialias, quality=4 if options.preview else 9,
                              source=source, line_offset=line_offset, declares=declares, limits=options.limits,
-                             read=read, progress=progress, alpha=options.alpha)
+                             read=read, progress=progress, alpha=options.alpha, tokens=tokens)
             pixels = read_linear(out / "pass.png").astype(np.float64)
         counted = pov.camera_rays(log)
         rays = None if counted is None or rays is None else rays + counted

@@ -262,7 +262,7 @@ def memory_limit(requested):
 
 
 def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, quality=9, declares=None,
-           source=None, line_offset=0, limits=Limits(), read=(), progress=None, alpha=False):
+           source=None, line_offset=0, limits=Limits(), read=(), progress=None, alpha=False, tokens=None):
     """Render the scene file ``scene`` to ``output``, a linear 16-bit PNG.
 
     POV-Ray may read the folder of ``scene`` and those in ``read`` (absolute paths, plain
@@ -283,6 +283,9 @@ def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, qu
     limits : Limits
     progress : callable(str) or None
         Told as POV-Ray parses (tokens read) and traces (share of the pixels done).
+    tokens : int or None
+        About how many tokens the scene is (:func:`~tsvpov.pov.scene.estimated_tokens`),
+        for the parse's share done; None or 0: the tokens read alone.
     alpha : bool
         Write an alpha channel (``+UA``).
 
@@ -329,7 +332,7 @@ def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, qu
                    str(max(1, memory // 1024)), *cmd]
         try:
             returncode, log, image = _run(cmd, env=_environment(home), timeout=limits.seconds or None,
-                                          progress=progress, image_limit=_png_bound(width, height),
+                                          progress=progress, tokens=tokens, image_limit=_png_bound(width, height),
                                           **_user(nobody))
         except subprocess.TimeoutExpired:
             raise PovRayError(f"POV-Ray was stopped after the time limit of {limits.seconds:g} s "
@@ -383,7 +386,7 @@ _TRACING = re.compile(rb"Rendered (\d+) of (\d+) pixels")
 _REPORT_EVERY = 2.0
 
 
-def _run(cmd, *, env, timeout, progress, image_limit, **user):
+def _run(cmd, *, env, timeout, progress, image_limit, tokens=None, **user):
     """Run POV-Ray, telling ``progress`` how it goes : (return code, its messages as text,
     the image it wrote on its standard output as bytes, or None when that exceeded
     ``image_limit`` bytes and POV-Ray was stopped).
@@ -420,7 +423,7 @@ def _run(cmd, *, env, timeout, progress, image_limit, **user):
                     else:
                         chunks.append(data)
                         if progress is not None:
-                            said, last = _tell(progress, chunks, said, last)
+                            said, last = _tell(progress, chunks, said, last, tokens)
             proc.wait(timeout=None if deadline is None else max(deadline - time.monotonic(), 0.1))
         except BaseException:
             proc.kill()
@@ -432,9 +435,10 @@ def _run(cmd, *, env, timeout, progress, image_limit, **user):
     return proc.returncode, b"".join(chunks).decode("utf-8", "replace"), None if image is None else b"".join(image)
 
 
-def _tell(progress, chunks, said, last):
+def _tell(progress, chunks, said, last, tokens=None):
     """Tell ``progress`` what POV-Ray's latest words say it is doing, at most every
-    :data:`_REPORT_EVERY` seconds : the (message, time) last told."""
+    :data:`_REPORT_EVERY` seconds : the (message, time) last told. ``tokens``, the scene's
+    estimated size, gives the parse a total."""
     tail = b"".join(chunks[-2:])[-4096:]
     now = time.monotonic()
     traced = list(_TRACING.finditer(tail))
@@ -443,13 +447,27 @@ def _tell(progress, chunks, said, last):
         done, total = (int(g) for g in traced[-1].groups())
         message = f"POV-Ray tracing: {100 * done // max(total, 1)}% of {total:,} pixels"
     elif parsed:
-        message = f"POV-Ray parsing: {int(parsed[-1].group(1)) / 1000:.1f}M tokens"
+        message = parse_message(int(parsed[-1].group(1)) * 1000, tokens)
     else:
         return said, last
     if message != said and now - last >= _REPORT_EVERY:
         progress(message)
         return message, now
     return said, last
+
+
+def parse_message(read, tokens=None):
+    """``"POV-Ray parsing: 1.2M of ~3.4M tokens (35%)"``: ``read`` tokens of an estimated
+    ``tokens`` (the tokens read alone when that is None or 0)."""
+    if not tokens:
+        return f"POV-Ray parsing: {_millions(read)} tokens"
+    if read > tokens:
+        return f"POV-Ray parsing: {_millions(read)} tokens, more than the ~{_millions(tokens)} estimated"
+    return f"POV-Ray parsing: {_millions(read)} of ~{_millions(tokens)} tokens ({100 * read // tokens}%)"
+
+
+def _millions(n):
+    return f"{n / 1e6:.1f}M" if n >= 100_000 else f"{n / 1000:.0f}K"
 
 
 def camera_rays(log):

@@ -23,7 +23,9 @@ The writer only writes numbers it is given: the colours come from the shading st
 hairstyle file is copied into the scene language.
 """
 
+import os
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -246,6 +248,44 @@ def framed_view(directory):
         return None
     m = re.search(r"#declare TSV_ImageWidth = (\d+); #declare TSV_ImageHeight = (\d+);", text)
     return View(*(int(g) if len(g) <= 12 else 10**12 for g in m.groups())) if m else None
+
+
+#: POV-Ray's tokens, as its "Parsing NK tokens" counts them: each word, number and string,
+#: and each other character but white space (a minus sign is one); comments are skipped.
+#: On the bundled scenes this count of the includes matches POV-Ray 3.7's own.
+_TOKEN = re.compile(rb'//[^\n]*|/\*.*?\*/|"[^"\n]*"|#?[A-Za-z_]\w*|(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|\S', re.S)
+#: Bytes read of each file to estimate its tokens: the generated includes repeat one
+#: pattern (about 0.26 tokens a byte for segments, 0.32 for smooth strands, 0.39 a head).
+TOKEN_SAMPLE = 1 << 16
+
+
+def estimated_tokens(directory):
+    """About how many tokens POV-Ray reads to parse the scene in ``directory`` : int.
+
+    Each ``.pov`` and ``.inc`` file directly in it (plain files only, no link followed)
+    counts its size times the tokens a byte of its first :data:`TOKEN_SAMPLE` bytes. Loops
+    in a template, and POV-Ray's own includes, are not counted: an estimate for progress.
+    """
+    total = 0
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return 0
+    for entry in entries:
+        if not entry.name.endswith((".pov", ".inc")):
+            continue
+        try:
+            fd = os.open(entry.path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW | os.O_CLOEXEC)
+        except OSError:
+            continue
+        with os.fdopen(fd, "rb") as f:
+            size = os.fstat(fd).st_size
+            if not stat.S_ISREG(os.fstat(fd).st_mode) or size == 0:
+                continue
+            sample = f.read(TOKEN_SAMPLE)
+        tokens = sum(1 for m in _TOKEN.finditer(sample) if not m.group().startswith((b"//", b"/*")))
+        total += round(tokens * size / max(len(sample), 1))
+    return total
 
 
 def write_head(path, mesh):
