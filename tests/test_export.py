@@ -1,4 +1,6 @@
 import errno
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -72,7 +74,7 @@ def test_hair_reader_handles_a_segments_array(tmp_path):
         export.read_hair(tmp_path / "y.hair")
 
 
-def test_obj_has_one_polyline_per_strand_in_a_group_per_patch(scene, tmp_path):
+def test_obj_has_one_line_per_segment_in_a_group_per_patch(scene, tmp_path):
     groom = build(scene("plate1", 400))
     path = tmp_path / "hair.obj"
     export.write(groom, path)
@@ -90,9 +92,36 @@ def test_obj_has_one_polyline_per_strand_in_a_group_per_patch(scene, tmp_path):
     assert list(groups) == list(groom.patch_names) == ["fringe", "right", "back", "left"]
     for p, name in enumerate(groom.patch_names):
         strands = np.flatnonzero(groom.patch == p)
-        assert len(groups[name]) == strands.size
-        # each element runs through all of its strand's samples, root to tip
-        np.testing.assert_array_equal(np.stack(groups[name]), strands[:, None] * K + np.arange(K))
+        # two points an element (Blender 3.4 keeps only the first segment of a longer
+        # one): the segments of each strand in turn, root to tip, sharing their samples
+        segments = np.stack(groups[name])
+        assert segments.shape == (strands.size * (K - 1), 2)
+        start = (strands[:, None] * K + np.arange(K - 1)).ravel()
+        np.testing.assert_array_equal(segments, np.column_stack([start, start + 1]))
+    export.write(groom, tmp_path / "again.obj")
+    assert (tmp_path / "again.obj").read_bytes() == path.read_bytes()
+
+
+BLENDER_COUNT = """
+import bpy, sys
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.wm.obj_import(filepath=sys.argv[-1])
+meshes = [o.data for o in bpy.context.scene.objects if o.type == "MESH"]
+print("tsvpov-count", sum(len(m.vertices) for m in meshes), sum(len(m.edges) for m in meshes))
+"""
+
+
+@pytest.mark.skipif(shutil.which("blender") is None, reason="Blender is not installed (apt-get install blender)")
+def test_blender_imports_every_segment_of_every_strand(small_groom, tmp_path):
+    # Blender's own OBJ importer (Debian's 3.4 kept 1 edge a strand of the one-`l` form)
+    path = tmp_path / "hair.obj"
+    export.write(small_groom, path)
+    (tmp_path / "count.py").write_text(BLENDER_COUNT)
+    done = subprocess.run(["blender", "-b", "--factory-startup", "--python", tmp_path / "count.py", "--", path],
+                          capture_output=True, text=True, timeout=600)
+    counts = [line.split()[1:] for line in done.stdout.splitlines() if line.startswith("tsvpov-count ")]
+    n, K, _ = small_groom.points.shape
+    assert counts == [[str(n * K), str(n * (K - 1))]], done.stdout + done.stderr
 
 
 def test_a_failed_write_leaves_nothing(groom, tmp_path, monkeypatch):
