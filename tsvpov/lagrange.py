@@ -43,6 +43,12 @@ def tangent_matrix(knots):
     return D
 
 
+#: Up to this many knots the slopes are looked up in the dense matrix (the faster way for
+#: the few control points curves have); beyond, computed entry by entry, in memory linear
+#: in the knots (20,000 control points would make a 3.2 GB matrix).
+DENSE_TANGENTS = 64
+
+
 def _tangent_entries(x, rows, cols):
     """``tangent_matrix(x)[rows, cols]``, elementwise, without the dense (m, m) matrix: a
     curve of many control points costs memory linear in them (the same numbers)."""
@@ -103,12 +109,17 @@ def weights(knots, x, *, order=CUBIC):
     t2, t3 = t * t, t * t * t
     h00, h10, h01, h11 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2
     d00, d10, d01, d11 = 6 * t2 - 6 * t, 3 * t2 - 4 * t + 1, -6 * t2 + 6 * t, 3 * t2 - 2 * t
+    if m <= DENSE_TANGENTS:
+        D = tangent_matrix(knots)
+        slope = lambda rows, cols: D[rows, cols]  # noqa: E731
+    else:
+        slope = lambda rows, cols: _tangent_entries(knots, rows, cols)  # noqa: E731
     w = np.empty((p, x.size))
     dw = np.empty((p, x.size))
     for a in range(p):
         j = index[a]
         at_i, at_next = (j == i).astype(np.float64), (j == i + 1).astype(np.float64)
-        slope_i, slope_next = _tangent_entries(knots, i, j) * width, _tangent_entries(knots, i + 1, j) * width
+        slope_i, slope_next = slope(i, j) * width, slope(i + 1, j) * width
         w[a] = h00 * at_i + h01 * at_next + h10 * slope_i + h11 * slope_next
         dw[a] = (d00 * at_i + d01 * at_next + d10 * slope_i + d11 * slope_next) / width
     return index, w, dw
