@@ -353,3 +353,61 @@ def test_a_checkpoint_of_another_animation_is_passed_over(scene, monkeypatch, ot
     monkeypatch.setattr(Simulation, "step", lambda self, *a, **k: (steps.append(1), real(self, *a, **k)))
     Interpolator(load_animation(scene / "anim.toml"), checkpoints=scene / "out").simulated(FRAME)
     assert len(steps) == (FRAME - 1 if other == "another animation" else 1)  # from the start, or from frame 2
+
+
+# --- the fuzz test -------------------------------------------------------------------------------
+
+def test_fuzzed_checkpoints_resume_as_the_genuine_one_or_are_refused(genuine, tmp_path):
+    """400 generated damages (seeded) to a genuine checkpoint: bits flipped, bytes
+    overwritten, inserted or cut off. Each is either harmless (a byte zipfile ignores: the
+    simulation resumes from it exactly as from the genuine one) or refused as a checkpoint
+    tsvpov did not write; never another exception, never a different simulation."""
+    from hypothesis import HealthCheck, given, seed, settings
+    from hypothesis import strategies as st
+
+    from tsvpov.animation import UntrustedCheckpoint
+
+    anim = load_animation(genuine / "anim.toml")
+    original = checkpoint(genuine).read_bytes()
+    expected = Interpolator(anim, checkpoints=genuine / "out").simulated(FRAME + 1)
+    (tmp_path / "out" / "dynamics").mkdir(parents=True)
+    path = checkpoint(tmp_path)
+    refusals = []
+
+    damages = st.one_of(
+        st.tuples(st.just("flip"), st.integers(0, len(original) - 1), st.integers(0, 7)),
+        st.tuples(st.just("overwrite"), st.integers(0, len(original) - 1), st.binary(min_size=1, max_size=16)),
+        st.tuples(st.just("insert"), st.integers(0, len(original)), st.binary(min_size=1, max_size=16)),
+        st.tuples(st.just("cut"), st.integers(0, len(original) - 1), st.integers(1, 64)))
+
+    @seed(2028)
+    @settings(max_examples=400, deadline=None, database=None, derandomize=True,
+              suppress_health_check=list(HealthCheck))
+    @given(st.lists(damages, min_size=1, max_size=3))
+    def fuzz(changes):
+        data = bytearray(original)
+        for kind, at, what in changes:
+            at = min(at, len(data) - 1) if kind != "insert" else min(at, len(data))
+            if kind == "flip" and data:
+                data[at] ^= 1 << what
+            elif kind == "overwrite":
+                data[at:at + len(what)] = what
+            elif kind == "insert":
+                data[at:at] = what
+            else:
+                del data[at:at + what]
+        path.write_bytes(bytes(data))
+        try:
+            got = Interpolator(anim, checkpoints=tmp_path / "out").simulated(FRAME + 1)
+        except UntrustedCheckpoint as e:
+            assert str(e).startswith(f"{path}: the dynamics checkpoint is not one tsvpov wrote"), e
+            refusals.append(1)
+            return
+        finally:
+            checkpoint(tmp_path, FRAME + 1).unlink(missing_ok=True)  # a resumed run wrote it
+        for a, b in zip(got, expected):
+            for c in a:
+                np.testing.assert_array_equal(a[c], b[c])
+
+    fuzz()
+    assert len(refusals) > 300  # most damages are found, not only harmless ones generated
