@@ -254,17 +254,19 @@ def framed_view(directory):
 #: and each other character but white space (a minus sign is one); comments are skipped.
 #: On the bundled scenes this count of the includes matches POV-Ray 3.7's own.
 _TOKEN = re.compile(rb'//[^\n]*|/\*.*?\*/|"[^"\n]*"|#?[A-Za-z_]\w*|(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|\S', re.S)
-#: Bytes read of each file to estimate its tokens: the generated includes repeat one
-#: pattern (about 0.26 tokens a byte for segments, 0.32 for smooth strands, 0.39 a head).
+#: Bytes read of each file to estimate its tokens, in :data:`TOKEN_PIECES` pieces spread
+#: over it: the generated includes repeat a few patterns (about 0.26 tokens a byte for
+#: segments, 0.32 for smooth strands; a head's vertices fewer than its faces).
 TOKEN_SAMPLE = 1 << 16
+TOKEN_PIECES = 16
 
 
 def estimated_tokens(directory):
     """About how many tokens POV-Ray reads to parse the scene in ``directory`` : int.
 
     Each ``.pov`` and ``.inc`` file directly in it (plain files only, no link followed)
-    counts its size times the tokens a byte of its first :data:`TOKEN_SAMPLE` bytes. Loops
-    in a template, and POV-Ray's own includes, are not counted: an estimate for progress.
+    counts its size times the tokens a byte of :data:`TOKEN_SAMPLE` bytes of it. Loops in
+    a template, and POV-Ray's own includes, are not counted: an estimate for progress.
     """
     total = 0
     try:
@@ -278,13 +280,18 @@ def estimated_tokens(directory):
             fd = os.open(entry.path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW | os.O_CLOEXEC)
         except OSError:
             continue
-        with os.fdopen(fd, "rb") as f:
-            size = os.fstat(fd).st_size
-            if not stat.S_ISREG(os.fstat(fd).st_mode) or size == 0:
+        with os.fdopen(fd, "rb"):
+            st = os.fstat(fd)
+            if not stat.S_ISREG(st.st_mode) or st.st_size == 0:
                 continue
-            sample = f.read(TOKEN_SAMPLE)
-        tokens = sum(1 for m in _TOKEN.finditer(sample) if not m.group().startswith((b"//", b"/*")))
-        total += round(tokens * size / max(len(sample), 1))
+            piece = TOKEN_SAMPLE // TOKEN_PIECES
+            starts = [0] if st.st_size <= TOKEN_SAMPLE else range(0, st.st_size - piece, st.st_size // TOKEN_PIECES)
+            try:
+                sample = [os.pread(fd, TOKEN_SAMPLE if st.st_size <= TOKEN_SAMPLE else piece, a) for a in starts]
+            except OSError:
+                continue
+        tokens = sum(1 for part in sample for m in _TOKEN.finditer(part) if not m.group().startswith((b"//", b"/*")))
+        total += round(tokens * st.st_size / max(sum(map(len, sample)), 1))
     return total
 
 
