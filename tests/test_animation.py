@@ -308,12 +308,17 @@ def test_gif_delay_is_the_nearest_to_the_frame_rate(tiny_frames, tmp_path, fps, 
 
 
 def test_encode_takes_the_frame_rate_of_the_animation(run, tiny_frames, tmp_path):
-    (tmp_path / "manifest.json").write_text('{"tsvpov": "0.1.0", "fps": 6, "frames": {}}\n')
+    import hashlib
+    import json
+
+    records = {str(i + 1): {"inputs": "0" * 64, "size": p.stat().st_size,
+                            "sha256": hashlib.sha256(p.read_bytes()).hexdigest()} for i, p in enumerate(tiny_frames)}
+    (tmp_path / "manifest.json").write_text(json.dumps({"tsvpov": "0.1.0", "fps": 6, "frames": records}))
     assert frames_fps(tmp_path) == 6.0
     result = run("encode", tmp_path, "-o", tmp_path / "video.gif")
     assert result.exit_code == 0 and "at 6 fps" in result.output
     assert _gif_frames(tmp_path / "video.gif")[1] == [17] * 5
-    (tmp_path / "manifest.json").write_text("not json")
+    (tmp_path / "manifest.json").unlink()
     assert frames_fps(tmp_path) is None
     assert "at 24 fps" in run("encode", tmp_path, "-o", tmp_path / "video.gif").output
 

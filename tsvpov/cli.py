@@ -3,6 +3,7 @@
 import contextlib
 import functools
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -37,8 +38,18 @@ def _printable(text):
     return "\n".join(shown(line, len(line) * 10 + 1) for line in text.split("\n"))
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, ``timeout``, a service's stop), taken as Ctrl-C is: the run
+    unwinds, removing its temporaries and stopping POV-Ray and its workers."""
+
+
+def _on_sigterm(number, frame):
+    raise Terminated()
+
+
 def _reports_errors(command):
-    """Turn tsvpov's errors into clean messages; other exceptions are bugs."""
+    """Turn tsvpov's errors into clean messages; other exceptions are bugs. Ctrl-C and
+    SIGTERM end the run with one line and the shell's status for them, 130 and 143."""
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
@@ -47,6 +58,12 @@ def _reports_errors(command):
             return command(*args, **kwargs)
         except (click.ClickException, click.Abort):
             raise
+        except KeyboardInterrupt as e:
+            for number in (signal.SIGINT, signal.SIGTERM):  # the run has unwound: a second one changes nothing
+                signal.signal(number, signal.SIG_IGN)
+            name = "SIGTERM" if isinstance(e, Terminated) else "Ctrl-C"
+            click.echo(f"tsvpov: stopped by {name}; nothing half-written was left.", err=True)
+            sys.exit(143 if isinstance(e, Terminated) else 130)
         except BrokenPipeError:
             # The reader of our output went away (`tsvpov check x.toml | head -1`): stop
             # quietly, as command-line tools do, instead of reporting a failure.
@@ -118,6 +135,8 @@ def main(ctx, debug):
     or command line).
     """
     ctx.obj = {"debug": debug}
+    with contextlib.suppress(ValueError):  # not the main thread: leave signals alone
+        signal.signal(signal.SIGTERM, _on_sigterm)
 
 
 def _limits_of(ctx):

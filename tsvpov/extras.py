@@ -9,6 +9,7 @@ one, and ``make setup`` installs that).
 import importlib
 
 from .errors import TsvpovError
+from .interrupts import deferred
 
 #: Import name → (extra, what it is for, the PyPI package).
 EXTRAS = {
@@ -28,7 +29,8 @@ def require(module):
     """Import an optional dependency by its import name, or say how to install it."""
     extra, purpose, package = EXTRAS[module]
     try:
-        return importlib.import_module(module)
+        with deferred():  # Ctrl-C in the middle of OpenImageIO's import aborts the process
+            return importlib.import_module(module)
     except ImportError:
         raise MissingExtra(
             f"{purpose} needs the Python package {package}, which is not installed: "

@@ -89,7 +89,10 @@ def _alive(pid):
         return False
     except PermissionError:
         return True  # another user's process
-    return True
+    try:  # a zombie (dead, not yet reaped: a container's pid 1 may never reap) is dead
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
 
 
 def _sweep(folder, pattern):
@@ -117,6 +120,12 @@ def temporary_base():
     raise OutputError(f"the temporary folder {tempfile.gettempdir()!r} has characters POV-Ray cannot open "
                       "(it reads plain ASCII paths only), and neither /tmp nor /var/tmp is writable; set "
                       "TMPDIR to a writable folder with a plain ASCII path.")
+
+
+def sweep_temporaries():
+    """Remove the temporary folders that dead tsvpov runs (killed with ``kill -9``, say)
+    left behind."""
+    _sweep(temporary_base(), TEMPORARY)
 
 
 @contextlib.contextmanager

@@ -1,0 +1,75 @@
+"""How runs stop: Ctrl-C and SIGTERM deferred over the few steps they would break, and
+the crash points at which tests stop a run.
+
+Python turns Ctrl-C into an exception wherever the main thread is, and SIGTERM too once
+the command line says so; the run then unwinds, removing its temporaries. A few steps
+must not be cut: the import of a compiled extension (OpenImageIO's aborts the process)
+and the start of a worker process (a worker hit while it imports prints a traceback of
+its own). :func:`deferred` holds the signals back over them; they arrive just after.
+
+Crash points are named places in a run where a test stops it as a signal would, exactly
+there and not after a guessed sleep.
+
+``TSVPOV_CRASH_AT=NAME[:COUNT[:SIGNAL[:group]]]`` sends ``SIGNAL`` (``KILL`` by default;
+``INT``, ``TERM``) the ``COUNT``-th time (default 1) this process passes the point ``NAME``,
+to the process itself or, with ``group``, to its whole process group (client, workers and
+POV-Ray, as a terminal's Ctrl-C or a service manager's stop would). Unset, a point costs
+one dictionary look-up. The points:
+
+``frame-renamed``
+    ``animate``: a frame file is in place, not yet in the manifest.
+``frame-recorded``
+    ``animate``: a frame is in the manifest.
+``povray-started``
+    ``render``, ``trace`` and each frame: POV-Ray is running.
+``image-written``
+    ``render``: the image's temporary file is written, not yet renamed into place.
+"""
+
+import contextlib
+import os
+import signal
+import threading
+
+ENV = "TSVPOV_CRASH_AT"
+_passed = {}
+#: The signals that stop a run.
+STOPPING = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextlib.contextmanager
+def deferred():
+    """Hold Ctrl-C and SIGTERM back over the block (in the main thread; elsewhere, nothing
+    to do). Processes started in it begin with them held too, until they let them go
+    (:func:`release`)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, STOPPING)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
+def release():
+    """Let Ctrl-C and SIGTERM through again (a worker, once its handlers are set)."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOPPING)
+
+
+def point(name):
+    """Stop here if ``TSVPOV_CRASH_AT`` says so."""
+    spec = os.environ.get(ENV)
+    if not spec:
+        return
+    target, count, sig, whom = (spec.split(":") + ["1", "KILL", "self"][len(spec.split(":")) - 1:])[:4]
+    if target != name:
+        return
+    _passed[name] = _passed.get(name, 0) + 1
+    if _passed[name] != int(count):
+        return
+    number = getattr(signal, f"SIG{sig}")
+    if whom == "group":
+        os.killpg(0, number)
+    else:
+        os.kill(os.getpid(), number)
