@@ -187,3 +187,32 @@ def compare_image():
 
     return compare
 
+
+@pytest.fixture
+def animation_files(tmp_path, small_text):
+    """Two hairstyles of the same patch, combed differently, and a 4-frame morph."""
+    (tmp_path / "a.toml").write_text(small_text.replace("hairs = 300", "hairs = 60"))
+    b = small_text.replace("hairs = 300", "hairs = 60").replace("path = [[0.0, 0.0], [0.03, 0.5], [0.0, 1.0]]",
+                                                                "path = [[0.0, 0.0], [-0.04, 0.6], [0.02, 1.0]]")
+    b = b.replace("u2 = [[0.0, -1.0, 0.2], [0.5, -0.9, 0.3], [1.0, -1.0, 0.2]]",
+                  "u2 = [[0.1, -1.0, 0.4], [0.6, -0.9, 0.5], [1.1, -1.0, 0.4]]")
+    b = b.replace("v1 = [[0.0, 0.0, 0.0], [0.0, -0.5, 0.15], [0.0, -1.0, 0.2]]",
+                  "v1 = [[0.0, 0.0, 0.0], [0.0, -0.5, 0.15], [0.1, -1.0, 0.4]]")
+    b = b.replace("v2 = [[1.0, 0.0, 0.0], [1.0, -0.5, 0.15], [1.0, -1.0, 0.2]]",
+                  "v2 = [[1.0, 0.0, 0.0], [1.0, -0.5, 0.15], [1.1, -1.0, 0.4]]")
+    (tmp_path / "b.toml").write_text(b)
+    anim = tmp_path / "anim.toml"
+    anim.write_text(textwrap.dedent("""\
+        seed = 5
+        fps = 8
+
+        [[key]]
+        frame = 1
+        hairstyle = "a.toml"
+
+        [[key]]
+        frame = 4
+        hairstyle = "b.toml"
+        easing = "smooth"
+        """))
+    return anim

@@ -1,11 +1,7 @@
 """Animations: the file, interpolation, frame ranges, resume, Dask, kills, videos."""
 
-import os
-import signal
 import subprocess
-import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
@@ -21,36 +17,6 @@ from tsvpov.video import encode, gif_delay
 
 TINY = RenderOptions(width=32, height=32, preview=True)
 HAIR_ONLY = resolve_template("hair-only")
-
-
-@pytest.fixture
-def animation_files(tmp_path, small_text):
-    """Two hairstyles of the same patch, combed differently, and a 4-frame morph."""
-    (tmp_path / "a.toml").write_text(small_text.replace("hairs = 300", "hairs = 60"))
-    b = small_text.replace("hairs = 300", "hairs = 60").replace("path = [[0.0, 0.0], [0.03, 0.5], [0.0, 1.0]]",
-                                                                "path = [[0.0, 0.0], [-0.04, 0.6], [0.02, 1.0]]")
-    b = b.replace("u2 = [[0.0, -1.0, 0.2], [0.5, -0.9, 0.3], [1.0, -1.0, 0.2]]",
-                  "u2 = [[0.1, -1.0, 0.4], [0.6, -0.9, 0.5], [1.1, -1.0, 0.4]]")
-    b = b.replace("v1 = [[0.0, 0.0, 0.0], [0.0, -0.5, 0.15], [0.0, -1.0, 0.2]]",
-                  "v1 = [[0.0, 0.0, 0.0], [0.0, -0.5, 0.15], [0.1, -1.0, 0.4]]")
-    b = b.replace("v2 = [[1.0, 0.0, 0.0], [1.0, -0.5, 0.15], [1.0, -1.0, 0.2]]",
-                  "v2 = [[1.0, 0.0, 0.0], [1.0, -0.5, 0.15], [1.1, -1.0, 0.4]]")
-    (tmp_path / "b.toml").write_text(b)
-    anim = tmp_path / "anim.toml"
-    anim.write_text(textwrap.dedent("""\
-        seed = 5
-        fps = 8
-
-        [[key]]
-        frame = 1
-        hairstyle = "a.toml"
-
-        [[key]]
-        frame = 4
-        hairstyle = "b.toml"
-        easing = "smooth"
-        """))
-    return anim
 
 
 # --- the file and interpolation -----------------------------------------------------------------
@@ -215,33 +181,6 @@ def test_dask_local_cluster_gives_the_same_frames_and_both_report_povray_per_fra
         assert n == m and a.read_bytes() == b.read_bytes()
     for messages in heard.values():  # POV-Ray's own progress, from the workers, for each frame
         assert {n for n, m in messages if m.startswith("POV-Ray")} == {1, 3}
-
-
-@pytest.mark.povray
-def test_killed_run_leaves_no_partial_frame_and_resumes(animation_files, tmp_path):
-    # twelve frames, so that the run is still going when its first frame appears
-    animation_files.write_text(animation_files.read_text().replace("frame = 4", "frame = 12"))
-    out = tmp_path / "frames"
-    cmd = [sys.executable, "-m", "tsvpov", "animate", str(animation_files), "-o", str(out), "--width", "48",
-           "--height", "48", "--preview", "--template", "hair-only", "--jobs", "1", "-q"]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while not existing_frames(out) if out.exists() else True:
-        assert proc.poll() is None, "the run ended before it could be killed"
-        assert time.monotonic() < deadline, "no frame appeared"
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)  # the whole run: client, pool workers, POV-Ray
-    proc.wait()
-    done = [n for n, _ in existing_frames(out)]
-    assert 1 <= len(done) < 12
-    import OpenImageIO as oiio
-
-    for _, path in existing_frames(out):  # every frame there is whole
-        assert oiio.ImageBuf(str(path)).spec().width == 48
-    again = animate(load_animation(animation_files), out, template=HAIR_ONLY,
-                    options=RenderOptions(width=48, height=48, preview=True), jobs=1)
-    assert sorted(again.rendered) == sorted(set(range(1, 13)) - set(done))
-    assert not list(out.glob(".frame_*"))
 
 
 # --- videos -------------------------------------------------------------------------------------

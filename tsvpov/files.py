@@ -15,6 +15,7 @@ import stat
 import tempfile
 from pathlib import Path
 
+from . import interrupts
 from .errors import TsvpovError, shown
 
 #: Paths POV-Ray can open: printable ASCII without quotes or backslashes (POV-Ray 3.7 opens
@@ -212,6 +213,7 @@ def atomic_path(path):
     try:
         yield Path(tmp)
         os.chmod(tmp, 0o644)
+        interrupts.point("output-written")
         os.replace(tmp, path)
     except OSError as e:
         with contextlib.suppress(FileNotFoundError):

@@ -22,8 +22,9 @@ one dictionary look-up. The points:
     ``animate``: a frame is in the manifest.
 ``povray-started``
     ``render``, ``trace`` and each frame: POV-Ray is running.
-``image-written``
-    ``render``: the image's temporary file is written, not yet renamed into place.
+``output-written``
+    Any output (an image, a frame, a manifest, a groom): its temporary file is written,
+    not yet renamed into place.
 """
 
 import contextlib

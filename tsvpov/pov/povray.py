@@ -41,6 +41,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .. import interrupts
 from ..errors import TsvpovError
 from ..files import POV_PATH, TEMPORARY, temporary_base, temporary_folder
 
@@ -397,6 +398,7 @@ def _run(cmd, *, env, timeout, progress, image_limit, tokens=None, **user):
                             stderr=subprocess.PIPE, **user)
     deadline = None if timeout is None else time.monotonic() + timeout
     chunks, image, size, said, last = [], [], 0, None, 0.0
+    interrupts.point("povray-started")
     with selectors.DefaultSelector() as sel:
         sel.register(proc.stdout, selectors.EVENT_READ)
         sel.register(proc.stderr, selectors.EVENT_READ)

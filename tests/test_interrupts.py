@@ -1,0 +1,150 @@
+"""Runs stopped at chosen points (``TSVPOV_CRASH_AT``, not after a sleep): by ``kill -9`` of
+the command or of its whole process group, by Ctrl-C and by SIGTERM. Afterwards: the
+shell's exit status, one line and no traceback, nothing half-written, no temporary
+folder and no process of the run left, and a re-run that finishes the job."""
+
+import json
+import os
+import select
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from conftest import SCENES
+from tsvpov.sequence import existing_frames
+
+pytestmark = pytest.mark.povray
+
+FRAMES = [1, 2, 3, 4]  # the animation_files fixture's
+
+
+@pytest.fixture
+def tmpdir_of_run():
+    """A temporary folder of the run's own (its TMPDIR), so that what it leaves is its."""
+    folder = Path(tempfile.mkdtemp(prefix="interrupts-", dir="/tmp"))
+    folder.chmod(0o711)  # the sandbox's user passes through it, as through /tmp
+    yield folder
+    shutil.rmtree(folder)
+
+
+def tsvpov(args, tmpdir, crash=None):
+    """Run ``tsvpov ARGS`` in a process group of its own : (CompletedProcess, its group's id)."""
+    env = dict(os.environ, TMPDIR=str(tmpdir))
+    env.pop("TSVPOV_CRASH_AT", None)
+    if crash:
+        env["TSVPOV_CRASH_AT"] = crash
+    proc = subprocess.Popen([sys.executable, "-m", "tsvpov", *map(str, args)], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    out, err = proc.communicate()
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err), proc.pid
+
+
+def _living(group):
+    """The processes of ``group`` still alive (zombies are dead)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if fields[0] != "Z" and int(fields[2]) == group:
+                found.append(int(entry.name))
+    return found
+
+
+def assert_nothing_left(group, tmpdir, *folders):
+    """No process of the run alive once it has let go (a pidfd says when each ends; the
+    bound only keeps a broken run from hanging the suite), no temporary, no partial file."""
+    for pid in _living(group):
+        try:
+            fd = os.pidfd_open(pid)
+        except ProcessLookupError:
+            continue
+        try:
+            assert select.select([fd], [], [], 120)[0], f"process {pid} of the run is still alive"
+        finally:
+            os.close(fd)
+    assert not [p.name for p in tmpdir.iterdir() if p.name.startswith("tsvpov-")]
+    for folder in folders:
+        assert not [p.name for p in folder.iterdir() if p.name.startswith(".") and p.name != ".lock"]
+
+
+def _recorded(out):
+    path = out / "manifest.json"
+    return sorted(int(k) for k in json.loads(path.read_text())["frames"]) if path.exists() else []
+
+
+def _animate(animation_files, out, *extra):
+    return ["animate", animation_files, "-o", out, "--width", "32", "--height", "32", "--preview", "--template",
+            "hair-only", *extra]
+
+
+@pytest.mark.parametrize("crash, jobs", [
+    ("frame-renamed:2:KILL:group", 1),  # a frame in place, not in the manifest
+    ("frame-recorded:1:KILL", 2),  # the command alone: its workers and their POV-Rays go with it
+    ("povray-started:3:KILL:group", 1),  # from a worker, POV-Ray running
+])
+def test_a_killed_animate_leaves_whole_frames_and_the_rerun_renders_the_rest(animation_files, tmp_path,
+                                                                             tmpdir_of_run, crash, jobs):
+    out = tmp_path / "frames"
+    killed, group = tsvpov(_animate(animation_files, out, "--jobs", jobs, "-q"), tmpdir_of_run, crash)
+    assert killed.returncode == -9 and "Traceback" not in killed.stderr
+    done = _recorded(out)
+    assert done != FRAMES
+    if crash.startswith("frame-renamed"):
+        assert 2 in [n for n, _ in existing_frames(out)] and 2 not in done
+    again, group2 = tsvpov(_animate(animation_files, out, "--jobs", jobs), tmpdir_of_run)
+    assert again.returncode == 0, again.stderr
+    assert f"{len(FRAMES) - len(done)} frame(s) rendered" in again.stdout
+    assert _recorded(out) == FRAMES and [n for n, _ in existing_frames(out)] == FRAMES
+    assert not (out / ".lock").exists()
+    assert_nothing_left(group, tmpdir_of_run, out)
+    assert_nothing_left(group2, tmpdir_of_run, out)
+
+
+@pytest.mark.parametrize("crash, jobs, status", [
+    ("povray-started:1:INT:group", 2, 130),  # Ctrl-C in the terminal: every process of the run hears it
+    ("frame-recorded:1:TERM", 1, 143),  # `kill PID` of the command alone
+    ("povray-started:2:TERM:group", 2, 143),  # a service manager's stop
+])
+def test_an_interrupted_animate_stops_cleanly(animation_files, tmp_path, tmpdir_of_run, crash, jobs, status):
+    out = tmp_path / "frames"
+    stopped, group = tsvpov(_animate(animation_files, out, "--jobs", jobs), tmpdir_of_run, crash)
+    assert stopped.returncode == status
+    assert "Traceback" not in stopped.stderr and "Error" not in stopped.stderr
+    assert stopped.stderr.count("tsvpov: stopped by") == 1
+    assert not (out / ".lock").exists()
+    assert_nothing_left(group, tmpdir_of_run, out)
+    for number, path in existing_frames(out):  # whatever is there is whole and recorded
+        assert number in _recorded(out)
+
+
+def _render(out):
+    return ["render", SCENES / "plate2.toml", "--hairs", "30", "--width", "24", "--height", "24", "-o", out]
+
+
+@pytest.mark.parametrize("crash, status", [
+    ("povray-started:1:TERM", 143),
+    ("povray-started:1:INT:group", 130),
+    ("output-written:1:INT:group", 130),
+])
+def test_an_interrupted_render_leaves_no_image_and_no_temporary(tmp_path, tmpdir_of_run, crash, status):
+    stopped, group = tsvpov(_render(tmp_path / "out.png"), tmpdir_of_run, crash)
+    assert stopped.returncode == status and "Traceback" not in stopped.stderr
+    assert "tsvpov: stopped by" in stopped.stderr.splitlines()[-1]
+    assert not (tmp_path / "out.png").exists()
+    assert_nothing_left(group, tmpdir_of_run, tmp_path)
+
+
+def test_a_killed_render_leaves_nothing_after_the_next_run(tmp_path, tmpdir_of_run):
+    killed, group = tsvpov(_render(tmp_path / "out.png"), tmpdir_of_run, "output-written:1:KILL")
+    assert killed.returncode == -9 and not (tmp_path / "out.png").exists()
+    again, group2 = tsvpov(_render(tmp_path / "out.png"), tmpdir_of_run)
+    assert again.returncode == 0 and (tmp_path / "out.png").is_file()
+    assert_nothing_left(group, tmpdir_of_run, tmp_path)
+    assert_nothing_left(group2, tmpdir_of_run, tmp_path)
