@@ -189,8 +189,13 @@ def compare_image():
 
 
 @pytest.fixture
-def animation_files(tmp_path, small_text):
+def animation_files(tmp_path):
     """Two hairstyles of the same patch, combed differently, and a 4-frame morph."""
+    return write_animation_files(tmp_path)
+
+
+def write_animation_files(tmp_path, small_text=SMALL):
+    """The files of :func:`animation_files` in ``tmp_path`` : the animation's path."""
     (tmp_path / "a.toml").write_text(small_text.replace("hairs = 300", "hairs = 60"))
     b = small_text.replace("hairs = 300", "hairs = 60").replace("path = [[0.0, 0.0], [0.03, 0.5], [0.0, 1.0]]",
                                                                 "path = [[0.0, 0.0], [-0.04, 0.6], [0.02, 1.0]]")

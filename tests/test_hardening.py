@@ -216,7 +216,7 @@ def test_damaged_frames_are_rendered_again_and_never_encoded(run, tmp_path, writ
     frames[2].write_bytes(b"")  # emptied
     frames[3].write_bytes(os.urandom(len(good)))  # replaced
     refused = run("encode", out, "-o", tmp_path / "video.mp4")
-    assert refused.exit_code == 1 and "3 frame(s) are damaged" in refused.output
+    assert refused.exit_code == 2 and "3 frame(s) are damaged" in refused.output
     assert "frame_0002.png" in refused.output and not (tmp_path / "video.mp4").exists()
     again = run(*args[:-1])
     assert again.exit_code == 0 and "3 frame(s) rendered" in again.output
@@ -232,7 +232,7 @@ def test_frames_without_a_manifest_must_decode(run, tmp_path):
         buf.write(str(tmp_path / f"frame_{i + 1:04d}.png"))
     (tmp_path / "frame_0002.png").write_bytes(b"\x89PNG\r\n\x1a\nbroken")
     result = run("encode", tmp_path, "-o", tmp_path / "v.mp4")  # ffmpeg would drop the frame, not fail
-    assert result.exit_code == 1 and "frame_0002.png" in result.output and not (tmp_path / "v.mp4").exists()
+    assert result.exit_code == 2 and "frame_0002.png" in result.output and not (tmp_path / "v.mp4").exists()
 
 
 # --- 6. links out of the folder --------------------------------------------------------------

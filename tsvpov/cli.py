@@ -139,6 +139,15 @@ def main(ctx, debug):
         signal.signal(signal.SIGTERM, _on_sigterm)
 
 
+def _scheduler(ctx, param, value):
+    from .sequence import check_scheduler
+
+    try:
+        return check_scheduler(value)
+    except ValueError as e:
+        raise click.BadParameter(str(e)) from None
+
+
 def _limits_of(ctx):
     from .budget import Limits
 
@@ -651,9 +660,9 @@ def templates(name, output):
               help="Which frames: 1-48, or 1,5,10-20 (default: all).")
 @click.option("--jobs", type=click.IntRange(1, 256), default=1, show_default=True,
               help="Frames rendered at once; POV-Ray's threads are split so the total matches the cores.")
-@click.option("--scheduler", metavar="local|tcp://HOST:PORT",
-              help="Render on Dask: 'local' starts a LocalCluster of --jobs workers; an address uses a "
-                   "running cluster (pip install 'tsvpov[dask]').")
+@click.option("--scheduler", metavar="local|tcp://HOST:PORT|tls://HOST:PORT", callback=_scheduler,
+              help="Render on Dask: 'local' starts a LocalCluster of --jobs workers (on TLS with a certificate "
+                   "of its own); an address uses a running cluster (pip install 'tsvpov[dask]').")
 @click.option("--width", type=click.IntRange(1, MAX_SIZE), default=512, show_default=True, help="Frame width.")
 @click.option("--height", type=click.IntRange(1, MAX_SIZE), default=512, show_default=True, help="Frame height.")
 @_aa_opt

@@ -70,10 +70,15 @@ _HEX64 = re.compile(r"[0-9a-f]{64}")
 _FRAME_KEY = re.compile(r"[1-9][0-9]{0,6}")
 
 
-class ManifestError(TsvpovError):
-    """A frames folder's manifest that ``animate`` did not write: bad input."""
+class FramesError(TsvpovError):
+    """A frames folder that is not what ``animate`` leaves there (another animation's, a
+    damaged or foreign frame): bad input, exit status 2."""
 
     exit_code = 2
+
+
+class ManifestError(FramesError):
+    """A frames folder's manifest that ``animate`` did not write."""
 
 
 class FrameRangeError(ValueError):
@@ -200,7 +205,7 @@ def _claim(directory, animation, overwrite):
     document = {} if overwrite else read_manifest(directory)
     owner = document.get("animation", me)
     if owner != me:
-        raise TsvpovError(f"{shown(directory, 200)}: holds the frames of another animation ({shown(owner, 200)}); "
+        raise FramesError(f"{shown(directory, 200)}: holds the frames of another animation ({shown(owner, 200)}); "
                           "render into another folder, or pass --overwrite to replace them.")
     records = document.get("frames", {})
     stale = [(n, p) for n, p in existing_frames(directory)
@@ -556,11 +561,11 @@ def check_frames(directory, frames):
         if not ok:
             bad.append(path.name)
     if foreign:
-        raise TsvpovError(f"{shown(directory, 200)}: {len(foreign)} frame(s) are not in its manifest, so not of the "
+        raise FramesError(f"{shown(directory, 200)}: {len(foreign)} frame(s) are not in its manifest, so not of the "
                           f"animation rendered there: {_names(foreign)}. Remove them, or render the animation "
                           "again with `tsvpov animate --overwrite`.")
     if bad:
-        raise TsvpovError(f"{shown(directory, 200)}: {len(bad)} frame(s) are damaged (truncated, emptied, links or not "
+        raise FramesError(f"{shown(directory, 200)}: {len(bad)} frame(s) are damaged (truncated, emptied, links or not "
                           f"the image that was rendered): {_names(bad)}. Run `tsvpov animate` into this folder again "
                           "to render them anew.")
 
