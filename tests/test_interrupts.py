@@ -92,7 +92,8 @@ def _animate(animation_files, out, *extra):
 def test_a_killed_animate_leaves_whole_frames_and_the_rerun_renders_the_rest(animation_files, tmp_path,
                                                                              tmpdir_of_run, crash, jobs):
     out = tmp_path / "frames"
-    killed, group = tsvpov(_animate(animation_files, out, "--jobs", jobs, "-q"), tmpdir_of_run, crash)
+    # not quiet: the progress queue to the workers is there too
+    killed, group = tsvpov(_animate(animation_files, out, "--jobs", jobs), tmpdir_of_run, crash)
     assert killed.returncode == -9 and "Traceback" not in killed.stderr
     done = _recorded(out)
     assert done != FRAMES

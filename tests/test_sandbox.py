@@ -14,6 +14,7 @@ import pytest
 from tsvpov.files import temporary_base, temporary_folder
 from tsvpov.pov import povray as pov
 
+from conftest import SCENES
 from test_hardening import fake_povray
 
 as_root = pytest.mark.skipif(os.geteuid() != 0, reason="what the sandbox does for root")
@@ -108,3 +109,28 @@ def test_the_memory_limit_stays_under_the_hard_limit(monkeypatch):
     monkeypatch.setattr(resource, "getrlimit", lambda which: (32 * 2**20, 32 * 2**20))
     with pytest.raises(pov.PovRayError, match="hard address-space limit of 32M"):
         pov.memory_limit(8 * 2**30)
+
+
+def test_a_memory_limit_too_small_for_povray_is_bad_input(run, tmp_path):
+    result = run("render", SCENES / "plate2.toml", "--hairs", "10", "--width", "8", "--height", "8", "-o",
+                 tmp_path / "out.png", "--memory-limit", "10M")
+    assert result.exit_code == 2 and "too little for POV-Ray" in result.output
+    assert "libstdc++" not in result.output and not (tmp_path / "out.png").exists()
+
+
+@pytest.mark.povray
+def test_a_hard_address_space_limit_below_the_default_still_renders(tmp_path):
+    """`ulimit -Hv` of 6 GB, below the default --memory-limit 8G: POV-Ray gets the 6 GB."""
+    import resource
+    import subprocess
+    import sys
+
+    def limited():
+        resource.setrlimit(resource.RLIMIT_AS, (6 * 2**30, 6 * 2**30))
+
+    out = tmp_path / "out.png"
+    done = subprocess.run([sys.executable, "-m", "tsvpov", "render", str(SCENES / "plate2.toml"), "--hairs", "10",
+                           "--width", "8", "--height", "8", "-o", str(out), "-q"], preexec_fn=limited,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert out.is_file()

@@ -165,12 +165,16 @@ def _limits(ctx, param, value):
 
 
 def _size(ctx, param, value):
-    from .pov.povray import parse_size
+    from .pov.povray import MIN_MEMORY, format_size, parse_size
 
     try:
-        return parse_size(value)
+        size = parse_size(value)
     except ValueError as e:
         raise click.BadParameter(str(e), ctx=ctx, param=param) from None
+    if 0 < size < MIN_MEMORY:
+        raise click.BadParameter(f"{shown(value, 40)} is too little for POV-Ray, which needs at least "
+                                 f"{format_size(MIN_MEMORY)} to load; give 0 for no limit", ctx=ctx, param=param)
+    return size
 
 
 def _load(path, seed, hairs, options=None):
@@ -701,7 +705,7 @@ def animate(animation, output, frame_spec, jobs, scheduler, width, height, aa, s
     options = RenderOptions(width=width, height=height, preview=preview, aa=aa, samples=samples,
                             shading=shading, shadow=shadow, strands=strands, simplify=simplify, cull=cull,
                             time_limit=time_limit, memory_limit=memory_limit)
-    check_animation(anim, limits, options)
+    check_animation(anim, limits, options, frames=frames)
     if not quiet:
         for style in {k.hairstyle.source: k.hairstyle for k in anim.keys}.values():
             _warn_orientation(style)
