@@ -189,6 +189,12 @@ def test_trace_renders_a_scene_folder_like_render_and_confined(run, tmp_path):
     nosy.write_text(HAIR_ONLY + f'\n#fopen F "{secret}" read\n#read (F, S)\n#debug S\n')
     assert run("scene", SCENES / "plate2.toml", "-o", folder, "--hairs", "10", "--template", nosy,
                "-q").exit_code == 0
+    result = run("trace", folder, "-o", tmp_path / "nosy.png")  # the path is seen before POV-Ray runs
+    assert result.exit_code == 2 and "outside the scene folder" in result.output and "hunter2" not in result.output
+    # spelled so that no check can see it, the sandbox still shows POV-Ray nothing outside
+    nosy.write_text(HAIR_ONLY + f'\n#fopen F concat(chr(47), "{str(secret)[1:]}") read\n#read (F, S)\n#debug S\n')
+    assert run("scene", SCENES / "plate2.toml", "-o", folder, "--hairs", "10", "--template", nosy,
+               "-q").exit_code == 0
     result = run("trace", folder, "-o", tmp_path / "nosy.png")
     assert result.exit_code == 1 and "hunter2" not in result.output and not (tmp_path / "nosy.png").exists()
 
