@@ -108,14 +108,15 @@ def test_a_killed_animate_leaves_whole_frames_and_the_rerun_renders_the_rest(ani
     assert_nothing_left(group2, tmpdir_of_run, out)
 
 
-@pytest.mark.parametrize("crash, jobs, status", [
-    ("povray-started:1:INT:group", 2, 130),  # Ctrl-C in the terminal: every process of the run hears it
-    ("frame-recorded:1:TERM", 1, 143),  # `kill PID` of the command alone
-    ("povray-started:2:TERM:group", 2, 143),  # a service manager's stop
+@pytest.mark.parametrize("crash, jobs, status, extra", [
+    ("povray-started:1:INT:group", 2, 130, ()),  # Ctrl-C in the terminal: every process of the run hears it
+    ("frame-recorded:1:TERM", 1, 143, ()),  # `kill PID` of the command alone
+    ("povray-started:2:TERM:group", 2, 143, ()),  # a service manager's stop
+    ("povray-started:1:INT:group", 2, 130, ("--scheduler", "local")),  # Dask's workers hear it too
 ])
-def test_an_interrupted_animate_stops_cleanly(animation_files, tmp_path, tmpdir_of_run, crash, jobs, status):
+def test_an_interrupted_animate_stops_cleanly(animation_files, tmp_path, tmpdir_of_run, crash, jobs, status, extra):
     out = tmp_path / "frames"
-    stopped, group = tsvpov(_animate(animation_files, out, "--jobs", jobs), tmpdir_of_run, crash)
+    stopped, group = tsvpov(_animate(animation_files, out, "--jobs", jobs, *extra), tmpdir_of_run, crash)
     assert stopped.returncode == status
     assert "Traceback" not in stopped.stderr and "Error" not in stopped.stderr
     assert stopped.stderr.count("tsvpov: stopped by") == 1

@@ -53,6 +53,23 @@ def deferred():
         signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
+@contextlib.contextmanager
+def ignored():
+    """Ignore Ctrl-C and SIGTERM over the block (in the main thread; elsewhere, nothing to
+    do), so that processes started in it, from any thread, ignore them for good: those of a
+    Dask cluster that the run stops itself. Deferred, not lost, in this process."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    with deferred():
+        before = {number: signal.signal(number, signal.SIG_IGN) for number in STOPPING}
+        try:
+            yield
+        finally:
+            for number, handler in before.items():
+                signal.signal(number, handler)
+
+
 def release():
     """Let Ctrl-C and SIGTERM through again (a worker, once its handlers are set)."""
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOPPING)

@@ -333,6 +333,7 @@ def _animate(animation, directory, interpolator, povray, *, template, frames, op
                     if progress:
                         progress(done, len(frames))
         except BaseException:
+            executor.stopping()
             for future in pending:
                 future.cancel()
             raise
@@ -379,9 +380,12 @@ class _executor:
             # TLS with a certificate made for this run: a local user who can reach the port
             # but not this process's memory cannot join the cluster or run code on it.
             security = _temporary_security()
-            self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
-                                        protocol="tls://", host="127.0.0.1", security=security,
-                                        dashboard_address=None, silence_logs=logging.ERROR)
+            # Its worker processes start with Ctrl-C and SIGTERM ignored: they reach every
+            # process of the run's group, and this cluster is stopped by the run itself.
+            with interrupts.ignored():
+                self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
+                                            protocol="tls://", host="127.0.0.1", security=security,
+                                            dashboard_address=None, silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster, security=security)
         else:
             try:
@@ -413,6 +417,15 @@ class _executor:
 
         return None, drain
 
+    def stopping(self):
+        """The run stops early (interrupted, or failed): the scheduler of the cluster it
+        started, in this process, would log each connection it then finds closed as
+        critical, with a traceback; the run says itself why it stops."""
+        if self.cluster is not None:
+            import logging
+
+            logging.getLogger("distributed").setLevel(logging.CRITICAL + 1)
+
     def __exit__(self, kind, value, tb):
         if self.client is None:
             if kind is not None:
@@ -428,7 +441,10 @@ class _executor:
         else:
             self.client.close()
             if self.cluster is not None:
+                # Its workers stop without unwinding the frame in hand (it runs in a thread
+                # of theirs, which no signal reaches): once they are gone, what they left goes.
                 self.cluster.close()
+                sweep_temporaries()
         return False
 
 
