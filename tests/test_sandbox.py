@@ -134,3 +134,15 @@ def test_a_hard_address_space_limit_below_the_default_still_renders(tmp_path):
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert out.is_file()
+
+
+@pytest.mark.povray
+@pytest.mark.parametrize("bundled", [True, False])
+def test_the_time_limit_blames_a_loop_only_in_the_users_template(tmp_path, monkeypatch, bundled):
+    from tsvpov.pov.template import bundled_templates
+
+    source = bundled_templates()["default"] if bundled else tmp_path / "mine.pov"
+    with pytest.raises(pov.PovRayError) as stopped:  # a POV-Ray that never ends, stopped after 1 s
+        _render(tmp_path, "exec tail -f /dev/null\n", monkeypatch, source=str(source), limits=pov.Limits(seconds=1))
+    assert "time limit of 1 s" in str(stopped.value) and "--time-limit" in str(stopped.value)
+    assert ("loop in the template" in str(stopped.value)) is not bundled

@@ -375,7 +375,7 @@ def _slow_hint(source):
     from .template import TEMPLATES
 
     hint = "raise it with --time-limit, or render fewer hairs, a smaller image or with --preview"
-    if source is not None and Path(source).resolve().parent != TEMPLATES:
+    if source is not None and Path(source).resolve().parent != TEMPLATES.resolve():
         hint += ", and look for a loop in the template that does not end"
     return hint + "."
 
