@@ -286,7 +286,12 @@ def test_a_copied_folder_traces_at_the_scenes_aspect(run, scene_folder, tmp_path
     warnings = [line for line in result.output.splitlines() if line.startswith("warning")]
     assert len(warnings) == 1 and "stretched" in warnings[0] and "32x16" in warnings[0]
     assert read_linear(tmp_path / "c.png").shape[:2] == (16, 16)
-
+    # POV-Ray's errors name the user's files, not the copy's
+    with open(moved / "tsv_hair.inc", "a") as f:
+        f.write("sphere { 0 1 garbage\n")
+    broken = run("trace", moved, "-o", tmp_path / "d.png", "--preview", "-q")
+    assert broken.exit_code == 1 and f"File '{moved}/tsv_hair.inc'" in broken.output, broken.output
+    assert "tsvpov-trace" not in broken.output
 
 @pytest.mark.povray
 def test_alpha_with_a_template_without_tsv_alpha_says_so(run, write_style, tmp_path):

@@ -288,7 +288,10 @@ def trace_folder(folder, output, options=RenderOptions(), *, width=None, height=
         require_images()
         povray = pov.find_povray()
         t0 = time.perf_counter()
-        pixels, rays = trace(povray, copy / SCENE, options, source=str(given / SCENE), progress=progress)
+        try:
+            pixels, rays = trace(povray, copy / SCENE, options, source=str(given / SCENE), progress=progress)
+        except pov.PovRayError as e:  # its includes named as the user's, not the copy's
+            raise pov.PovRayError(str(e).replace(f"{copy}/", f"{given}/")) from None
         seconds = time.perf_counter() - t0
     write_image(output, pixels)
     return {"povray": seconds, "rays_per_pixel": rays, "width": width, "height": height}
