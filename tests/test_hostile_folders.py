@@ -7,7 +7,7 @@ opened blocking, and a guard keeps even a blocking reader from waiting for ever.
 import os
 import shlex
 import shutil
-import threading
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -35,33 +35,22 @@ def assert_refused(result, *words, output=None):
 
 @pytest.fixture
 def fifo():
-    """``fifo(path)``: make a FIFO at ``path``. A guard thread holds its other end, so that a
-    reader that opens it blocking (the bug) gets end of file instead of waiting for ever;
-    the guard is released at the end of the test, read or not."""
-    made = []
-
-    def guard(path):
-        try:
-            with open(path, "wb"):
-                pass
-        except OSError:
-            pass
+    """``fifo(path)``: make a FIFO at ``path``. A guard process opens its other end each time
+    a reader opens it and closes it at once, so that a reader that opens it blocking (the
+    bug) gets end of file instead of waiting for ever. A process, not a thread: a library
+    blocked in ``open`` may hold the GIL. It is stopped at the end of the test."""
+    guards = []
 
     def make(path):
         os.mkfifo(path)
-        thread = threading.Thread(target=guard, args=(path,), daemon=True)
-        thread.start()
-        made.append((path, thread))
+        guards.append(subprocess.Popen(["/bin/sh", "-c", 'while :; do : > "$1" || exit; done', "sh", str(path)],
+                                       stdin=subprocess.DEVNULL))
         return path
 
     yield make
-    for path, thread in made:
-        # a reader held open until the guard is done lets its open return, whenever it runs
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-        try:
-            thread.join()
-        finally:
-            os.close(fd)
+    for guard in guards:
+        guard.kill()
+        guard.wait()
 
 
 # --- scene folders given to trace -------------------------------------------------------------
@@ -420,8 +409,6 @@ def test_plain_frames_still_encode(run, frames, tmp_path, video):
     assert result.exit_code == 0, result.output
     assert "4 frames at 12.5 fps" in result.output and (tmp_path / video).stat().st_size > 0
     if video.endswith(".mp4"):
-        import subprocess
-
         import imageio_ffmpeg
 
         probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(tmp_path / video), "-map", "0:v",
