@@ -66,7 +66,11 @@ def assert_nothing_left(group, tmpdir, *folders):
         except ProcessLookupError:
             continue
         try:
-            assert select.select([fd], [], [], 120)[0], f"process {pid} of the run is still alive"
+            alive = not select.select([fd], [], [], 120)[0]
+            if alive:
+                command = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+                status = Path(f"/proc/{pid}/status").read_text()
+                assert not alive, f"process {pid} of the run is still alive: {command}\n{status}"
         finally:
             os.close(fd)
     assert not [p.name for p in tmpdir.iterdir() if p.name.startswith("tsvpov-")]

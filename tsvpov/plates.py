@@ -131,7 +131,9 @@ def plate3(out, options, *, scale=1.0, only=None, frames=6, jobs=1, progress=Non
     if progress:
         progress(f"Plate 3: {len(numbers)} frames of the morph, {jobs} at a time")
     outcome = animate(anim, out, template=resolve_template(TEMPLATE), frames=numbers, options=options, jobs=jobs,
-                      progress=frames_done)
+                      progress=frames_done,
+                      report=(lambda number, message: progress(f"Plate 3, frame {number}: {message}")) if progress
+                      else None)
     if outcome.failed:
         raise TsvpovError("Plate 3: " + "; ".join(f"frame {n}: {m}" for n, m in sorted(outcome.failed.items())))
     return [(f"frame {n}", Path(out) / FRAME_NAME.format(n)) for n in numbers]

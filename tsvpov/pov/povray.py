@@ -29,11 +29,13 @@ system's: bubblewrap (``bwrap``) runs POV-Ray
 scenes you trust on machines without bubblewrap.
 """
 
+import contextlib
 import functools
 import os
 import re
 import resource
 import selectors
+import signal
 import stat
 import shutil
 import subprocess
@@ -394,8 +396,11 @@ def _run(cmd, *, env, timeout, progress, image_limit, tokens=None, **user):
 
     Raises :class:`subprocess.TimeoutExpired` (after killing it) past ``timeout`` seconds.
     """
+    # A process group of its own, killed whole: bubblewrap is two processes (the one started
+    # here and the sandbox's init), and the second, if the first is killed as it starts it,
+    # may not yet have asked to die with it.
     proc = subprocess.Popen(cmd, cwd="/", env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, **user)
+                            stderr=subprocess.PIPE, process_group=0, **user)
     deadline = None if timeout is None else time.monotonic() + timeout
     chunks, image, size, said, last = [], [], 0, None, 0.0
     interrupts.point("povray-started")
@@ -416,7 +421,7 @@ def _run(cmd, *, env, timeout, progress, image_limit, tokens=None, **user):
                     elif key.fileobj is proc.stdout:
                         size += len(data)
                         if size > image_limit:
-                            proc.kill()
+                            _kill(proc)
                             image = None
                             sel.unregister(key.fileobj)
                             open_streams -= 1
@@ -428,13 +433,21 @@ def _run(cmd, *, env, timeout, progress, image_limit, tokens=None, **user):
                             said, last = _tell(progress, chunks, said, last, tokens)
             proc.wait(timeout=None if deadline is None else max(deadline - time.monotonic(), 0.1))
         except BaseException:
-            proc.kill()
+            _kill(proc)
             proc.wait()
             raise
         finally:
             proc.stdout.close()
             proc.stderr.close()
     return proc.returncode, b"".join(chunks).decode("utf-8", "replace"), None if image is None else b"".join(image)
+
+
+def _kill(proc):
+    """Kill POV-Ray's process group: bubblewrap, the sandbox's init and so all inside."""
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    with contextlib.suppress(ProcessLookupError):
+        proc.kill()
 
 
 def _tell(progress, chunks, said, last, tokens=None):
