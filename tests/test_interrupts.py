@@ -7,6 +7,7 @@ import json
 import os
 import select
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -39,7 +40,12 @@ def tsvpov(args, tmpdir, crash=None):
         env["TSVPOV_CRASH_AT"] = crash
     proc = subprocess.Popen([sys.executable, "-m", "tsvpov", *map(str, args)], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
-    out, err = proc.communicate()
+    try:
+        out, err = proc.communicate(timeout=600)  # only so that a run that hangs fails, not the suite
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate()
+        pytest.fail(f"tsvpov {' '.join(map(str, args))} hung (TSVPOV_CRASH_AT={crash}):\n{err[-2000:]}")
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err), proc.pid
 
 

@@ -166,15 +166,16 @@ def check_output(path, *, kind="file"):
     os.unlink(probe)
 
 
-def describe_os_error(e, what, verb="write"):
-    """One sentence for an OSError met while trying to ``verb`` ``what``."""
+def describe_os_error(e, what, verb="write", *, named=True):
+    """One sentence for an OSError met while trying to ``verb`` ``what`` (or the file the
+    error names, unless not ``named``: a temporary of ours, which means nothing to the user)."""
     reasons = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exhausted",
                errno.EACCES: "permission denied", errno.EPERM: "permission denied",
                errno.EROFS: "the file system is read-only", errno.EISDIR: "it is a folder",
                errno.ENOENT: "no such file or folder"}
     reason = reasons.get(e.errno, e.strerror or str(e))
-    where = e.filename or what
-    return f"cannot {verb} {where}: {reason}."
+    where = (e.filename if named else None) or what
+    return f"cannot {verb} {shown(where, 200)}: {reason}."
 
 
 @contextlib.contextmanager
@@ -218,7 +219,7 @@ def atomic_path(path):
     except OSError as e:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
-        raise OutputError(describe_os_error(e, path)) from None
+        raise OutputError(describe_os_error(e, path, named=False)) from None
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)

@@ -53,6 +53,7 @@ from .head import head_mesh
 from .image import require_images
 from .pipeline import render_frame as render_one
 from .render import RenderOptions
+from .video import FRAME_LIMIT
 
 MANIFEST = "manifest.json"
 LOCK = ".lock"
@@ -61,9 +62,8 @@ FRAME_NAME = "frame_{:04d}.png"
 FRAME_PATTERN = re.compile(r"frame_(\d{4,})\.png")
 #: A manifest larger than this was not written by tsvpov (100,000 frames take about 20 MB).
 MAX_MANIFEST = 64 * 2**20
-#: The largest frame file read without a manifest to say its size (a 4096² 8-bit RGBA PNG
-#: stored raw, with room).
-MAX_FRAME = 72 * 2**20
+#: The largest frame file tsvpov reads, as ``encode`` does.
+MAX_FRAME = FRAME_LIMIT
 #: The frame rates a manifest may hold, as ``--fps`` takes them.
 FPS_RANGE = (0.1, 1000.0)
 _HEX64 = re.compile(r"[0-9a-f]{64}")
@@ -131,6 +131,8 @@ def render_frame(job):
         return render_one(job.frame, job.options, template=job.template, head=job.head, progress=progress)
     finally:
         _BUSY = False
+        if _STOPPED is not None:  # unwound: the run is stopping, and wants no result
+            os._exit(128 + _STOPPED)
 
 
 def frame_hash(animation, number, options, template_text, head_digest, povray_version):
@@ -468,10 +470,9 @@ _CHANNEL = None
 
 
 def _worker(parent, channel=None):
-    """A pool worker's (and the progress manager's) first act: die when the run that
-    started it dies (even by ``kill -9``, which leaves no chance to shut the pool down),
-    and take Ctrl-C or SIGTERM as an order to stop quietly: the frame in hand unwinds
-    (POV-Ray killed, temporaries removed), and no traceback is printed."""
+    """A pool worker's first act: die when the run that started it dies (even by
+    ``kill -9``, which leaves no chance to shut the pool down), take Ctrl-C or SIGTERM as
+    an order to stop quietly (:func:`_stop`), and keep ``channel`` for its progress."""
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     if os.getppid() != parent:  # it died before the line above
@@ -484,18 +485,19 @@ def _worker(parent, channel=None):
 
 
 def _stop(number, frame):
-    if not _BUSY:  # waiting for work: nothing to unwind, and nothing to print
+    """Ctrl-C or SIGTERM in a worker: waiting for work, it exits at once; rendering, it
+    unwinds the frame (POV-Ray killed, temporaries removed) and then exits, without
+    waiting for more work or for a second signal (:func:`render_frame`)."""
+    global _STOPPED
+    if not _BUSY:  # nothing to unwind, and nothing to print
         os._exit(128 + number)
-    for stopping in interrupts.STOPPING:  # Ctrl-C, then the run's SIGTERM: one unwinding, not cut short
-        signal.signal(stopping, _again)
-    raise SystemExit(128 + number)
+    if _STOPPED is None:
+        _STOPPED = number
+        raise SystemExit(128 + number)
 
 
-def _again(number, frame):
-    """A stopping signal after the first: the worker is already unwinding. (A handler, not
-    SIG_IGN, so that one already on its way is not reported as a race.)"""
-
-
+#: The signal that told this worker to stop, or None.
+_STOPPED = None
 #: Whether this worker is rendering a frame.
 _BUSY = False
 
