@@ -247,3 +247,24 @@ def test_the_local_cluster_takes_no_client_without_its_certificate():
                         raise ConnectionError("closed")
         # and the run's own client, which holds it, works
         assert executor.client.submit(sum, [1, 2]).result() == 3
+
+
+@pytest.mark.povray
+def test_overwrite_renders_again_and_keeps_the_animations_other_frames(run, rendered):
+    out, args = rendered
+    kept = (out / "frame_0004.png").read_bytes()
+    (out / "frame_0001.png").write_bytes(b"not the frame")
+    again = run(*args[:-1], "--frames", "1-2", "--overwrite")
+    assert again.exit_code == 0 and "2 frame(s) rendered" in again.output
+    assert (out / "frame_0004.png").read_bytes() == kept
+    assert sorted(json.loads((out / "manifest.json").read_text())["frames"]) == ["1", "2", "3", "4"]
+
+
+@pytest.mark.povray
+def test_overwrite_replaces_a_manifest_that_is_not_one(run, rendered):
+    out, args = rendered
+    (out / "manifest.json").write_text('{"frames": {"abc": 1}}')
+    assert run(*args).exit_code == 2
+    replaced = run(*args[:-1], "--overwrite")
+    assert replaced.exit_code == 0 and "4 frame(s) rendered" in replaced.output
+    assert sorted(json.loads((out / "manifest.json").read_text())["frames"]) == ["1", "2", "3", "4"]

@@ -200,23 +200,29 @@ def animation_id(animation):
 
 def _claim(directory, animation, overwrite):
     """The manifest's frame records to resume from, after making the folder this
-    animation's: another animation's frames are refused, or with ``overwrite`` removed (as
-    is everything with ``overwrite``); frames of this animation outside its frames are
-    removed, with their records. Returns frame number (str) → record."""
+    animation's. Another animation's frames are refused, or with ``overwrite`` removed
+    with its manifest (a manifest that is not one too); frames of this animation that it
+    no longer has are removed with their records. Returns frame number (str) → record."""
     me = animation_id(animation)
-    document = {} if overwrite else read_manifest(directory)
+    try:
+        document = read_manifest(directory)
+    except (ManifestError, UnreadableInput):
+        if not overwrite:
+            raise
+        document = {"animation": None}
     owner = document.get("animation", me)
-    if owner != me:
+    if owner != me and not overwrite:
         raise FramesError(f"{shown(directory, 200)}: holds the frames of another animation ({shown(owner, 200)}); "
                           "render into another folder, or pass --overwrite to replace them.")
-    records = document.get("frames", {})
+    anew = owner != me
+    records = {} if anew else document.get("frames", {})
     stale = [(n, p) for n, p in existing_frames(directory)
-             if overwrite or (str(n) in records and not animation.first <= n <= animation.last)]
+             if anew or (str(n) in records and not animation.first <= n <= animation.last)]
     for number, path in stale:
         with contextlib.suppress(FileNotFoundError):
             path.unlink()
         records.pop(str(number), None)
-    if overwrite:
+    if anew:
         with contextlib.suppress(FileNotFoundError):
             (directory / MANIFEST).unlink()
     return records
