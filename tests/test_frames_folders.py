@@ -268,3 +268,15 @@ def test_overwrite_replaces_a_manifest_that_is_not_one(run, rendered):
     replaced = run(*args[:-1], "--overwrite")
     assert replaced.exit_code == 0 and "4 frame(s) rendered" in replaced.output
     assert sorted(json.loads((out / "manifest.json").read_text())["frames"]) == ["1", "2", "3", "4"]
+
+
+def test_two_local_clusters_run_side_by_side():
+    """Two runs with `--scheduler local` at once (two `make test`s, two users): no port is
+    fixed, so neither warns that 8787 is taken (warnings are errors here)."""
+    pytest.importorskip("distributed")
+    from tsvpov.sequence import _executor
+
+    first, second = _executor(1, "local"), _executor(1, "local")
+    with first, second:
+        ports = {first.cluster.scheduler.http_server.port, second.cluster.scheduler.http_server.port}
+        assert len(ports) == 2 and 8787 not in ports

@@ -393,7 +393,10 @@ class _executor:
             with interrupts.ignored():
                 self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
                                             protocol="tls://", host="127.0.0.1", security=security,
-                                            dashboard_address=None, silence_logs=logging.CRITICAL)
+                                            dashboard_address=None, silence_logs=logging.CRITICAL,
+                                            # no dashboard, but its HTTP server (health, metrics)
+                                            # on a free port, not 8787: runs side by side
+                                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
             self.client = Client(self.cluster, security=security)
         else:
             try:
