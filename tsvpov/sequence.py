@@ -16,14 +16,14 @@
   rate); one that is not what ``animate`` writes is bad input. Frame files are read
   without following links, and only as far as the manifest says they reach.
 * Interrupted (Ctrl-C, SIGTERM), a run stops its workers, which stop POV-Ray and remove
-  their temporaries, and exits; killed (``kill -9``), its workers and the progress queue's
-  manager die with it, and the next run removes what they left.
+  their temporaries, and exits; killed (``kill -9``), its workers die with it, and the
+  next run removes what they left.
 * Rendering goes through a ``concurrent.futures`` executor: a local process pool, or
   Dask distributed (``client.get_executor()``), so that the same loop drives both.
 * A failing frame is reported with POV-Ray's message; the others still render.
 * Workers send POV-Ray's progress (parsing, tracing) back through a queue (a
-  ``multiprocessing`` manager's for the local pool, a ``distributed.Queue`` for Dask), so
-  that the client reports it per frame while it waits.
+  ``multiprocessing`` queue each local pool worker is handed as it starts, a
+  ``distributed.Queue`` for Dask), so that the client reports it per frame while it waits.
 """
 
 import concurrent.futures as cf
@@ -118,7 +118,7 @@ class FrameJob:
     options: RenderOptions
     head: object  # Mesh or None, posed
     template: object  # Template: its text, and the user's file for messages
-    channel: object = None  # a queue for POV-Ray's progress, or None
+    channel: object = None  # Dask's queue for POV-Ray's progress; None: the local worker's own, if any
 
 
 def render_frame(job):
