@@ -55,11 +55,12 @@ def read_regular(path, *, limit, what="file", follow=False):
                                   "files here. Copy the file itself into place.") from None
         raise UnreadableInput(describe_os_error(e, shown(path, 200), "read")) from None
     st = os.fstat(fd)
-    with os.fdopen(fd, "rb", buffering=0) if stat.S_ISREG(st.st_mode) else contextlib.closing(_Fd(fd)) as f:
-        if not stat.S_ISREG(st.st_mode):
-            kind = ("a folder" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
-                    else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "not a file")
-            raise UnreadableInput(f"{shown(path, 200)}: the {what} is {kind}, not a regular file.")
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        kind = ("a folder" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+                else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "not a file")
+        raise UnreadableInput(f"{shown(path, 200)}: the {what} is {kind}, not a regular file.")
+    with os.fdopen(fd, "rb", buffering=0) as f:
         if st.st_size > limit:
             raise UnreadableInput(f"{shown(path, 200)}: the {what} is {st.st_size:,} bytes, more than the "
                                   f"{limit:,} tsvpov reads; it is not a {what} tsvpov wrote.")
@@ -67,14 +68,6 @@ def read_regular(path, *, limit, what="file", follow=False):
     if len(data) > limit:
         raise UnreadableInput(f"{shown(path, 200)}: the {what} grew past {limit:,} bytes while it was read.")
     return data
-
-
-class _Fd:
-    def __init__(self, fd):
-        self.fd = fd
-
-    def close(self):
-        os.close(self.fd)
 
 
 class UnsafePath(TsvpovError):

@@ -48,7 +48,8 @@ import numpy as np
 from . import __version__, interrupts
 from .errors import TsvpovError, shown
 from .extras import require
-from .files import OutputError, UnreadableInput, atomic_output, describe_os_error, read_regular, sweep_temporaries
+from .files import (OutputError, UnreadableInput, atomic_output, describe_os_error, read_regular, sweep_temporaries,
+                    temporary_folder)
 from .head import head_mesh
 from .image import require_images
 from .pipeline import render_frame as render_one
@@ -604,8 +605,6 @@ def _names(names):
 def _decodes(path):
     """Whether a frame without a record reads as an image: a plain file (no link followed)
     that OpenImageIO decodes, from a private copy."""
-    from .files import temporary_folder
-
     oiio = require("OpenImageIO")
     try:
         data = read_regular(path, limit=MAX_FRAME, what="frame")
