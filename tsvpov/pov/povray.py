@@ -399,8 +399,17 @@ def _run(cmd, *, env, timeout, progress, image_limit, tokens=None, **user):
     # A process group of its own, killed whole: bubblewrap is two processes (the one started
     # here and the sandbox's init), and the second, if the first is killed as it starts it,
     # may not yet have asked to die with it.
-    proc = subprocess.Popen(cmd, cwd="/", env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, process_group=0, **user)
+    # Ctrl-C or SIGTERM held back while it starts: arriving inside Popen, it left a
+    # bubblewrap started that no one then killed.
+    try:
+        with interrupts.deferred():
+            proc = subprocess.Popen(cmd, cwd="/", env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, process_group=0, **user)
+    except BaseException:
+        if "proc" in locals():
+            _kill(proc)
+            proc.wait()
+        raise
     deadline = None if timeout is None else time.monotonic() + timeout
     chunks, image, size, said, last = [], [], 0, None, 0.0
     interrupts.point("povray-started")
