@@ -14,10 +14,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tsvpov.animation import load_animation  # noqa: E402
-from tsvpov.pov.template import resolve_template  # noqa: E402
-from tsvpov.render import RenderOptions  # noqa: E402
-from tsvpov.sequence import animate  # noqa: E402
+from tsvpov.anim.interpolate import load_animation  # noqa: E402
+from tsvpov.render.pov.template import resolve_template  # noqa: E402
+from tsvpov.render.trace import RenderOptions  # noqa: E402
+from tsvpov.anim.frames import animate  # noqa: E402
 
 SCENE = ROOT / "scenes" / "plate3.toml"
 OPTIONS = RenderOptions(width=256, height=256, preview=True)

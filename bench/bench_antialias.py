@@ -2,7 +2,7 @@
 
 Run by hand (`make bench`); prints a Markdown table for the README. Plate 2 (4000 hairs) at
 512×512, Kajiya-Kay shading, the default template: each mode renders through
-`tsvpov.render.render`, the rays per pixel come from POV-Ray's own statistics, and each
+`tsvpov.render.trace.render`, the rays per pixel come from POV-Ray's own statistics, and each
 image is compared with a reference of 65 rays a pixel (``supersample`` with 8 × 8 more).
 """
 
@@ -16,13 +16,13 @@ sys.path.insert(0, str(ROOT))
 
 import OpenImageIO as oiio  # noqa: E402
 
-from tsvpov.build import build  # noqa: E402
-from tsvpov.hairstyle import load  # noqa: E402
-from tsvpov.head import head_mesh  # noqa: E402
-from tsvpov.pipeline import render_groom  # noqa: E402
-from tsvpov.pov import povray as pov  # noqa: E402
-from tsvpov.pov.template import resolve_template  # noqa: E402
-from tsvpov.render import RenderOptions  # noqa: E402
+from tsvpov.model.build import build  # noqa: E402
+from tsvpov.style.hairstyle import load  # noqa: E402
+from tsvpov.geometry.head import head_mesh  # noqa: E402
+from tsvpov.render.still import render_groom  # noqa: E402
+from tsvpov.render.pov import povray as pov  # noqa: E402
+from tsvpov.render.pov.template import resolve_template  # noqa: E402
+from tsvpov.render.trace import RenderOptions  # noqa: E402
 
 SCENE = ROOT / "scenes" / "plate2.toml"
 SIZE = 512

@@ -21,11 +21,11 @@ REPEATS = 3
 CHILD = r"""
 import json, resource, sys, time
 import numpy as np
-from tsvpov.build import build, stage_rng
-from tsvpov.comb import comb
-from tsvpov.hairstyle import load
-from tsvpov.particles import initial_strands
-from tsvpov.shell import Grid
+from tsvpov.model.build import build, stage_rng
+from tsvpov.model.comb import comb
+from tsvpov.style.hairstyle import load
+from tsvpov.model.particles import initial_strands
+from tsvpov.model.shell import Grid
 
 style = load(sys.argv[1]).with_overrides(hairs=int(sys.argv[2]))
 patch = style.patches[0]
@@ -54,7 +54,7 @@ def startup():
             times.append(time.perf_counter() - t0)
         return min(times)
 
-    return best("pass"), best("import tsvpov.build, tsvpov.hairstyle, tsvpov.export")
+    return best("pass"), best("import tsvpov.model.build, tsvpov.style.hairstyle, tsvpov.exchange.formats")
 
 
 def machine():

@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tsvpov.animation import Interpolator, load_animation  # noqa: E402
+from tsvpov.anim.interpolate import Interpolator, load_animation  # noqa: E402
 
 SCENE = ROOT / "scenes" / "swing.toml"
 

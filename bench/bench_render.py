@@ -20,13 +20,13 @@ sys.path.insert(0, str(ROOT))
 
 import OpenImageIO as oiio  # noqa: E402
 
-from tsvpov.build import build  # noqa: E402
-from tsvpov.hairstyle import load  # noqa: E402
-from tsvpov.head import head_mesh  # noqa: E402
-from tsvpov.pipeline import scene_setup, shade_groom  # noqa: E402
-from tsvpov.pov import povray as pov  # noqa: E402
-from tsvpov.pov.template import resolve_template  # noqa: E402
-from tsvpov.render import RenderOptions, write_render_folder  # noqa: E402
+from tsvpov.model.build import build  # noqa: E402
+from tsvpov.style.hairstyle import load  # noqa: E402
+from tsvpov.geometry.head import head_mesh  # noqa: E402
+from tsvpov.render.still import scene_setup, shade_groom  # noqa: E402
+from tsvpov.render.pov import povray as pov  # noqa: E402
+from tsvpov.render.pov.template import resolve_template  # noqa: E402
+from tsvpov.render.trace import RenderOptions, write_render_folder  # noqa: E402
 
 SCENE = ROOT / "scenes" / "plate2.toml"
 SIZE = 512

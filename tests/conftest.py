@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from tsvpov.cli import main
-from tsvpov.coons import CoonsPatch
-from tsvpov.hairstyle import load
-from tsvpov.shell import Grid, Shell
+from tsvpov.cli.app import main
+from tsvpov.geometry.coons import CoonsPatch
+from tsvpov.style.hairstyle import load
+from tsvpov.model.shell import Grid, Shell
 
 #: The bundled scenes.
 SCENES = Path(__file__).parent.parent / "scenes"
@@ -97,8 +97,8 @@ def small_text():
 @pytest.fixture(scope="module")
 def small_groom():
     """SMALL, built: 300 strands."""
-    from tsvpov.build import build
-    from tsvpov.hairstyle import loads
+    from tsvpov.model.build import build
+    from tsvpov.style.hairstyle import loads
 
     return build(loads(SMALL))
 

@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tsvpov.animation import Interpolator, load_animation
-from tsvpov.build import build, build_from_particles, comb_patch
-from tsvpov.errors import HairstyleError, TsvpovError
-from tsvpov.pov.template import bundled_templates, resolve_template
-from tsvpov.render import RenderOptions
-from tsvpov.sequence import FrameRangeError, animate, existing_frames, frames_fps, parse_frames
-from tsvpov.video import encode, gif_delay
+from tsvpov.anim.interpolate import Interpolator, load_animation
+from tsvpov.model.build import build, build_from_particles, comb_patch
+from tsvpov.util.errors import HairstyleError, TsvpovError
+from tsvpov.render.pov.template import bundled_templates, resolve_template
+from tsvpov.render.trace import RenderOptions
+from tsvpov.anim.frames import FrameRangeError, animate, existing_frames, frames_fps, parse_frames
+from tsvpov.anim.video import encode, gif_delay
 
 TINY = RenderOptions(width=32, height=32, preview=True)
 HAIR_ONLY = resolve_template("hair-only")
@@ -274,7 +274,7 @@ def test_encode_refuses_frames_of_different_sizes(tiny_frames, tmp_path):
 @pytest.mark.povray
 def test_animate_with_dynamics_resumes_from_its_checkpoints_and_repeats_its_bytes(animation_files, tmp_path,
                                                                                    monkeypatch):
-    from tsvpov.dynamics import Simulation
+    from tsvpov.anim.dynamics import Simulation
 
     text = animation_files.read_text() + textwrap.dedent("""
         [[pose]]

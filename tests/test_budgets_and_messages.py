@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from conftest import SCENES, SMALL
-from tsvpov.cli import main
+from tsvpov.cli.app import main
 
 
 def curve(a, b, n):
@@ -37,13 +37,13 @@ def animation(tmp_path, style_text, body):
 # --- budgets that miss work -------------------------------------------------------------------
 
 def test_control_points_are_counted_before_any_curve_is_fitted(run, write_style, monkeypatch):
-    import tsvpov.coons
+    import tsvpov.geometry.coons
 
     def never(*args, **kwargs):
         raise AssertionError("a curve was fitted before the budget was checked")
 
     path = write_style(patch_of(20_000))
-    monkeypatch.setattr(tsvpov.coons.CoonsPatch, "from_points", classmethod(never))
+    monkeypatch.setattr(tsvpov.geometry.coons.CoonsPatch, "from_points", classmethod(never))
     result = run("check", path)
     assert result.exit_code == 2, result.output
     assert f"{path}: patch[0].u1: this asks for 20,009 control points" in result.output
@@ -52,7 +52,7 @@ def test_control_points_are_counted_before_any_curve_is_fitted(run, write_style,
 
 
 def test_control_points_cost_memory_linear_in_them():
-    from tsvpov.lagrange import weights
+    from tsvpov.geometry.lagrange import weights
 
     knots = np.linspace(0.0, 1.0, 5_000)  # a dense (m, m) slope matrix would be 200 MB
     tracemalloc.start()
@@ -63,11 +63,11 @@ def test_control_points_cost_memory_linear_in_them():
 
 
 def test_check_reports_control_points_and_free_hairs(run, write_style, monkeypatch):
-    import tsvpov.build
+    import tsvpov.model.build
 
     built = []
-    real = tsvpov.build.free_particles
-    monkeypatch.setattr(tsvpov.build, "free_particles", lambda patch, *a: built.append(patch.free_hairs) or real(patch, *a))
+    real = tsvpov.model.build.free_particles
+    monkeypatch.setattr(tsvpov.model.build, "free_particles", lambda patch, *a: built.append(patch.free_hairs) or real(patch, *a))
     path = write_style(SMALL.replace("hairs = 300", "hairs = 300\nfree_hairs = 100000"))
     result = run("check", path)
     assert result.exit_code == 0, result.output
@@ -82,7 +82,7 @@ def test_check_reports_control_points_and_free_hairs(run, write_style, monkeypat
 
 
 def test_frames_are_counted_before_any_frame(run, tmp_path, monkeypatch):
-    from tsvpov.animation import Interpolator
+    from tsvpov.anim.interpolate import Interpolator
 
     monkeypatch.setattr(Interpolator, "check", lambda *a: pytest.fail("frames checked before the budget"))
     path = animation(tmp_path, SMALL, "[[pose]]\nframe = 1\n[[pose]]\nframe = 100000\nrotate = [0.0, 10.0, 0.0]\n")
@@ -94,9 +94,9 @@ def test_frames_are_counted_before_any_frame(run, tmp_path, monkeypatch):
 
 
 def test_a_usd_animation_is_refused_for_its_memory_before_any_frame(run, tmp_path, monkeypatch):
-    import tsvpov.usd
+    import tsvpov.exchange.usd
 
-    monkeypatch.setattr(tsvpov.usd, "write_animation", lambda *a, **k: pytest.fail("frames built"))
+    monkeypatch.setattr(tsvpov.exchange.usd, "write_animation", lambda *a, **k: pytest.fail("frames built"))
     path = animation(tmp_path, SMALL, "[[pose]]\nframe = 2000\n")
     result = run("build", path, "-o", tmp_path / "x.usdc", "--limit", "usd_memory=100M")
     assert result.exit_code == 2, result.output
@@ -176,7 +176,7 @@ def test_stats_layers_do_not_read_as_comparisons(run, write_style):
 
 
 def test_limit_help_names_every_budget(run):
-    from tsvpov.budget import Limits
+    from tsvpov.util.budget import Limits
 
     text = " ".join(run("check", "--help").output.split())
     for name in Limits.names():

@@ -2,11 +2,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from tsvpov.comb import Comb, comb, influence, reflect, repeated_paths, tooth_gaps, tooth_halfwidth, vertical_motion
-from tsvpov.constants import TOOTH_EPSILON
-from tsvpov.lagrange import Curve
-from tsvpov.particles import initial_strands
-from tsvpov.shell import Grid
+from tsvpov.model.comb import Comb, comb, influence, reflect, repeated_paths, tooth_gaps, tooth_halfwidth, vertical_motion
+from tsvpov.util.constants import TOOTH_EPSILON
+from tsvpov.geometry.lagrange import Curve
+from tsvpov.model.particles import initial_strands
+from tsvpov.model.shell import Grid
 
 GRID = Grid(20, 20, 10)
 
@@ -187,7 +187,7 @@ def test_plate2_passes_keep_every_layer_and_lift_only_into_empty_cells():
     # Acceptance of §3.4 (docs/paper-notes.md, note 6): six passes of Plate 2's comb keep
     # every u-layer's count within 2%; below the top layer nothing is lifted while the cell
     # above holds a particle; no combed particle ends below where it started.
-    from tsvpov.hairstyle import load
+    from tsvpov.style.hairstyle import load
 
     from conftest import SCENES
 

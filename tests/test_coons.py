@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from tsvpov.coons import CoonsPatch, PatchError
+from tsvpov.geometry.coons import CoonsPatch, PatchError
 
 g = np.linspace(0, 1, 11)
 

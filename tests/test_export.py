@@ -5,11 +5,11 @@ import subprocess
 import numpy as np
 import pytest
 
-from tsvpov import export
-from tsvpov.build import build
-from tsvpov.errors import TsvpovError
-from tsvpov.files import OutputError
-from tsvpov.hairstyle import loads
+from tsvpov.exchange import formats as export
+from tsvpov.model.build import build
+from tsvpov.util.errors import TsvpovError
+from tsvpov.util.files import OutputError
+from tsvpov.style.hairstyle import loads
 
 
 @pytest.fixture

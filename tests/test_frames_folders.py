@@ -15,8 +15,8 @@ import pytest
 from click.testing import CliRunner
 
 from conftest import write_animation_files
-from tsvpov.cli import main
-from tsvpov.sequence import check_scheduler
+from tsvpov.cli.app import main
+from tsvpov.anim.frames import check_scheduler
 
 ANIMATE = ("--width", "16", "--height", "16", "--preview", "--template", "hair-only")
 
@@ -219,7 +219,7 @@ def test_the_local_cluster_takes_no_client_without_its_certificate():
     """`--scheduler local` listens on TLS and asks every client for the certificate made for
     this run: a local user who reaches the port gets a refused handshake, not a worker."""
     pytest.importorskip("distributed")
-    from tsvpov.sequence import _executor
+    from tsvpov.anim.frames import _executor
 
     executor = _executor(1, "local")
     with executor:
@@ -274,7 +274,7 @@ def test_two_local_clusters_run_side_by_side():
     """Two runs with `--scheduler local` at once (two `make test`s, two users): no port is
     fixed, so neither warns that 8787 is taken (warnings are errors here)."""
     pytest.importorskip("distributed")
-    from tsvpov.sequence import _executor
+    from tsvpov.anim.frames import _executor
 
     first, second = _executor(1, "local"), _executor(1, "local")
     with first, second:

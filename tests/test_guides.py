@@ -1,12 +1,12 @@
-"""Guides inside a patch (tsvpov.guides): a reference surface whose interior hugs the head."""
+"""Guides inside a patch (tsvpov.model.hug): a reference surface whose interior hugs the head."""
 
 import numpy as np
 import pytest
 
 from test_rooting import sunk_plate2
-from tsvpov.build import build
-from tsvpov.guides import HUG_NODES, LiftedSurface, hugged
-from tsvpov.head import default_head, inside, ray_mesh
+from tsvpov.model.build import build
+from tsvpov.model.hug import HUG_NODES, LiftedSurface, hugged
+from tsvpov.geometry.head import default_head, inside, ray_mesh
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +64,7 @@ def test_the_hugged_shell_does_not_step_at_its_nodes(head, sunk):
 
 def test_a_patch_clear_of_the_head_is_left_alone(head):
     from conftest import SCENES
-    from tsvpov.hairstyle import load
+    from tsvpov.style.hairstyle import load
 
     shell = load(SCENES / "plate2.toml").patches[0].shell
     assert hugged(shell, head, 0.05) is shell
@@ -79,7 +79,7 @@ def test_hug_in_a_hairstyle_keeps_strands_out_of_the_head(head):
 
 
 def test_row_cubics_give_the_surfaces_own_points_and_derivatives(head, sunk):
-    from tsvpov.shell import ROW_TABLE_MIN, RowCubics
+    from tsvpov.model.shell import ROW_TABLE_MIN, RowCubics
 
     rng = np.random.default_rng(5)
     t = np.linspace(0.0, 1.0, 21)

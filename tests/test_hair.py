@@ -1,5 +1,5 @@
-"""The strands' include (tsvpov.pov.hair), its text (tsvpov.pov.text) and what the camera
-sees of the hair (tsvpov.pov.visibility), on numbers; POV-Ray renders are in test_render."""
+"""The strands' include (tsvpov.render.pov.hair), its text (tsvpov.render.pov.text) and what the camera
+sees of the hair (tsvpov.render.pov.visibility), on numbers; POV-Ray renders are in test_render."""
 
 import re
 from types import SimpleNamespace
@@ -7,8 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from tsvpov.pov import hair, text
-from tsvpov.pov.hair import COLOR_TOLERANCE, MAX_KEYS, PIECE_SEGMENTS, kept_samples, write_hair
+from tsvpov.render.pov import hair, text
+from tsvpov.render.pov.hair import COLOR_TOLERANCE, MAX_KEYS, PIECE_SEGMENTS, kept_samples, write_hair
 
 _SWEEP = re.compile(r"sphere_sweep\{linear_spline (\d+)(.*)")
 _POINT = re.compile(r"<\s*([-\d.]+),\s*([-\d.]+),\s*([-\d.]+)>\s*([-\d.]+)")
@@ -50,7 +50,7 @@ def strands(K=41):
     straight = np.stack([0.1 * np.sin(3 * t), -t, 0.05 * t], axis=1)
     curl = np.stack([0.1 * np.cos(9 * t), -0.3 * t + 0.08 * np.sin(9 * t), 0.02 * t], axis=1)  # turns back
     cut = straight + [0.0, 0.0, 0.2]
-    cut[25:] = cut[25]  # cut short after 25 segments (tsvpov.variation)
+    cut[25:] = cut[25]  # cut short after 25 segments (tsvpov.model.variation)
     points = np.stack([straight, straight + [0.3, 0, 0], cut, curl + [0.6, 0, 0]])
     rng = np.random.default_rng(1)
     colors = 0.2 + 0.6 * np.cumsum(rng.uniform(0, 1, (4, K, 3)), axis=1) / K
@@ -180,9 +180,9 @@ def test_assemble_puts_lines_of_every_layout_in_key_order():
 
 
 def test_hair_behind_the_head_is_left_out_and_hair_it_may_shadow_on_the_seen_head_stays():
-    from tsvpov.head import Mesh
-    from tsvpov.pov.scene import View, camera_vectors
-    from tsvpov.pov.visibility import visible_samples
+    from tsvpov.geometry.head import Mesh
+    from tsvpov.render.pov.scene import View, camera_vectors
+    from tsvpov.render.pov.visibility import visible_samples
 
     import trimesh
 
@@ -234,7 +234,7 @@ def test_a_strand_hidden_in_its_middle_is_written_as_two_pieces(tmp_path, form, 
 
 
 def test_templates_say_whether_they_keep_hidden_hair():
-    from tsvpov.pov.template import resolve_template
+    from tsvpov.render.pov.template import resolve_template
 
     assert resolve_template("studio").keeps_hidden_hair
     assert not resolve_template("default").keeps_hidden_hair

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from tsvpov.errors import HairstyleError
-from tsvpov.hairstyle import DEFAULT_RESOLUTION, load, loads
+from tsvpov.util.errors import HairstyleError
+from tsvpov.style.hairstyle import DEFAULT_RESOLUTION, load, loads
 
 
 def test_bundled_scenes_load():
@@ -157,7 +157,7 @@ def test_comb_values_reach_the_model(small_text):
 
 
 def test_readme_example_is_the_plate2_scene():
-    from tsvpov.build import build
+    from tsvpov.model.build import build
 
     readme = (SCENES.parent / "README.md").read_text()
     example = loads(readme.split("```toml\n", 1)[1].split("```", 1)[0])
@@ -168,7 +168,7 @@ def test_readme_example_is_the_plate2_scene():
 
 
 def test_render_model_shadow_and_melanin_are_read(small_text):
-    from tsvpov.shading import melanin_color
+    from tsvpov.shade.shading import melanin_color
 
     text = small_text.replace("samples_per_segment = 3", "samples_per_segment = 3\nmelanin = 1.3")
     style = loads(text + '\n[render]\nmodel = "fibre"\nshadow = "lights"\nhair_opacity = 0.1\n'

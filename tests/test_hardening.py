@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from conftest import SCENES, SMALL
-from tsvpov.animation import Interpolator, load_animation
-from tsvpov.errors import HairstyleError
-from tsvpov.pov.template import bundled_templates
+from tsvpov.anim.interpolate import Interpolator, load_animation
+from tsvpov.util.errors import HairstyleError
+from tsvpov.render.pov.template import bundled_templates
 
 HAIR_ONLY = bundled_templates()["hair-only"].read_text()
 
@@ -254,7 +254,7 @@ def test_links_out_of_the_folder_are_refused(tmp_path, small_text):
     (inside / "a.toml").symlink_to(outside / "a.toml")
     style = inside / "style.toml"
     style.write_text(small_text + '\n[render]\nhead = "h.obj"\n')
-    from tsvpov.hairstyle import load
+    from tsvpov.style.hairstyle import load
 
     with pytest.raises(HairstyleError, match="is a link to .* outside the hairstyle's folder") as info:
         load(style)
@@ -299,7 +299,7 @@ def test_hostile_values_are_bad_input(run, write_style, small_text, change, key,
 
 
 def test_a_fold_between_the_check_points_is_found(small_text):
-    from tsvpov.hairstyle import loads
+    from tsvpov.style.hairstyle import loads
 
     # A flat sheet whose sides run down, back up a little and down again: it folds over
     # itself twice in t, where the normal turns over between the points the check samples.
@@ -398,7 +398,7 @@ def test_an_output_that_is_a_folder(run, tmp_path, write_style, small_text):
     (tmp_path / "x.npz").mkdir()
     result = run("build", write_style(small_text), "-o", tmp_path / "x.npz")
     assert result.exit_code == 2 and "is a directory" in result.output
-    from tsvpov.files import OutputError, atomic_path
+    from tsvpov.util.files import OutputError, atomic_path
 
     with pytest.raises(OutputError, match="is a folder"):
         with atomic_path(tmp_path / "x.npz"):
@@ -408,7 +408,7 @@ def test_an_output_that_is_a_folder(run, tmp_path, write_style, small_text):
 def test_an_image_write_that_fails_without_a_reason_suspects_the_disk(monkeypatch, tmp_path):
     import shutil
 
-    from tsvpov import image
+    from tsvpov.render import image
 
     class Usage:
         free = 1024
@@ -422,7 +422,7 @@ def test_an_image_write_that_fails_without_a_reason_suspects_the_disk(monkeypatc
 # --- 10. debris of killed runs --------------------------------------------------------------
 
 def test_temporaries_of_dead_runs_are_removed(tmp_path, write_style, small_text, run):
-    from tsvpov.files import temporary_base, temporary_folder
+    from tsvpov.util.files import temporary_base, temporary_folder
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                           text=True).stdout.strip()
@@ -551,9 +551,9 @@ def test_fuzzed_hairstyles_and_animations_exit_0_or_2_and_leave_nothing(tmp_path
 
 
 def test_scene_memory_is_estimated_for_each_strand_form():
-    from tsvpov.budget import BYTES_PER_PIECE_SEGMENT, BYTES_PER_SEGMENT, render_costs
-    from tsvpov.hairstyle import load
-    from tsvpov.render import RenderOptions
+    from tsvpov.util.budget import BYTES_PER_PIECE_SEGMENT, BYTES_PER_SEGMENT, render_costs
+    from tsvpov.style.hairstyle import load
+    from tsvpov.render.trace import RenderOptions
 
     style = load(SCENES / "plate2.toml")  # 4000 hairs of 76 segments, 20 particles
     memory = {form: render_costs(style, RenderOptions(strands=form))[0].value

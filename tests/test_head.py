@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from tsvpov.errors import HairstyleError, TsvpovError
-from tsvpov.hairstyle import loads
-from tsvpov.head import default_head, load_head, vertex_normals
-from tsvpov.pov.scene import write_head
+from tsvpov.util.errors import HairstyleError, TsvpovError
+from tsvpov.style.hairstyle import loads
+from tsvpov.geometry.head import default_head, load_head, vertex_normals
+from tsvpov.render.pov.scene import write_head
 
 
 def test_default_head_fits_under_the_bundled_hairstyles():
@@ -51,7 +51,7 @@ def test_hairstyle_names_a_head_beside_it(tmp_path, small_text):
     trimesh.creation.icosphere().export(tmp_path / "bust.obj")
     style = tmp_path / "style.toml"
     style.write_text(small_text + '\n[render]\nhead = "bust.obj"\n')
-    from tsvpov.hairstyle import load
+    from tsvpov.style.hairstyle import load
 
     assert load(style).render.head == tmp_path / "bust.obj"
 
@@ -84,7 +84,7 @@ def test_bad_render_settings(small_text, text, key, words):
 
 
 def test_inside_agrees_with_the_default_heads_skull():
-    from tsvpov.head import inside
+    from tsvpov.geometry.head import inside
 
     head = default_head()
     p = np.random.default_rng(0).uniform(-1.2, 1.2, size=(20000, 3))
@@ -97,7 +97,7 @@ def test_inside_agrees_with_the_default_heads_skull():
 
 
 def test_inside_takes_the_sides_grid_only_where_it_is_certain():
-    from tsvpov.head import Mesh, Sides, _winding_inside, inside, vertex_normals
+    from tsvpov.geometry.head import Mesh, Sides, _winding_inside, inside, vertex_normals
 
     head = default_head()
     rng = np.random.default_rng(3)
@@ -130,7 +130,7 @@ def test_inside_takes_the_sides_grid_only_where_it_is_certain():
 
 def full_count(mesh, points):
     """The +z winding number of every point against every triangle (no grid, no shortcut),
-    as :func:`tsvpov.head.inside` counts a crossing : (p,) bool."""
+    as :func:`tsvpov.geometry.head.inside` counts a crossing : (p,) bool."""
     tri = mesh.vertices[mesh.faces]
     a, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
     det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
@@ -148,7 +148,7 @@ def full_count(mesh, points):
 
 
 def test_an_open_mesh_over_the_points_is_counted_as_a_full_count_would():
-    from tsvpov.head import Mesh, inside, vertex_normals
+    from tsvpov.geometry.head import Mesh, inside, vertex_normals
 
     head = default_head()
     # the skull's front half: a dome the +z rays of the points behind it meet once, however
@@ -182,8 +182,8 @@ def test_hair_inside_the_head_is_reported_and_warned_about(run, write_style, sma
 
 
 def test_a_posed_head_answers_inside_as_the_head_it_was_posed_from():
-    from tsvpov.head import _winding_inside, inside
-    from tsvpov.pose import Pose
+    from tsvpov.geometry.head import _winding_inside, inside
+    from tsvpov.geometry.pose import Pose
 
     head = default_head()
     pose = Pose.from_angles([10.0, 35.0, -5.0], center=[0.0, -0.5, 0.0], translate=[0.2, 0.1, -0.3])

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import SMALL
-from tsvpov.animation import CHECKPOINT_NAME, Interpolator, load_animation
+from tsvpov.anim.interpolate import CHECKPOINT_NAME, Interpolator, load_animation
 
 #: The frame the hostile runs ask for: the run resumes from its checkpoint.
 FRAME = 3
@@ -336,7 +336,7 @@ def test_a_checkpoint_far_too_large_is_not_read(run, scene):
 
 @pytest.mark.parametrize("other", ["another animation", "with free hairs"])
 def test_a_checkpoint_of_another_animation_is_passed_over(scene, monkeypatch, other):
-    from tsvpov.dynamics import Simulation
+    from tsvpov.anim.dynamics import Simulation
 
     path = checkpoint(scene)
     if other == "with free hairs":
@@ -365,7 +365,7 @@ def test_fuzzed_checkpoints_resume_as_the_genuine_one_or_are_refused(genuine, tm
     from hypothesis import HealthCheck, given, seed, settings
     from hypothesis import strategies as st
 
-    from tsvpov.animation import UntrustedCheckpoint
+    from tsvpov.anim.interpolate import UntrustedCheckpoint
 
     anim = load_animation(genuine / "anim.toml")
     original = checkpoint(genuine).read_bytes()

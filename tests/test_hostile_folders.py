@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import SMALL
-from tsvpov.pov.scene import HEADER_LINES, scene_header
+from tsvpov.render.pov.scene import HEADER_LINES, scene_header
 
 SHADOW = Path("/etc/shadow") if Path("/etc/shadow").exists() else Path("/etc/passwd")
 
@@ -60,7 +60,7 @@ def written_scene(tmp_path_factory):
     """A scene folder as `tsvpov scene` writes it: 10 hairs framed for 32x16."""
     from click.testing import CliRunner
 
-    from tsvpov.cli import main
+    from tsvpov.cli.app import main
 
     base = tmp_path_factory.mktemp("written")
     (base / "style.toml").write_text(SMALL)
@@ -112,14 +112,14 @@ def _include(path_of):
 
 
 def _huge(folder, fifo):
-    from tsvpov.render import TRACE_FILE_LIMIT
+    from tsvpov.render.trace import TRACE_FILE_LIMIT
 
     with open(folder / "tsv_hair.inc", "r+b") as f:
         f.truncate(TRACE_FILE_LIMIT + 1)  # sparse: no disk, and never read
 
 
 def _huge_scene(folder, fifo):
-    from tsvpov.render import SCENE_POV_LIMIT
+    from tsvpov.render.trace import SCENE_POV_LIMIT
 
     with open(folder / "scene.pov", "r+b") as f:
         f.truncate(SCENE_POV_LIMIT + 1)
@@ -185,16 +185,16 @@ def test_a_device_in_a_scene_folder_is_refused_unopened(run, scene_folder, tmp_p
 
 
 def test_a_folder_over_the_total_bound_is_refused(run, scene_folder, tmp_path, monkeypatch):
-    import tsvpov.render
+    import tsvpov.render.trace
 
-    monkeypatch.setattr(tsvpov.render, "TRACE_TOTAL_LIMIT", 100_000)  # the head include is 300 KB
+    monkeypatch.setattr(tsvpov.render.trace, "TRACE_TOTAL_LIMIT", 100_000)  # the head include is 300 KB
     assert_refused(run("trace", scene_folder(), "-o", tmp_path / "out.png"), "GiB")
 
 
 def test_too_many_entries_are_refused(run, scene_folder, tmp_path, monkeypatch):
-    import tsvpov.render
+    import tsvpov.render.trace
 
-    monkeypatch.setattr(tsvpov.render, "TRACE_ENTRIES", 8)
+    monkeypatch.setattr(tsvpov.render.trace, "TRACE_ENTRIES", 8)
     folder = scene_folder()
     for i in range(8):
         (folder / f"extra{i}.inc").write_text("// nothing\n")
@@ -234,7 +234,7 @@ def test_the_users_folder_is_left_as_it_was(run, scene_folder, tmp_path):
 
 
 def test_point_at_copy_rewrites_only_the_folders_paths(tmp_path):
-    from tsvpov.render import SceneFolderError, point_at_copy, uses_alpha
+    from tsvpov.render.trace import SceneFolderError, point_at_copy, uses_alpha
 
     folder, copy = tmp_path / "scene", Path("/tmp/tsvpov-trace-1-x")
     text = (f'#declare TSV_SetupFile = "/old/place/tsv_setup.inc";\n'
@@ -258,7 +258,7 @@ def test_point_at_copy_rewrites_only_the_folders_paths(tmp_path):
 
 @pytest.mark.povray
 def test_a_copied_folder_traces_at_the_scenes_aspect(run, scene_folder, tmp_path):
-    from tsvpov.image import read_linear
+    from tsvpov.render.image import read_linear
 
     folder = scene_folder()
     moved = tmp_path / "moved"
@@ -307,7 +307,7 @@ def frames(tmp_path):
     """``frames(n=3)``: a folder of ``n`` 8x8 PNG frames, no manifest."""
 
     def make(n=3, name="frames"):
-        from tsvpov.image import write_image
+        from tsvpov.render.image import write_image
 
         folder = tmp_path / name
         folder.mkdir()
@@ -344,7 +344,7 @@ def _folder_frame(folder, fifo):
 
 
 def _huge_frame(folder, fifo):
-    from tsvpov.video import FRAME_LIMIT
+    from tsvpov.anim.video import FRAME_LIMIT
 
     with open(folder / "frame_0002.png", "r+b") as f:
         f.truncate(FRAME_LIMIT + 1)
@@ -381,8 +381,8 @@ def test_a_hostile_frames_folder_is_refused(run, frames, fifo, tmp_path, case, v
 
 def test_a_frame_swapped_for_a_link_after_the_check_is_not_read(frames, tmp_path, monkeypatch):
     """Frames are read by tsvpov without following links, not handed to ffmpeg by path."""
-    import tsvpov.video as video
-    from tsvpov.errors import TsvpovError
+    import tsvpov.anim.video as video
+    from tsvpov.util.errors import TsvpovError
 
     folder = frames()
     paths = sorted(folder.glob("frame_*.png"))
@@ -420,12 +420,12 @@ def test_plain_frames_still_encode(run, frames, tmp_path, video):
 
 @pytest.mark.skipif(not Path("/sys").is_dir(), reason="needs /sys")
 def test_an_unwritable_output_is_found_before_any_work_and_named(run, write_style, monkeypatch):
-    import tsvpov.pipeline
+    import tsvpov.render.still
 
     def no_build(*args, **kwargs):
         raise AssertionError("built before the output was checked")
 
-    monkeypatch.setattr(tsvpov.pipeline, "build", no_build)
+    monkeypatch.setattr(tsvpov.render.still, "build", no_build)
     result = run("render", write_style(SMALL), "-o", "/sys/x.png", "--hairs", "10", "--width", "8", "--height", "8",
                  "-q")
     assert result.exit_code == 1 and "Traceback" not in result.output
@@ -434,7 +434,7 @@ def test_an_unwritable_output_is_found_before_any_work_and_named(run, write_styl
 
 
 def test_readme_says_the_hand_command_scene_prints_and_blenders_axes():
-    from tsvpov.pov.povray import hand_command
+    from tsvpov.render.pov.povray import hand_command
 
     readme = (Path(__file__).parent.parent / "README.md").read_text()
     printed = shlex.join(hand_command("DIR/scene.pov", width=512, height=512))

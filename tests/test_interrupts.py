@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from conftest import SCENES
-from tsvpov.sequence import existing_frames
+from tsvpov.anim.frames import existing_frames
 
 pytestmark = pytest.mark.povray
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from tsvpov.lagrange import Curve, combine, lebesgue_constant, matrix, weights
+from tsvpov.geometry.lagrange import Curve, combine, lebesgue_constant, matrix, weights
 
 
 def knots_strategy(min_size=2, max_size=12):

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from tsvpov.build import build
-from tsvpov.hairstyle import load
-from tsvpov.metrics import column_counts, groom_metrics, partings, patch_metrics
+from tsvpov.model.build import build
+from tsvpov.style.hairstyle import load
+from tsvpov.model.metrics import column_counts, groom_metrics, partings, patch_metrics
 
 
 def metrics_of(name):

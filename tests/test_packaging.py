@@ -44,7 +44,7 @@ def test_the_bare_python_really_lacks_the_extras(bare_python, tmp_path):
 
 
 def test_build_needs_only_numpy_and_click(bare_python, tmp_path):
-    out = bare_python("-c", "import tsvpov.build, sys; print(sorted(m for m in sys.modules if m in "
+    out = bare_python("-c", "import tsvpov.model.build, sys; print(sorted(m for m in sys.modules if m in "
                       "('OpenImageIO', 'trimesh', 'imageio_ffmpeg', 'distributed', 'click')))", cwd=tmp_path)
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stderr
     result = bare_python("-m", "tsvpov", "build", str(SCENES / "plate2.toml"), "-o", "x.npz", cwd=tmp_path)
@@ -86,18 +86,38 @@ def test_version_names_the_povray_found(run, tmp_path, monkeypatch):
 
 # --- the module graph ---------------------------------------------------------------------
 
-def _imports(path):
-    """``(module, names)`` of every import in a file, relative ones resolved within tsvpov."""
+#: The stages, lowest first: a module may import from its own stage and those before it.
+STAGES = ("util", "geometry", "model", "shade", "style", "render", "anim", "exchange", "cli")
+#: Imported inside functions, so that a command that does not need them runs without them.
+OPTIONAL = {"OpenImageIO", "trimesh", "imageio_ffmpeg", "distributed", "dask", "pxr", "cryptography"}
+HEAVY = OPTIONAL | {"click"}
+
+
+def _module_name(path):
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(path, *, inner=None):
+    """``(module, names)`` of every import in a file, relative ones resolved within tsvpov;
+    with ``inner`` True only those inside a function, with False only those outside."""
     rel = path.relative_to(PACKAGE.parent).with_suffix("")
     package = list(rel.parts[:-1])
     found = []
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom):
-            base = package[:len(package) - node.level + 1] if node.level else []
-            module = ".".join(base + ([node.module] if node.module else []))
-            found.append((module, [a.name for a in node.names]))
-        elif isinstance(node, ast.Import):
-            found.extend((a.name, []) for a in node.names)
+
+    def visit(node, in_function):
+        for child in ast.iter_child_nodes(node):
+            here = in_function or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+            if inner is None or inner == here:
+                if isinstance(child, ast.ImportFrom):
+                    base = package[:len(package) - child.level + 1] if child.level else []
+                    module = ".".join(base + ([child.module] if child.module else []))
+                    found.append((module, [a.name for a in child.names]))
+                elif isinstance(child, ast.Import):
+                    found.extend((a.name, []) for a in child.names)
+            visit(child, here)
+
+    visit(ast.parse(path.read_text()), False)
     return found
 
 
@@ -105,12 +125,77 @@ def _modules():
     return sorted(p for p in PACKAGE.rglob("*.py"))
 
 
+def _stage(module):
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[0] == "tsvpov" else None
+
+
+def test_every_module_lives_in_a_stage():
+    loose = [p.name for p in PACKAGE.glob("*.py") if p.name not in ("__init__.py", "__main__.py")]
+    assert loose == []
+    assert {p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__" and not p.is_symlink()} \
+        == set(STAGES)
+    for stage in STAGES:
+        doc = ast.get_docstring(ast.parse((PACKAGE / stage / "__init__.py").read_text()))
+        assert doc and len(doc) > 80, f"{stage}/__init__.py says what the stage does and hands on"
+
+
+def test_each_stage_imports_only_itself_and_the_stages_before_it():
+    for path in _modules():
+        own = _stage(_module_name(path))
+        if own is None:
+            continue
+        for module, names in _imports(path):
+            other = _stage(module)
+            if module == "tsvpov":
+                assert names == ["__version__"], f"{path}: from tsvpov import {names}"
+            elif other is not None:
+                assert STAGES.index(other) <= STAGES.index(own), f"{path} ({own}) imports {module}"
+
+
+def test_functions_import_nothing_but_the_optional_extras():
+    for path in _modules():
+        for module, _ in _imports(path, inner=True):
+            assert module.split(".")[0] in OPTIONAL, f"{path} imports {module} inside a function"
+
+
+def test_the_module_graph_has_no_circle():
+    graph = {}
+    for path in _modules():
+        name = _module_name(path)
+        edges = set()
+        for module, names in _imports(path):
+            if not module.startswith("tsvpov"):
+                continue
+            for n in names or [""]:  # "from tsvpov.x import y" may name a module y
+                candidate = f"{module}.{n}"
+                edges.add(candidate if (PACKAGE.parent / (candidate.replace(".", "/") + ".py")).exists() else module)
+        graph[name] = edges - {name}
+    done, path = set(), []
+
+    def walk(node):
+        if node in path:
+            raise AssertionError("import circle: " + " → ".join(path[path.index(node):] + [node]))
+        if node in done:
+            return
+        path.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if not nxt.endswith("__init__") and nxt in graph and not graph[nxt] is None:
+                walk(nxt)
+        path.pop()
+        done.add(node)
+
+    for node in sorted(graph):
+        walk(node)
+
+
 def test_render_stage_does_not_build_and_scene_writer_does_not_shade():
-    render = {m for m, _ in _imports(PACKAGE / "render.py")}
-    assert "tsvpov.build" not in render and "tsvpov.hairstyle" not in render
-    for path in (PACKAGE / "pov").glob("*.py"):
-        modules = {m for m, _ in _imports(path)}
-        assert "tsvpov.shading" not in modules and "tsvpov.build" not in modules, path.name
+    for path in (PACKAGE / "render" / "pov").glob("*.py"):
+        stages = {_stage(m) for m, _ in _imports(path)}
+        assert not stages & {"model", "shade", "style", "anim"}, path.name
+    for name in ("trace.py", "folder.py", "options.py", "image.py"):
+        stages = {_stage(m) for m, _ in _imports(PACKAGE / "render" / name)}
+        assert not stages & {"model", "style"}, name
 
 
 def test_no_module_imports_another_modules_private_names():
@@ -121,9 +206,7 @@ def test_no_module_imports_another_modules_private_names():
 
 
 def test_the_model_imports_nothing_heavy():
-    heavy = {"OpenImageIO", "trimesh", "imageio_ffmpeg", "distributed", "click"}
-    model = ("lagrange", "coons", "shell", "particles", "comb", "reconstruct", "shadow", "shading", "build",
-             "hairstyle", "tomlfile", "constants", "errors")
-    for name in model:
-        modules = {m.split(".")[0] for m, _ in _imports(PACKAGE / f"{name}.py")}
-        assert not modules & heavy, name
+    for stage in ("util", "geometry", "model", "shade", "style"):
+        for path in (PACKAGE / stage).glob("*.py"):
+            modules = {m.split(".")[0] for m, _ in _imports(path, inner=False)}
+            assert not modules & HEAVY, path

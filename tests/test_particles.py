@@ -1,8 +1,8 @@
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from tsvpov.particles import initial_strands, particle_t
-from tsvpov.shell import Grid
+from tsvpov.model.particles import initial_strands, particle_t
+from tsvpov.model.shell import Grid
 
 
 @given(st.integers(1, 3000), st.integers(1, 30), st.integers(0, 2**32 - 1))

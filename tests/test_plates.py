@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from tsvpov.hairstyle import load
-from tsvpov.plates import SCENES, contact_sheet, plate1, plate2, plate3, plate4, surface_mesh, tooth_curves
-from tsvpov.render import RenderOptions
+from tsvpov.style.hairstyle import load
+from tsvpov.cli.plates import SCENES, contact_sheet, plate1, plate2, plate3, plate4, surface_mesh, tooth_curves
+from tsvpov.render.trace import RenderOptions
 
 SMALL = RenderOptions(width=64, height=64)
 
@@ -26,7 +26,7 @@ def test_one_panel_of_each_plate_matches_reference(tmp_path, compare_image, make
 
 @pytest.mark.povray
 def test_plates_writes_plate3_panels_where_the_readme_says(run, tmp_path, monkeypatch):
-    from tsvpov import plates
+    from tsvpov.cli import plates
 
     def two_frames(out, options, **kwargs):
         return plate3(out, options, **{**kwargs, "scale": 0.02, "only": [0, 5]})

@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from tsvpov import progress as progress_module
-from tsvpov import shading, shadowmap
-from tsvpov.build import build
-from tsvpov.head import head_mesh
-from tsvpov.pipeline import shade_groom
-from tsvpov.pov import povray as pov
-from tsvpov.pov.scene import _TOKEN, estimated_tokens
-from tsvpov.progress import Meter, counter, time_left
+from tsvpov.util import progress as progress_module
+from tsvpov.shade import shading
+from tsvpov.shade import shadowmap
+from tsvpov.model.build import build
+from tsvpov.geometry.head import head_mesh
+from tsvpov.render.still import shade_groom
+from tsvpov.render.pov import povray as pov
+from tsvpov.render.pov.scene import _TOKEN, estimated_tokens
+from tsvpov.util.progress import Meter, counter, time_left
 
 
 @pytest.fixture
@@ -62,7 +63,7 @@ def test_counter_tells_a_running_total_in_order_from_threads():
 
 @pytest.fixture(scope="module")
 def small():
-    from tsvpov.hairstyle import load
+    from tsvpov.style.hairstyle import load
 
     style = load(SCENES / "plate1.toml").with_overrides(hairs=80)
     head = head_mesh(style.render.head, source=style.source)
@@ -119,7 +120,7 @@ def test_render_prints_shading_progress_and_quiet_silences_it(run, tmp_path, eve
 
 @pytest.mark.povray
 def test_plates_tells_each_panel(run, tmp_path, monkeypatch):
-    from tsvpov import plates
+    from tsvpov.cli import plates
 
     def tiny(out, options, **kwargs):
         return plates.plate1(out, options, **{**kwargs, "scale": 0.01})
@@ -164,9 +165,9 @@ def test_token_count_is_povray_s():
 
 
 def test_estimated_tokens_of_a_written_scene_is_close_to_its_count(small, tmp_path):
-    from tsvpov.pipeline import write_scene_folder
-    from tsvpov.pov.template import resolve_template
-    from tsvpov.render import RenderOptions
+    from tsvpov.render.still import write_scene_folder
+    from tsvpov.render.pov.template import resolve_template
+    from tsvpov.render.trace import RenderOptions
 
     style = small[0]
     write_scene_folder(style, tmp_path / "scene", RenderOptions(width=32, height=32),

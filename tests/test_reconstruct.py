@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from tsvpov.particles import initial_strands
-from tsvpov.reconstruct import along_strands, reconstruct, sample_t, strand_samples
-from tsvpov.shell import Shell
+from tsvpov.model.particles import initial_strands
+from tsvpov.model.reconstruct import along_strands, reconstruct, sample_t, strand_samples
+from tsvpov.model.shell import Shell
 
 
 def wavy(n=30, M=8, seed=0):

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from tsvpov.hairstyle import load
-from tsvpov.image import read_linear
-from tsvpov.pipeline import render_still
-from tsvpov.pov.template import bundled_templates, resolve_template
-from tsvpov.render import RenderOptions, subpixel_offsets
+from tsvpov.style.hairstyle import load
+from tsvpov.render.image import read_linear
+from tsvpov.render.still import render_still
+from tsvpov.render.pov.template import bundled_templates, resolve_template
+from tsvpov.render.trace import RenderOptions, subpixel_offsets
 
 SIZE = 96
 
@@ -284,7 +284,7 @@ def test_default_quality_traces_at_least_eight_rays_per_pixel_in_one_parse(tmp_p
 
 @pytest.mark.povray
 def test_render_reports_trace_progress_as_povray_works(tmp_path, monkeypatch):
-    monkeypatch.setattr("tsvpov.pov.povray._REPORT_EVERY", 0.0)  # every change, not every 2 s
+    monkeypatch.setattr("tsvpov.render.pov.povray._REPORT_EVERY", 0.0)  # every change, not every 2 s
     said = []
     style = load(SCENES / "plate2.toml").with_overrides(hairs=300)
     render_still(style, tmp_path / "out.png", RenderOptions(width=256, height=256),
@@ -296,7 +296,7 @@ def test_render_reports_trace_progress_as_povray_works(tmp_path, monkeypatch):
 
 @pytest.mark.povray
 def test_alpha_output_makes_the_background_transparent_in_png_and_exr(tmp_path):
-    from tsvpov.image import srgb_encode
+    from tsvpov.render.image import srgb_encode
 
     style = load(SCENES / "plate2.toml").with_overrides(hairs=300)
     for name in ("a.png", "a.exr"):

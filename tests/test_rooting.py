@@ -1,17 +1,17 @@
-"""Hair rooted on the scalp (tsvpov.rooting), and no hair inside the head."""
+"""Hair rooted on the scalp (tsvpov.model.rooting), and no hair inside the head."""
 
 import numpy as np
 import pytest
 
 from conftest import SCENES
-from tsvpov.build import build
-from tsvpov.errors import HairstyleError
-from tsvpov.guides import patch_shell
-from tsvpov.hairstyle import load, loads
-from tsvpov.head import default_head, inside
-from tsvpov.head import ray_mesh
-from tsvpov.rooting import scalp_under_roots
-from tsvpov.tomlfile import kind_of
+from tsvpov.model.build import build
+from tsvpov.util.errors import HairstyleError
+from tsvpov.model.hug import patch_shell
+from tsvpov.style.hairstyle import load, loads
+from tsvpov.geometry.head import default_head, inside
+from tsvpov.geometry.head import ray_mesh
+from tsvpov.model.rooting import scalp_under_roots
+from tsvpov.util.tomlfile import kind_of
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +97,7 @@ def test_push_out_moves_every_sample_out_of_the_head_and_keeps_lengths(head):
 
 
 def test_out_of_leaves_a_convex_solid_by_the_clearance(head):
-    from tsvpov.head import out_of
+    from tsvpov.geometry.head import out_of
 
     rng = np.random.default_rng(3)
     d = rng.normal(size=(500, 3))

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from tsvpov.files import temporary_base, temporary_folder
-from tsvpov.pov import povray as pov
+from tsvpov.util.files import temporary_base, temporary_folder
+from tsvpov.render.pov import povray as pov
 
 from conftest import SCENES
 from test_hardening import fake_povray
@@ -139,7 +139,7 @@ def test_a_hard_address_space_limit_below_the_default_still_renders(tmp_path):
 @pytest.mark.povray
 @pytest.mark.parametrize("bundled", [True, False])
 def test_the_time_limit_blames_a_loop_only_in_the_users_template(tmp_path, monkeypatch, bundled):
-    from tsvpov.pov.template import bundled_templates
+    from tsvpov.render.pov.template import bundled_templates
 
     source = bundled_templates()["default"] if bundled else tmp_path / "mine.pov"
     with pytest.raises(pov.PovRayError) as stopped:  # a POV-Ray that never ends, stopped after 1 s

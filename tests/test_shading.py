@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from tsvpov.shading import Light, ShadingConstants, kajiya_kay, tangents
+from tsvpov.shade.shading import Light, ShadingConstants, kajiya_kay, tangents
 
 K = ShadingConstants(ambient=0.0, diffuse=1.0, specular=1.0, exponent=1.0)
 WHITE = (1.0, 1.0, 1.0)
@@ -60,7 +60,7 @@ def test_lights_add_up():
 
 # --- the fibre model ----------------------------------------------------------------------------
 
-from tsvpov.shading import (EUMELANIN, FibreConstants, absorption, fibre, fibre_lobes,  # noqa: E402
+from tsvpov.shade.shading import (EUMELANIN, FibreConstants, absorption, fibre, fibre_lobes,  # noqa: E402
                             melanin_color)
 
 F = FibreConstants()

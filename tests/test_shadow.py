@@ -3,9 +3,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra import numpy as hnp
 
-from tsvpov.particles import initial_strands
-from tsvpov.shadow import attenuation, cell_shadow, particle_shadow
-from tsvpov.shell import Grid
+from tsvpov.model.particles import initial_strands
+from tsvpov.model.shadow import attenuation, cell_shadow, particle_shadow
+from tsvpov.model.shell import Grid
 
 
 def reference(density, th):
@@ -50,7 +50,7 @@ def test_twice_the_hair_casts_twice_the_shadow():
     # §4.2 (docs/paper-notes.md, note 11): ρ is proportional to the particle count, Th the
     # optical thickness of each hair, so Φ at the innermost layer doubles with the hairs.
     from conftest import SCENES
-    from tsvpov.hairstyle import load
+    from tsvpov.style.hairstyle import load
 
     style = load(SCENES / "plate2.toml")
     grid = Grid(*style.resolution)

@@ -1,4 +1,4 @@
-"""Light-aware self-shadow (tsvpov.shadowmap): hair and head between each sample and each light."""
+"""Light-aware self-shadow (tsvpov.shade.shadowmap): hair and head between each sample and each light."""
 
 from dataclasses import replace
 
@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from tsvpov.build import build
-from tsvpov.hairstyle import load
-from tsvpov.head import default_head
-from tsvpov.pipeline import shade_groom
-from tsvpov.shading import Light
-from tsvpov.shadowmap import transmittance
+from tsvpov.model.build import build
+from tsvpov.style.hairstyle import load
+from tsvpov.geometry.head import default_head
+from tsvpov.render.still import shade_groom
+from tsvpov.shade.shading import Light
+from tsvpov.shade.shadowmap import transmittance
 
 WHITE = (1.0, 1.0, 1.0)
 

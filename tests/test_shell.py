@@ -1,6 +1,6 @@
 import numpy as np
 
-from tsvpov.shell import Grid, Shell, outward_fraction
+from tsvpov.model.shell import Grid, Shell, outward_fraction
 
 
 def test_u0_is_the_reference_surface_and_u1_is_thickness_away(curved_patch):
@@ -27,7 +27,7 @@ def test_chunked_strands_equal_pointwise(curved_patch, monkeypatch):
     rng = np.random.default_rng(2)
     s, u = rng.random((50, 13)), rng.random((50, 13))
     t = np.linspace(0.02, 0.98, 13)
-    monkeypatch.setattr("tsvpov.shell.WORLD_CHUNK", 40)  # several chunks, one ragged
+    monkeypatch.setattr("tsvpov.model.shell.WORLD_CHUNK", 40)  # several chunks, one ragged
     chunked = shell.to_world(s, t, u)
     pointwise = shell.to_world(s.ravel(), np.tile(t, 50), u.ravel())
     np.testing.assert_allclose(chunked.reshape(-1, 3), pointwise, atol=1e-12)
@@ -58,8 +58,8 @@ def test_the_outer_shell_does_not_step_at_knot_lines():
     # §4.1 / App. A (docs/paper-notes.md, note 8): across every knot line of the bundled
     # patches, the outer shell moves by less than 0.1% of its thickness.
     from conftest import SCENES
-    from tsvpov.hairstyle import load
-    from tsvpov.tomlfile import kind_of
+    from tsvpov.style.hairstyle import load
+    from tsvpov.util.tomlfile import kind_of
 
     eps = 1e-7
     along = np.linspace(0.0, 1.0, 41)

@@ -1,11 +1,11 @@
-"""USD export (tsvpov.usd): the stage pxr reads back holds the groom, exactly."""
+"""USD export (tsvpov.exchange.usd): the stage pxr reads back holds the groom, exactly."""
 
 import numpy as np
 import pytest
 from pxr import Usd, UsdGeom, UsdValidation
 
-from tsvpov.export import read_npz
-from tsvpov.head import default_head
+from tsvpov.exchange.formats import read_npz
+from tsvpov.geometry.head import default_head
 
 
 def validation_errors(path):
@@ -68,7 +68,7 @@ def test_build_writes_the_groom_as_usd(run, scenes, tmp_path, suffix):
     mesh = default_head()
     assert len(head.GetFaceVertexCountsAttr().Get()) == len(mesh.faces)
     np.testing.assert_array_equal(np.array(head.GetPointsAttr().Get()), mesh.vertices.astype(np.float32))
-    from tsvpov.hairstyle import load
+    from tsvpov.style.hairstyle import load
 
     head_color = load(scenes / "plate1.toml").render.head_color  # the hairstyle's, as POV-Ray draws it
     np.testing.assert_allclose(np.array(UsdGeom.PrimvarsAPI(head).GetPrimvar("displayColor").Get())[0], head_color,
@@ -102,7 +102,7 @@ def test_without_usd_core_build_says_which_extra_to_install(run, small_text, wri
             raise ImportError("No module named 'pxr'")
         return real(name, *args)
 
-    monkeypatch.setattr("tsvpov.extras.importlib.import_module", no_pxr)
+    monkeypatch.setattr("tsvpov.util.extras.importlib.import_module", no_pxr)
     result = run("build", write_style(small_text), "-o", tmp_path / "hair.usda")
     assert result.exit_code != 0 and "Traceback" not in result.output
     assert "usd-core" in result.output and "tsvpov[usd]" in result.output
@@ -110,8 +110,8 @@ def test_without_usd_core_build_says_which_extra_to_install(run, small_text, wri
 
 
 def test_an_animation_is_built_into_usd_time_samples(run, scenes, tmp_path):
-    from tsvpov.animation import Interpolator, load_animation
-    from tsvpov.build import build_from_particles
+    from tsvpov.anim.interpolate import Interpolator, load_animation
+    from tsvpov.model.build import build_from_particles
 
     out = tmp_path / "plate3.usdc"
     result = run("build", scenes / "plate3.toml", "--frames", "1-4", "-o", out, "-q")
@@ -143,8 +143,8 @@ def test_an_animation_is_built_into_usd_time_samples(run, scenes, tmp_path):
 
 
 def test_an_animations_usd_carries_the_simulated_strands_free_hairs_included(run, free_swing, tmp_path):
-    from tsvpov.animation import Interpolator, load_animation
-    from tsvpov.build import build_from_particles
+    from tsvpov.anim.interpolate import Interpolator, load_animation
+    from tsvpov.model.build import build_from_particles
 
     swing, out = free_swing(6), tmp_path / "swing.usdc"
     result = run("build", swing, "--frames", "9-11", "-o", out, "-q")
@@ -194,7 +194,7 @@ def test_a_stage_usd_cannot_export_is_a_clear_error_and_leaves_nothing(run, writ
         finally:
             folder.rmdir()
 
-    monkeypatch.setattr("tsvpov.usd.atomic_path", into_a_folder)
+    monkeypatch.setattr("tsvpov.exchange.usd.atomic_path", into_a_folder)
     out = tmp_path / "hair.usdc"
     result = run("build", write_style(small_text), "-o", out)
     assert result.exit_code == 1 and "Traceback" not in result.output

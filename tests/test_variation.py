@@ -1,14 +1,14 @@
-"""Strands that vary (tsvpov.variation): length, cut and colour, seeded, off for the plates."""
+"""Strands that vary (tsvpov.model.variation): length, cut and colour, seeded, off for the plates."""
 
 import numpy as np
 import pytest
 
 from conftest import SCENES
-from tsvpov.build import build
-from tsvpov.errors import HairstyleError
-from tsvpov.export import write
-from tsvpov.hairstyle import load, loads
-from tsvpov.variation import Variation, cut_strands, strand_ends, vary_colors
+from tsvpov.model.build import build
+from tsvpov.util.errors import HairstyleError
+from tsvpov.exchange.formats import write
+from tsvpov.style.hairstyle import load, loads
+from tsvpov.model.variation import Variation, cut_strands, strand_ends, vary_colors
 
 
 def with_variation(text, table):
@@ -116,7 +116,7 @@ def test_frizz_and_strays_wander_smoothly_from_the_root(small_text):
 
 
 def test_frizz_keeps_hair_out_of_the_head():
-    from tsvpov.head import default_head, inside
+    from tsvpov.geometry.head import default_head, inside
 
     head = default_head()
     style = load(SCENES / "plate2.toml").with_overrides(hairs=300)
@@ -130,7 +130,7 @@ def test_frizz_keeps_hair_out_of_the_head():
 def test_build_finds_the_head_to_keep_frizz_out_of():
     # Plate 2 rooted on its surface, with strong frizz, built without a head given: build
     # reads render.head itself, and no sample sinks into it
-    from tsvpov.head import default_head, inside
+    from tsvpov.geometry.head import default_head, inside
 
     text = (SCENES / "plate2.toml").read_text().replace("[[patch]]", "[variation]\nfrizz = 0.2\n\n[[patch]]", 1)
     text = text.replace('root = "scalp"\n', "")
@@ -144,7 +144,7 @@ def with_gradient(text, strands="tip_color = [0.8, 0.6, 0.3]\ntip_start = 0.4", 
 
 
 def test_a_gradient_turns_the_colour_towards_the_tips(small_text, tmp_path):
-    from tsvpov.export import read_npz
+    from tsvpov.exchange.formats import read_npz
 
     plain, g = build(loads(small_text)), build(loads(with_gradient(small_text)))
     root = np.array(loads(small_text).look.color)
@@ -171,7 +171,7 @@ def test_a_patch_sets_its_own_tip_colour_and_variation_turns_both_ends_alike(sma
 
 
 def test_a_gradient_is_used_by_the_shading(small_text):
-    from tsvpov.pipeline import shade_groom
+    from tsvpov.render.still import shade_groom
 
     style = loads(with_gradient(small_text))
     a, b = shade_groom(build(loads(small_text)), style.render, "povray"), shade_groom(build(style), style.render, "povray")

@@ -1,5 +1,5 @@
 """``python -m tsvpov``: the command line."""
 
-from .cli import main
+from tsvpov.cli.app import main
 
 main(prog_name="tsvpov")

@@ -1,0 +1,149 @@
+"""The pipeline, composed in one place:
+
+    hairstyle ─▶ build (§2–4.2) ─▶ shade (§4.3) ─▶ scene ─▶ trace ─▶ image (─▶ sequence)
+
+Each arrow is one stage's function; this module only passes one stage's results to the
+next. The command line (stills, scene folders), :mod:`.plates` and :mod:`.sequence` (one
+frame per worker) all render through :func:`render_groom`, so a still and an animation
+frame are made the same way.
+"""
+
+import os
+import time
+from pathlib import Path
+
+from tsvpov.model.build import build, build_from_particles
+from tsvpov.util.files import POV_PATH, OutputError, UnsafePath, check_output, describe_os_error, staging_folder, temporary_folder
+from tsvpov.geometry.head import head_mesh
+from tsvpov.render.image import require_images
+from tsvpov.render.pov.povray import find_povray
+from tsvpov.render.pov.scene import Setup
+from tsvpov.util.progress import meter
+from tsvpov.render.trace import RenderOptions, render_written, write_render_folder
+from tsvpov.shade.shading import BAKED, shade
+from tsvpov.shade.shadowmap import transmittance
+
+
+def scene_setup(settings):
+    """The :class:`~tsvpov.render.pov.scene.Setup` of a hairstyle's ``[render]`` settings."""
+    return Setup(settings.camera, settings.lights, settings.background, settings.head_color)
+
+
+def shade_groom(groom, settings, mode=None, *, shadow=None, head=None, progress=None):
+    """§4.3 for a built groom under a hairstyle's camera and lights : StrandColors.
+
+    ``mode`` and ``shadow`` default to the hairstyle's ``render.model`` and
+    ``render.shadow``; with ``shadow = "lights"`` the hair and ``head`` shadow each light
+    (:mod:`tsvpov.shade.shadowmap`), for the modes that bake their lighting. ``progress`` is told
+    each step and, every few seconds, its share done and the time left.
+    """
+    say = progress or (lambda message: None)
+    mode = mode or settings.model
+    visible = None
+    if (shadow or settings.shadow) == "lights" and mode in BAKED:
+        say(f"shadow maps: {len(settings.lights)} light(s), {groom.n_strands:,} strands")
+        visible = transmittance(groom.points, groom.radius, settings.lights, opacity=settings.hair_opacity, head=head,
+                                progress=meter(progress, "shadow maps"))
+        visible[groom.free] = 1.0  # free hairs: local illumination, as §5 has them
+    if groom.n_strands:
+        say(f"shading: {mode}, {groom.n_strands:,} strands")
+    return shade(groom.points, groom.base_colors(), groom.shadow, mode, eye=settings.camera.location,
+                 lights=settings.lights, constants=settings.shading, fibre_constants=settings.fibre,
+                 visible=visible, progress=meter(progress, "shading"))
+
+
+def render_groom(groom, settings, output, options=RenderOptions(), *, template, head, frame=None, overlay=None,
+                 progress=None):
+    """Shade a built groom and render it into the image ``output``.
+
+    The strands and their colours are let go of once the scene is written, so that POV-Ray
+    has their memory (if the caller keeps no reference to ``groom``).
+
+    Returns
+    -------
+    dict
+        Seconds spent: ``shade``, ``emit``, ``povray``.
+    """
+    t0 = time.perf_counter()
+    colors = shade_groom(groom, settings, options.shading, shadow=options.shadow, head=head, progress=progress)
+    shaded = time.perf_counter() - t0
+    scene, what = [groom, colors], f"{groom.n_strands} strands"
+    del groom, colors
+
+    def write(work):
+        write_render_folder(work, *scene, scene_setup(settings), options, template=template, head=head,
+                            overlay=overlay)
+        scene.clear()
+
+    times = render_written(write, output, options, template=template, frame=frame, progress=progress, what=what)
+    return {"shade": shaded, **times}
+
+
+def render_still(style, output, options=RenderOptions(), *, template, progress=None):
+    """``tsvpov render``: build ``style`` and render it into ``output``.
+
+    What can fail before the work (a missing OpenImageIO or POV-Ray, a bad head mesh)
+    fails first.
+
+    Returns
+    -------
+    dict
+        Seconds spent: ``build``, ``shade``, ``emit``, ``povray``, ``total``.
+    """
+    start = time.perf_counter()
+    check_output(output, kind="image")
+    require_images()
+    find_povray()
+    head = head_mesh(style.render.head, source=style.source)
+    built = []
+
+    def timed_build():
+        groom = build(style, head=head, progress=progress)
+        built.append(time.perf_counter() - start)
+        return groom
+
+    # no reference to the groom is kept here, so that render_groom can let go of it
+    times = render_groom(timed_build(), style.render, output, options, template=template, head=head,
+                         progress=progress)
+    return {"build": built[0], **times, "total": time.perf_counter() - start}
+
+
+def write_scene_folder(style, folder, options=RenderOptions(), *, template, progress=None):
+    """``tsvpov scene``: the scene files in ``folder`` (created if missing, files replaced).
+
+    They are written to a staging folder beside it and moved in once all are written.
+    """
+    folder = Path(folder).resolve()
+    if not folder.parent.is_dir():
+        raise OutputError(f"{folder}: the folder {folder.parent} does not exist; create it first.")
+    if not POV_PATH.fullmatch(str(folder)):
+        raise UnsafePath(f"{folder}: POV-Ray cannot open files in this folder: its path must be plain ASCII "
+                          "without quotes or backslashes (it is written into the scene). Choose another folder.")
+    head = head_mesh(style.render.head, source=style.source)
+    groom = build(style, head=head, progress=progress)
+    colors = shade_groom(groom, style.render, options.shading, shadow=options.shadow, head=head,
+                         progress=progress)
+    with staging_folder(folder) as staging:
+        write_render_folder(staging, groom, colors, scene_setup(style.render), options, template=template,
+                            head=head, folder=folder)
+        try:
+            folder.mkdir(exist_ok=True)
+            for f in sorted(staging.iterdir()):
+                os.replace(f, folder / f.name)
+        except OSError as e:
+            raise OutputError(describe_os_error(e, folder)) from None
+
+
+def render_frame(frame, options, *, template, head, progress=None):
+    """One animation frame, on whichever process runs this : the PNG's bytes.
+
+    ``frame`` (:class:`~tsvpov.anim.interpolate.Frame`) carries the interpolated hairstyle and
+    particles; ``head`` is the head mesh already posed for it; ``progress`` gets POV-Ray's
+    progress messages.
+    """
+    with temporary_folder("frame") as tmp:
+        out = tmp / "frame.png"
+        render_groom(build_from_particles(frame.style, list(frame.particles), head=head, free=frame.free),
+                     frame.style.render, out, options, template=template, head=head, frame=frame.number,
+                     progress=progress)
+        return out.read_bytes()

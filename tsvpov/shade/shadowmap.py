@@ -1,0 +1,286 @@
+"""Light-aware self-shadow: how much hair and head lie between each strand sample and each light.
+
+§4.2's shadow depends only on how deep a sample lies in its shell, wherever the light is.
+The authors' own follow-up, *Opacity Shadow Maps* (Kim & Neumann 2001), shadows hair from
+the light instead; this module does that, in NumPy, for every light and every patch at once
+(docs/paper-notes.md, note 21):
+
+1. Each light looks at the hair through a square map perpendicular to the line from the
+   light to the hair's centre, cut into ``SHADOW_SLICES`` slices by distance from the light.
+2. Every strand segment (between two samples) adds to the map cell it falls in (bilinear
+   across the map, by slice in depth) the number of times a ray from the light crosses it:
+   its projected area ``2 r ℓ sin θ`` (radius, length, angle to the ray) over the cell's
+   area at that distance. A running sum over the slices gives, for each cell and depth, the
+   expected number of hairs a ray from the light crosses before it gets there.
+3. Each sample reads that count at its own place and one slice nearer the light (so
+   that the hair of its own slice does not shadow it), interpolated; its
+   transmittance from the hair is ``exp(−opacity · crossings)``, ``opacity`` being the
+   optical thickness of one hair crossed (§4.2's ``Th``, per hair, along a ray from the
+   light rather than along the shell's depth).
+4. The head is an occluder: rays from the light through a coarser grid of the same map
+   find the head's first surface (:func:`tsvpov.geometry.head.ray_mesh`); its distance is
+   interpolated at each sample, and a sample farther along than that by more than
+   ``HEAD_BIAS`` is in the head's shadow, fully so ``HEAD_SOFTNESS`` farther.
+
+The cost is linear in the segments: four weighted ``bincount`` per light and a gather of
+eight map values per sample, plus ``HEAD_MAP_SIZE²`` rays at the head.
+"""
+
+import numpy as np
+
+from tsvpov.geometry.head import ray_mesh
+from tsvpov.util.progress import counter
+from tsvpov.util.threads import in_parallel
+
+#: The shadow shading multiplies: §4.2's depth in the shell (the paper's), or the hair and
+#: the head between each sample and each light (this module).
+SHADOW_MODES = ("tsv", "lights")
+#: Cells across each light's map, and slices in depth.
+SHADOW_MAP_SIZE = 256
+SHADOW_SLICES = 64
+#: Rays across the head map (a coarser grid over the same square).
+HEAD_MAP_SIZE = 64
+#: How far past the head's first surface a sample must lie to be in its shadow (world
+#: units): roots sit 0.002 above the scalp and must not shadow themselves.
+HEAD_BIAS = 0.02
+#: Over how much more distance the head's shadow deepens from none to full.
+HEAD_SOFTNESS = 0.05
+#: The map reaches this fraction beyond the hair's extent on each side.
+MARGIN = 0.02
+#: The most points one segment is laid down as on a map.
+MAX_PIECES = 8
+
+
+def transmittance(points, radius, lights, *, opacity, head=None,
+                  size=SHADOW_MAP_SIZE, slices=SHADOW_SLICES, head_size=HEAD_MAP_SIZE, progress=None):
+    """The fraction of each light that reaches each strand sample : (n, K, lights) float64.
+
+    Parameters
+    ----------
+    points : (n, K, 3) float64
+        World-space strand samples, every patch together.
+    radius : (K,) float64
+        Strand radius per sample.
+    lights : sequence of objects with ``position`` (3,)
+    opacity : float
+        Optical thickness of one hair crossed, >= 0.
+    head : Mesh or None
+        The occluding head.
+    size, slices, head_size : int
+        Map resolution (see the module constants).
+    progress : callable(done, total) or None
+        Told the work done as each block of strands is (a block through one pass over the
+        strands for one light: framing the map, laying the hair on it, looking it up, the
+        head's shadow).
+    """
+    # single precision: a map cell is a thousandth of the hair's extent, far coarser than
+    # float32's resolution, and the arrays are the size of the groom
+    points = np.asarray(points, dtype=np.float32)
+    radius = np.asarray(radius, dtype=np.float32)
+    n, K, _ = points.shape
+    out = np.ones((n, K, len(lights)))
+    if n == 0:
+        return out
+    width = radius[:-1] + radius[1:]  # 2 r at each segment's midpoint
+    # strands a block at a time: a light's work holds a few arrays of one block, not of the groom
+    blocks = [slice(a, a + STRANDS_PER_BLOCK) for a in range(0, n, STRANDS_PER_BLOCK)]
+    passes = 1 + (2 if opacity > 0.0 else 0) + (1 if head is not None else 0)
+    done = counter(progress, len(lights) * passes * n)
+
+    def one(i):  # one light's map; the lights' maps are made side by side
+        origin = np.asarray(lights[i].position, dtype=np.float32)
+        view = _View(origin, points, size, slices, blocks, done=done)
+        if opacity > 0.0:
+            grid = np.zeros((size + 1) * (size + 1) * slices)
+            for rows in blocks:
+                p = points[rows]
+                seg = p[:, 1:] - p[:, :-1]
+                length = np.sqrt(np.einsum("nkd,nkd->nk", seg, seg))
+                seg_mid = np.einsum("nkd,nkd->nk", seg, 0.5 * (p[:, 1:] + p[:, :-1]))
+                # the segment's area across the ray from the light: 2 r ℓ sin(segment, ray)
+                x, y, depth, dist, dist_mid = view.coordinates(p, mids=True)
+                along = np.divide(seg_mid - seg @ origin, length * dist_mid, out=np.zeros_like(dist_mid),
+                                  where=length > 0)
+                area = width * length * np.sqrt(np.clip(1.0 - along * along, 0.0, 1.0))
+                view.splat(grid, (x, y, depth, dist), area)
+                done(len(p))
+            counts = view.crossings(grid)
+            for rows in blocks:
+                out[rows, :, i] *= np.exp(-opacity * view.look_up(counts, view.coordinates(points[rows])))
+                done(len(out[rows]))
+        if head is not None:
+            surface = view.head_surface(head, head_size)
+            for rows in blocks:
+                out[rows, :, i] *= 1.0 - view.behind(surface, head_size, view.coordinates(points[rows]))
+                done(len(out[rows]))
+
+    in_parallel(one, range(len(lights)))
+    return out
+
+
+#: Strands whose map coordinates are worked out at once.
+STRANDS_PER_BLOCK = 8192
+
+
+def _blur(grid):
+    """A 1-2-1 filter along both map axes, keeping the sum (edges reflected)."""
+    for axis in (0, 1):
+        g = np.moveaxis(grid, axis, 0)
+        out = 0.5 * g
+        out[1:] += 0.25 * g[:-1]
+        out[:-1] += 0.25 * g[1:]
+        out[0] += 0.25 * g[0]
+        out[-1] += 0.25 * g[-1]
+        grid = np.moveaxis(out, 0, axis)
+    return grid
+
+
+class _View:
+    """One light's view of the hair: map coordinates ``(x, y)`` on the plane at distance 1
+    along the axis from the light to the hair's centre, ``depth`` along that axis and
+    ``dist`` from the light, worked out for a block of strands at a time."""
+
+    def __init__(self, origin, points, size, slices, blocks, done=lambda n: None):
+        self.origin = origin
+        f = points.reshape(-1, 3).mean(axis=0, dtype=np.float64) - origin
+        norm = np.linalg.norm(f)
+        f = f / norm if norm > 1e-9 else np.array([0.0, 0.0, -1.0])  # a light at the hair's centre
+        helper = np.array([0.0, 1.0, 0.0]) if abs(f[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        a = np.cross(helper, f)
+        a /= np.linalg.norm(a)
+        self.axes = np.stack([a, np.cross(f, a), f]).astype(points.dtype)
+        # the map's extent: over the samples in front of the light (all of them if none is)
+        lo, hi = np.full(2, np.inf, dtype=points.dtype), np.full(2, -np.inf, dtype=points.dtype)
+        any_lo, any_hi = lo.copy(), hi.copy()
+        near, far = np.inf, -np.inf
+        reach = []
+        for rows in blocks:
+            x, y, depth, dist = self.coordinates(points[rows])
+            xy = np.stack([x.ravel(), y.ravel()], axis=1)
+            front = depth.ravel() > 0.0
+            if front.any():
+                lo, hi = np.minimum(lo, xy[front].min(axis=0)), np.maximum(hi, xy[front].max(axis=0))
+            any_lo, any_hi = np.minimum(any_lo, xy.min(axis=0)), np.maximum(any_hi, xy.max(axis=0))
+            near, far = min(near, float(dist.min())), max(far, float(dist.max()))
+            reach.append(np.hypot(np.diff(x, axis=1), np.diff(y, axis=1)))
+            done(len(x))
+        if not np.all(np.isfinite(lo)):
+            lo, hi = any_lo, any_hi
+        span = float(max(hi - lo)) * (1.0 + 2.0 * MARGIN) + 1e-12
+        self.lo = tuple(float(c) for c in 0.5 * (lo + hi) - 0.5 * span)  # Python floats: keep float32 maps
+        self.cell = span / size
+        self.size = size
+        self.near = near
+        self.slab = max(far - self.near, 1e-12) * (1.0 + 1e-9) / slices
+        self.slices = slices
+        # a segment longer than a cell on the map is laid down as several points along it, as
+        # many as the longest segments (95th percentile) need, at most MAX_PIECES
+        reach = np.concatenate([r.ravel() for r in reach]) / self.cell
+        self.pieces = int(np.clip(np.ceil(np.percentile(reach, 95)), 1, MAX_PIECES))
+
+    def coordinates(self, points, mids=False):
+        """``x, y, depth, dist`` of (b, K, 3) ``points``, and ``dist`` of the segments'
+        midpoints with ``mids``."""
+        # coordinates first, (3, b, K): NumPy then loops over each coordinate, not over threes
+        v = (self.axes @ points.reshape(-1, 3).T).reshape((3,) + points.shape[:-1])
+        v -= (self.axes @ self.origin)[:, None, None]
+        out = self._coordinates(v)
+        return (*out, self._coordinates(0.5 * (v[:, :, 1:] + v[:, :, :-1]))[3]) if mids else out
+
+    @staticmethod
+    def _coordinates(v):
+        depth = v[2]
+        safe = np.where(depth > 1e-12, depth, 1e-12)
+        return v[0] / safe, v[1] / safe, depth, np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+    def _cells(self, x, y, size):
+        """The cell of each map point in a grid of ``size + 1`` nodes a side and its place in
+        it : flat index of the cell's first node (``ix · (size + 1) + iy``), ``fx``, ``fy``."""
+        cell = self.cell * self.size / size
+        gx = np.clip((x - self.lo[0]) / cell, 0.0, size - 1e-9)
+        gy = np.clip((y - self.lo[1]) / cell, 0.0, size - 1e-9)
+        ix = np.minimum(gx.astype(np.intp), size - 1)  # float32 may round size - 1e-9 up to size
+        iy = np.minimum(gy.astype(np.intp), size - 1)
+        return ix * (size + 1) + iy, gx - ix, gy - iy
+
+    @staticmethod
+    def _bilinear(values, first, fx, fy, step_x, step_y):
+        """Bilinear interpolation of a flattened grid ``values`` from each cell's first node
+        index ``first``, a node's neighbour in x being ``step_x`` along, in y ``step_y``."""
+        a, b = np.take(values, first), np.take(values, first + step_x)
+        c, d = np.take(values, first + step_y), np.take(values, first + step_x + step_y)
+        return (a + fx * (b - a)) * (1 - fy) + (c + fx * (d - c)) * fy
+
+    def splat(self, grid, coordinates, area):
+        """Add to the flat ``grid`` (nodes, nodes, slices) the crossings of a block's segments
+        of projected ``area``: each laid down as :attr:`pieces` points along it, each on its
+        nearest node."""
+        x, y, depth, dist = coordinates
+        gx, gy = (x - self.lo[0]) / self.cell, (y - self.lo[1]) / self.cell
+        gz = (dist - self.near) / self.slab
+        pieces = self.pieces
+        # a node stands for one cell of the map, (cell · depth)² in world units there
+        mid_depth = 0.5 * (depth[:, 1:] + depth[:, :-1])
+        per_cell = np.where(mid_depth > 0.0, area / (pieces * (self.cell * np.maximum(mid_depth, 1e-12)) ** 2), 0.0)
+        nodes = self.size + 1
+        for piece in range(pieces):
+            f = (piece + 0.5) / pieces
+            ix = np.clip(np.rint(gx[:, :-1] + f * (gx[:, 1:] - gx[:, :-1])), 0, self.size).astype(np.intp)
+            iy = np.clip(np.rint(gy[:, :-1] + f * (gy[:, 1:] - gy[:, :-1])), 0, self.size).astype(np.intp)
+            k = np.clip((gz[:, :-1] + f * (gz[:, 1:] - gz[:, :-1])).astype(np.intp), 0, self.slices - 1)
+            grid += np.bincount(((ix * nodes + iy) * self.slices + k).ravel(), weights=per_cell.ravel(),
+                                minlength=grid.size)
+
+    def crossings(self, grid):
+        """The expected crossings a ray from the light meets before each map node and depth
+        boundary : (size + 1, size + 1, slices + 1).
+
+        The splatted map is blurred by a 1-2-1 filter across, so that strands finer than a
+        cell shadow evenly rather than in stripes, then summed along the slices.
+        """
+        nodes = self.size + 1
+        grid = _blur(grid.reshape(nodes, nodes, self.slices))
+        counts = np.zeros((nodes, nodes, self.slices + 1))
+        np.cumsum(grid, axis=2, out=counts[..., 1:])
+        return counts
+
+    def look_up(self, counts, coordinates):
+        """Crossings in front of each sample of a block, interpolated across the map and in
+        depth : (b, K)."""
+        x, y, depth, dist = coordinates
+        # a slice nearer the light: a sample does not shadow itself (a shadow map's bias)
+        z = np.clip((dist - self.near) / self.slab - 1.0, 0.0, self.slices)
+        k = np.minimum(z.astype(np.intp), self.slices - 1)
+        fz = z - k
+        node, fx, fy = self._cells(x, y, self.size)
+        at = node * counts.shape[2] + k  # gathers from one flat array are cheaper
+        step_x, step_y = counts.shape[1] * counts.shape[2], counts.shape[2]
+        flat = counts.ravel()
+        near = self._bilinear(flat, at, fx, fy, step_x, step_y)
+        far = self._bilinear(flat, at + 1, fx, fy, step_x, step_y)
+        return np.where(depth > 0.0, near + fz * (far - near), 0.0)
+
+    def head_surface(self, head, size):
+        """The distance from the light to the head's first surface at the nodes of a grid
+        of ``size`` cells over the map : flat (size + 1)² float64."""
+        nodes = size + 1
+        cell = self.cell * self.size / size
+        g = np.asarray(self.lo)[:, None] + cell * np.arange(nodes)[None, :]  # node coordinates in x and y
+        x, y = np.meshgrid(g[0], g[1], indexing="ij")
+        d = np.stack([x.ravel(), y.ravel(), np.ones(x.size)], axis=1) @ self.axes
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        first = ray_mesh(head, np.broadcast_to(self.origin, d.shape), d, ahead=True)
+        # where a ray misses the head, its surface is "beyond all the hair": interpolating the
+        # distances (not a yes/no per node) makes the shadow's edge follow the head's outline
+        # between nodes instead of stepping from node to node
+        beyond = self.near + self.slab * self.slices + 4.0 * HEAD_SOFTNESS + HEAD_BIAS
+        return np.where(np.isfinite(first), first, beyond)
+
+    def behind(self, surface, size, coordinates):
+        """How far each sample of a block is in the head's shadow, 0 to 1 (bilinear across
+        cells) : (b, K)."""
+        px, py, depth, dist = coordinates
+        node, fx, fy = self._cells(px, py, size)
+        at = self._bilinear(surface, node, fx, fy, size + 1, 1)
+        out = np.clip((dist - at - HEAD_BIAS) / HEAD_SOFTNESS, 0.0, 1.0)
+        return np.where(depth > 0.0, out, 0.0)
