@@ -9,8 +9,11 @@ in a temporary folder that holds a copy of ``scenes/``:
 - ``make …`` and ``.venv/bin/…`` lines (the recipe for running the tests) are not run.
 
 ``animate`` has no ``--hairs``, so the copy of ``scenes/`` has a fiftieth of the hair in
-every patch. Each command must exit 0 and leave the file it names with ``-o`` (and
-``--video``). Recipes that start POV-Ray are marked ``povray``.
+every patch. The lights' shadow maps and the grid that culls hidden hair cost seconds at any
+size, so every recipe but the first also gets ``--shadow tsv --no-cull`` (their own tests
+are elsewhere); the first runs with the scene's own look. Each command must exit 0 and leave
+the file it names with ``-o`` (and ``--video``). Recipes that start POV-Ray are marked
+``povray``.
 """
 
 import re
@@ -82,17 +85,18 @@ def _is_animation(path):
     return path.suffix == ".toml" and path.exists() and re.search(r"(?m)^\[\[key\]\]", path.read_text())
 
 
-def _overrides(args, cwd):
-    """What to append to ``tsvpov ARGS`` to make it small."""
+def _overrides(args, cwd, cheap):
+    """What to append to ``tsvpov ARGS`` to make it small (and, if ``cheap``, quick)."""
     command = args[0]
     source = next((cwd / a for a in args[1:] if a.endswith((".toml", ".npz"))), None)
     animation = source is not None and _is_animation(source)
     hairs = [] if animation else ["--hairs", "200"]
+    look = ["--shadow", "tsv", "--no-cull"] if cheap else []
     return {
-        "render": ["--width", "64", "--height", "64", *hairs, "--preview"],
-        "scene": ["--width", "64", "--height", "64", *hairs],
+        "render": ["--width", "64", "--height", "64", *hairs, "--preview", *look],
+        "scene": ["--width", "64", "--height", "64", *hairs, *look],
         "trace": ["--width", "64", "--height", "64", "--preview"],
-        "animate": ["--width", "32", "--height", "32", "--preview", "--frames", "1-2", "--jobs", "1"],
+        "animate": ["--width", "32", "--height", "32", "--preview", "--frames", "1-2", "--jobs", "1", *look],
         "build": ["--frames", "1-2"] if animation else hairs,
         "check": hairs,
         "stats": hairs,
@@ -117,10 +121,10 @@ def workspace(tmp_path, monkeypatch):
     return tmp_path
 
 
-def _run_line(line, cwd):
+def _run_line(line, cwd, cheap):
     if line.startswith("tsvpov "):
         args = shlex.split(line, comments=True)[1:]
-        result = CliRunner().invoke(_main(), args + _overrides(args, cwd))
+        result = CliRunner().invoke(_main(), args + _overrides(args, cwd, cheap))
         detail = result.output + (repr(result.exception) if result.exception else "")
         assert result.exit_code == 0, f"{line}\nexit {result.exit_code}\n{detail}"
         for out in _outputs(args):
@@ -146,13 +150,13 @@ def test_recipes_found():
             assert line.startswith("tsvpov ") or line.split()[0] in SHELL or line.startswith(NOT_RUN), line
 
 
-@pytest.mark.parametrize("lines", [
-    pytest.param(lines, id=_slug(title), marks=[pytest.mark.povray] if _needs_povray(lines) else [])
-    for title, lines in RECIPES if not all(line.startswith(NOT_RUN) for line in lines)
+@pytest.mark.parametrize("index, lines", [
+    pytest.param(i, lines, id=_slug(title), marks=[pytest.mark.povray] if _needs_povray(lines) else [])
+    for i, (title, lines) in enumerate(RECIPES) if not all(line.startswith(NOT_RUN) for line in lines)
 ])
-def test_recipe_runs(lines, workspace):
+def test_recipe_runs(index, lines, workspace):
     for line in lines:
-        _run_line(line, workspace)
+        _run_line(line, workspace, cheap=index > 0)
 
 
 # --- the commands the docs show ----------------------------------------------------------
