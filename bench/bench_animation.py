@@ -14,9 +14,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tsvpov.anim.interpolate import load_animation  # noqa: E402
+from tsvpov.anim.keys import load_animation
 from tsvpov.render.pov.template import resolve_template  # noqa: E402
-from tsvpov.render.trace import RenderOptions  # noqa: E402
+from tsvpov.render.options import RenderOptions
 from tsvpov.anim.frames import animate  # noqa: E402
 
 SCENE = ROOT / "scenes" / "plate3.toml"

@@ -22,7 +22,7 @@ from tsvpov.geometry.head import head_mesh  # noqa: E402
 from tsvpov.render.still import render_groom  # noqa: E402
 from tsvpov.render.pov import povray as pov  # noqa: E402
 from tsvpov.render.pov.template import resolve_template  # noqa: E402
-from tsvpov.render.trace import RenderOptions  # noqa: E402
+from tsvpov.render.options import RenderOptions
 
 SCENE = ROOT / "scenes" / "plate2.toml"
 SIZE = 512

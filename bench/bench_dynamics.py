@@ -18,7 +18,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tsvpov.anim.interpolate import Interpolator, load_animation  # noqa: E402
+from tsvpov.anim.interpolate import Interpolator
+from tsvpov.anim.keys import load_animation
 
 SCENE = ROOT / "scenes" / "swing.toml"
 

@@ -30,7 +30,8 @@ from tsvpov.geometry.head import head_mesh  # noqa: E402
 from tsvpov.render.still import scene_setup, shade_groom  # noqa: E402
 from tsvpov.render.pov import povray as pov  # noqa: E402
 from tsvpov.render.pov.template import resolve_template  # noqa: E402
-from tsvpov.render.trace import RenderOptions, write_render_folder  # noqa: E402
+from tsvpov.render.trace import write_render_folder
+from tsvpov.render.options import RenderOptions
 
 PLATE2 = ROOT / "scenes" / "plate2.toml"
 LONG = ROOT / "scenes" / "long.toml"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from tsvpov.cli.app import main
+from tsvpov.cli import main
 from tsvpov.geometry.coons import CoonsPatch
 from tsvpov.style.hairstyle import load
 from tsvpov.model.shell import Grid, Shell

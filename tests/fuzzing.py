@@ -8,7 +8,7 @@ from click.testing import CliRunner
 from hypothesis import strategies as st
 
 from conftest import SMALL
-from tsvpov.cli.app import main
+from tsvpov.cli import main
 
 #: Budgets lowered for the fuzz runs, so that no generated file takes long to build.
 FUZZ_LIMITS = ("--limit", "samples=200000", "--limit", "comb=2e6", "--limit", "teeth=5e7")

@@ -7,11 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tsvpov.anim.interpolate import Interpolator, load_animation
+from tsvpov.anim.interpolate import Interpolator
+from tsvpov.anim.keys import load_animation
 from tsvpov.model.build import build, build_from_particles, comb_patch
 from tsvpov.util.errors import HairstyleError, TsvpovError
 from tsvpov.render.pov.template import bundled_templates, resolve_template
-from tsvpov.render.trace import RenderOptions
+from tsvpov.render.options import RenderOptions
 from tsvpov.anim.frames import FrameRangeError, animate, existing_frames, frames_fps, parse_frames
 from tsvpov.anim.video import encode, gif_delay
 

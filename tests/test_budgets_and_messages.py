@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from conftest import SCENES, SMALL
-from tsvpov.cli.app import main
+from tsvpov.cli import main
 
 
 def curve(a, b, n):
@@ -94,9 +94,7 @@ def test_frames_are_counted_before_any_frame(run, tmp_path, monkeypatch):
 
 
 def test_a_usd_animation_is_refused_for_its_memory_before_any_frame(run, tmp_path, monkeypatch):
-    import tsvpov.exchange.usd
-
-    monkeypatch.setattr(tsvpov.exchange.usd, "write_animation", lambda *a, **k: pytest.fail("frames built"))
+    monkeypatch.setattr("tsvpov.cli.build.write_animation", lambda *a, **k: pytest.fail("frames built"))
     path = animation(tmp_path, SMALL, "[[pose]]\nframe = 2000\n")
     result = run("build", path, "-o", tmp_path / "x.usdc", "--limit", "usd_memory=100M")
     assert result.exit_code == 2, result.output

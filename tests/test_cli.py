@@ -84,7 +84,7 @@ def test_internal_errors_are_reported_without_traceback(run, write_style, small_
     def broken(*args, **kwargs):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr("tsvpov.model.build.build", broken)
+    monkeypatch.setattr("tsvpov.cli.build.build_groom", broken)
     result = run("build", write_style(small_text), "-o", tmp_path / "hair.npz")
     assert result.exit_code == 1 and "internal error" in result.output and "--debug" in result.output
     debug = run("--debug", "build", write_style(small_text), "-o", tmp_path / "hair.npz")
@@ -93,7 +93,7 @@ def test_internal_errors_are_reported_without_traceback(run, write_style, small_
 
 def test_help_lists_the_choices_of_each_option(run):
     from tsvpov.render.pov.scene import STRAND_FORMS
-    from tsvpov.render.trace import AA_MODES
+    from tsvpov.render.options import AA_MODES
     from tsvpov.shade.shading import SHADING_MODES
 
     text = run("render", "--help").output + run("animate", "--help").output

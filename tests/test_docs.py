@@ -25,6 +25,8 @@ import click
 import pytest
 from click.testing import CliRunner
 
+from tsvpov.cli import main
+
 ROOT = Path(__file__).parent.parent
 README = ROOT / "README.md"
 DOCS = ROOT / "docs"
@@ -44,11 +46,8 @@ _FENCE = re.compile(r"^```(\w*)\n(.*?)^```$", re.M | re.S)
 
 
 def _main():
-    """The click group; ``tsvpov.cli.main`` is it, or the module that holds it."""
-    import tsvpov.cli
-
-    main = tsvpov.cli.main
-    return main if isinstance(main, click.Command) else main.main
+    """The click group ``tsvpov``."""
+    return main
 
 
 def _sections(text, level):

@@ -138,7 +138,8 @@ def test_neighbouring_patches_stay_joined_and_a_style_at_rest_stays_put():
 
 
 def test_the_swing_scene_lags_overshoots_and_settles(scenes):
-    from tsvpov.anim.interpolate import Interpolator, load_animation
+    from tsvpov.anim.interpolate import Interpolator
+    from tsvpov.anim.keys import load_animation
 
     anim = load_animation(scenes / "swing.toml")
     assert anim.dynamics is not None and anim.dynamics.damping == 4.0
@@ -173,7 +174,8 @@ def test_the_swing_scene_lags_overshoots_and_settles(scenes):
 
 
 def test_checkpoints_resume_the_simulation_and_are_the_same_bytes(scenes, tmp_path, monkeypatch):
-    from tsvpov.anim.interpolate import CHECKPOINT_NAME, Interpolator, UntrustedCheckpoint, load_animation
+    from tsvpov.anim.interpolate import CHECKPOINT_NAME, Interpolator, UntrustedCheckpoint
+    from tsvpov.anim.keys import load_animation
 
     anim = load_animation(scenes / "swing.toml")
     first, second = tmp_path / "a", tmp_path / "b"
@@ -210,7 +212,7 @@ def test_checkpoints_resume_the_simulation_and_are_the_same_bytes(scenes, tmp_pa
 def test_bad_dynamics_tables_are_refused(tmp_path, scenes):
     import shutil
 
-    from tsvpov.anim.interpolate import load_animation
+    from tsvpov.anim.keys import load_animation
     from tsvpov.util.errors import HairstyleError
 
     shutil.copy(scenes / "bob.toml", tmp_path / "bob.toml")
@@ -231,7 +233,8 @@ def test_bad_dynamics_tables_are_refused(tmp_path, scenes):
 
 
 def test_the_swing_scenes_strands_stay_out_of_the_head(scenes):
-    from tsvpov.anim.interpolate import Interpolator, load_animation
+    from tsvpov.anim.interpolate import Interpolator
+    from tsvpov.anim.keys import load_animation
     from tsvpov.model.build import build_from_particles
 
     anim = load_animation(scenes / "swing.toml")
@@ -245,7 +248,7 @@ def test_the_swing_scenes_strands_stay_out_of_the_head(scenes):
 
 
 def test_free_hairs_are_extra_uncombed_strands_without_the_tsv_shadow(free_swing, scenes):
-    from tsvpov.anim.interpolate import load_animation
+    from tsvpov.anim.keys import load_animation
     from tsvpov.model.build import build
 
     style = load_animation(free_swing()).keys[0].hairstyle
@@ -264,7 +267,8 @@ def test_free_hairs_are_extra_uncombed_strands_without_the_tsv_shadow(free_swing
 
 
 def test_free_hairs_swing_further_than_the_tsv_hair_and_stay_out_of_the_head(tmp_path, free_swing):
-    from tsvpov.anim.interpolate import Interpolator, load_animation
+    from tsvpov.anim.interpolate import Interpolator
+    from tsvpov.anim.keys import load_animation
     from tsvpov.model.build import build_from_particles
 
     anim = load_animation(free_swing())
@@ -291,7 +295,7 @@ def test_free_hairs_swing_further_than_the_tsv_hair_and_stay_out_of_the_head(tmp
 
 
 def test_the_dynamics_budget_counts_the_free_hairs(scenes, free_swing):
-    from tsvpov.anim.interpolate import load_animation
+    from tsvpov.anim.keys import load_animation
     from tsvpov.util.budget import BudgetError, Limits, check_animation
 
     plain, free = load_animation(scenes / "swing.toml"), load_animation(free_swing(50))
@@ -307,7 +311,8 @@ def test_the_dynamics_budget_counts_the_free_hairs(scenes, free_swing):
 
 
 def test_free_hairs_settle_after_the_head_stops(free_swing):
-    from tsvpov.anim.interpolate import Interpolator, load_animation
+    from tsvpov.anim.interpolate import Interpolator
+    from tsvpov.anim.keys import load_animation
 
     anim = load_animation(free_swing(12))
     interpolator = Interpolator(anim)

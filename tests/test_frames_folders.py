@@ -15,7 +15,7 @@ import pytest
 from click.testing import CliRunner
 
 from conftest import write_animation_files
-from tsvpov.cli.app import main
+from tsvpov.cli import main
 from tsvpov.anim.frames import check_scheduler
 
 ANIMATE = ("--width", "16", "--height", "16", "--preview", "--template", "hair-only")

@@ -156,11 +156,11 @@ def test_comb_values_reach_the_model(small_text):
     np.testing.assert_allclose([p(np.array([0.5]))[0, 0] for p in c.paths], np.arange(5) * 0.2 + 0.1 + 0.03)
 
 
-def test_readme_example_is_the_plate2_scene():
+def test_the_documented_example_is_the_plate2_scene():
     from tsvpov.model.build import build
 
-    readme = (SCENES.parent / "README.md").read_text()
-    example = loads(readme.split("```toml\n", 1)[1].split("```", 1)[0])
+    doc = (SCENES.parent / "docs" / "hairstyle.md").read_text()
+    example = loads(doc.split("## An example", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0])
     scene = load(SCENES / "plate2.toml")
     a, b = build(example.with_overrides(hairs=50)), build(scene.with_overrides(hairs=50))
     assert np.array_equal(a.points, b.points) and np.array_equal(a.shadow, b.shadow)

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from conftest import SCENES, SMALL
-from tsvpov.anim.interpolate import Interpolator, load_animation
+from tsvpov.anim.interpolate import Interpolator
+from tsvpov.anim.keys import load_animation
 from tsvpov.util.errors import HairstyleError
 from tsvpov.render.pov.template import bundled_templates
 
@@ -553,7 +554,7 @@ def test_fuzzed_hairstyles_and_animations_exit_0_or_2_and_leave_nothing(tmp_path
 def test_scene_memory_is_estimated_for_each_strand_form():
     from tsvpov.util.budget import BYTES_PER_PIECE_SEGMENT, BYTES_PER_SEGMENT, render_costs
     from tsvpov.style.hairstyle import load
-    from tsvpov.render.trace import RenderOptions
+    from tsvpov.render.options import RenderOptions
 
     style = load(SCENES / "plate2.toml")  # 4000 hairs of 76 segments, 20 particles
     memory = {form: render_costs(style, RenderOptions(strands=form))[0].value

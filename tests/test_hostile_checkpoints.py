@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from conftest import SMALL
-from tsvpov.anim.interpolate import CHECKPOINT_NAME, Interpolator, load_animation
+from tsvpov.anim.interpolate import CHECKPOINT_NAME, Interpolator
+from tsvpov.anim.keys import load_animation
 
 #: The frame the hostile runs ask for: the run resumes from its checkpoint.
 FRAME = 3

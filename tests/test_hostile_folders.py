@@ -60,7 +60,7 @@ def written_scene(tmp_path_factory):
     """A scene folder as `tsvpov scene` writes it: 10 hairs framed for 32x16."""
     from click.testing import CliRunner
 
-    from tsvpov.cli.app import main
+    from tsvpov.cli import main
 
     base = tmp_path_factory.mktemp("written")
     (base / "style.toml").write_text(SMALL)
@@ -112,14 +112,14 @@ def _include(path_of):
 
 
 def _huge(folder, fifo):
-    from tsvpov.render.trace import TRACE_FILE_LIMIT
+    from tsvpov.render.folder import TRACE_FILE_LIMIT
 
     with open(folder / "tsv_hair.inc", "r+b") as f:
         f.truncate(TRACE_FILE_LIMIT + 1)  # sparse: no disk, and never read
 
 
 def _huge_scene(folder, fifo):
-    from tsvpov.render.trace import SCENE_POV_LIMIT
+    from tsvpov.render.folder import SCENE_POV_LIMIT
 
     with open(folder / "scene.pov", "r+b") as f:
         f.truncate(SCENE_POV_LIMIT + 1)
@@ -185,16 +185,16 @@ def test_a_device_in_a_scene_folder_is_refused_unopened(run, scene_folder, tmp_p
 
 
 def test_a_folder_over_the_total_bound_is_refused(run, scene_folder, tmp_path, monkeypatch):
-    import tsvpov.render.trace
+    import tsvpov.render.folder
 
-    monkeypatch.setattr(tsvpov.render.trace, "TRACE_TOTAL_LIMIT", 100_000)  # the head include is 300 KB
+    monkeypatch.setattr(tsvpov.render.folder, "TRACE_TOTAL_LIMIT", 100_000)  # the head include is 300 KB
     assert_refused(run("trace", scene_folder(), "-o", tmp_path / "out.png"), "GiB")
 
 
 def test_too_many_entries_are_refused(run, scene_folder, tmp_path, monkeypatch):
-    import tsvpov.render.trace
+    import tsvpov.render.folder
 
-    monkeypatch.setattr(tsvpov.render.trace, "TRACE_ENTRIES", 8)
+    monkeypatch.setattr(tsvpov.render.folder, "TRACE_ENTRIES", 8)
     folder = scene_folder()
     for i in range(8):
         (folder / f"extra{i}.inc").write_text("// nothing\n")
@@ -234,7 +234,7 @@ def test_the_users_folder_is_left_as_it_was(run, scene_folder, tmp_path):
 
 
 def test_point_at_copy_rewrites_only_the_folders_paths(tmp_path):
-    from tsvpov.render.trace import SceneFolderError, point_at_copy, uses_alpha
+    from tsvpov.render.folder import SceneFolderError, point_at_copy, uses_alpha
 
     folder, copy = tmp_path / "scene", Path("/tmp/tsvpov-trace-1-x")
     text = (f'#declare TSV_SetupFile = "/old/place/tsv_setup.inc";\n'
@@ -416,7 +416,7 @@ def test_plain_frames_still_encode(run, frames, tmp_path, video):
         assert "frame=    4" in probe.stderr or "frame=4" in probe.stderr.replace(" ", "")
 
 
-# --- an output that cannot be written; the README ---------------------------------------------------
+# --- an output that cannot be written; the docs ---------------------------------------------------
 
 @pytest.mark.skipif(not Path("/sys").is_dir(), reason="needs /sys")
 def test_an_unwritable_output_is_found_before_any_work_and_named(run, write_style, monkeypatch):
@@ -433,11 +433,14 @@ def test_an_unwritable_output_is_found_before_any_work_and_named(run, write_styl
     assert len(result.output.strip().splitlines()) == 1
 
 
-def test_readme_says_the_hand_command_scene_prints_and_blenders_axes():
+def test_the_docs_say_the_hand_command_scene_prints_and_blenders_axes():
     from tsvpov.render.pov.povray import hand_command
 
-    readme = (Path(__file__).parent.parent / "README.md").read_text()
+    docs = Path(__file__).parent.parent / "docs"
+    cli = (docs / "cli.md").read_text()
     printed = shlex.join(hand_command("DIR/scene.pov", width=512, height=512))
-    section = readme[readme.index("**Unsafe alternative:**"):readme.index("### `tsvpov trace")]
-    assert f"`{printed}`" in section and "+A0.3" not in section
-    assert "y and z swapped" not in readme and "(x, y, z) → (x, −z, y)" in readme
+    section = cli[cli.index("`scene` also prints the raw POV-Ray command"):]
+    section = section[:section.index("\n\n")]
+    assert f"`{printed}`" in section and "+A0.3" not in section and "not confined" in section
+    hairstyle = (docs / "hairstyle.md").read_text()
+    assert "y and z swapped" not in hairstyle and "(x, y, z) → (x, −z, y)" in hairstyle

@@ -38,8 +38,10 @@ def tsvpov(args, tmpdir, crash=None):
     env.pop("TSVPOV_CRASH_AT", None)
     if crash:
         env["TSVPOV_CRASH_AT"] = crash
+    # Ctrl-C as a terminal sends it: a test run started in the background by a shell without
+    # job control (`make test &`) inherits SIGINT ignored, and so would tsvpov, rightly.
     proc = subprocess.Popen([sys.executable, "-m", "tsvpov", *map(str, args)], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=_default_sigint)
     try:
         out, err = proc.communicate(timeout=600)  # only so that a run that hangs fails, not the suite
     except subprocess.TimeoutExpired:
@@ -47,6 +49,10 @@ def tsvpov(args, tmpdir, crash=None):
         out, err = proc.communicate()
         pytest.fail(f"tsvpov {' '.join(map(str, args))} hung (TSVPOV_CRASH_AT={crash}):\n{err[-2000:]}")
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err), proc.pid
+
+
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _living(group):

@@ -142,7 +142,7 @@ def test_every_module_lives_in_a_stage():
 
 def test_each_stage_imports_only_itself_and_the_stages_before_it():
     for path in _modules():
-        own = _stage(_module_name(path))
+        own = "cli" if path.name == "__main__.py" else _stage(_module_name(path))
         if own is None:
             continue
         for module, names in _imports(path):

@@ -5,7 +5,7 @@ import pytest
 
 from tsvpov.style.hairstyle import load
 from tsvpov.cli.plates import SCENES, contact_sheet, plate1, plate2, plate3, plate4, surface_mesh, tooth_curves
-from tsvpov.render.trace import RenderOptions
+from tsvpov.render.options import RenderOptions
 
 SMALL = RenderOptions(width=64, height=64)
 

@@ -167,7 +167,7 @@ def test_token_count_is_povray_s():
 def test_estimated_tokens_of_a_written_scene_is_close_to_its_count(small, tmp_path):
     from tsvpov.render.still import write_scene_folder
     from tsvpov.render.pov.template import resolve_template
-    from tsvpov.render.trace import RenderOptions
+    from tsvpov.render.options import RenderOptions
 
     style = small[0]
     write_scene_folder(style, tmp_path / "scene", RenderOptions(width=32, height=32),

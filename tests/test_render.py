@@ -14,7 +14,8 @@ from tsvpov.style.hairstyle import load
 from tsvpov.render.image import read_linear
 from tsvpov.render.still import render_still
 from tsvpov.render.pov.template import bundled_templates, resolve_template
-from tsvpov.render.trace import RenderOptions, subpixel_offsets
+from tsvpov.render.trace import subpixel_offsets
+from tsvpov.render.options import RenderOptions
 
 SIZE = 96
 

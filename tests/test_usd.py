@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pxr import Usd, UsdGeom, UsdValidation
 
-from tsvpov.exchange.formats import read_npz
+from tsvpov.exchange.npz import read_npz
 from tsvpov.geometry.head import default_head
 
 
@@ -110,7 +110,8 @@ def test_without_usd_core_build_says_which_extra_to_install(run, small_text, wri
 
 
 def test_an_animation_is_built_into_usd_time_samples(run, scenes, tmp_path):
-    from tsvpov.anim.interpolate import Interpolator, load_animation
+    from tsvpov.anim.interpolate import Interpolator
+    from tsvpov.anim.keys import load_animation
     from tsvpov.model.build import build_from_particles
 
     out = tmp_path / "plate3.usdc"
@@ -143,7 +144,8 @@ def test_an_animation_is_built_into_usd_time_samples(run, scenes, tmp_path):
 
 
 def test_an_animations_usd_carries_the_simulated_strands_free_hairs_included(run, free_swing, tmp_path):
-    from tsvpov.anim.interpolate import Interpolator, load_animation
+    from tsvpov.anim.interpolate import Interpolator
+    from tsvpov.anim.keys import load_animation
     from tsvpov.model.build import build_from_particles
 
     swing, out = free_swing(6), tmp_path / "swing.usdc"

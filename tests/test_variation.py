@@ -144,7 +144,7 @@ def with_gradient(text, strands="tip_color = [0.8, 0.6, 0.3]\ntip_start = 0.4", 
 
 
 def test_a_gradient_turns_the_colour_towards_the_tips(small_text, tmp_path):
-    from tsvpov.exchange.formats import read_npz
+    from tsvpov.exchange.npz import read_npz
 
     plain, g = build(loads(small_text)), build(loads(with_gradient(small_text)))
     root = np.array(loads(small_text).look.color)

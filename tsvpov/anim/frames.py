@@ -33,6 +33,7 @@ import errno
 import fcntl
 import hashlib
 import json
+import logging
 import multiprocessing
 import os
 import queue
@@ -46,17 +47,19 @@ from pathlib import Path
 import numpy as np
 
 from tsvpov import __version__
-
-from tsvpov.util import interrupts
-from tsvpov.util.errors import TsvpovError, shown
-from tsvpov.util.extras import require
-from tsvpov.util.files import (OutputError, UnreadableInput, atomic_output, describe_os_error, read_regular, sweep_temporaries,
-                    temporary_folder)
+from tsvpov.anim.interpolate import Interpolator
+from tsvpov.anim.video import FRAME_LIMIT
 from tsvpov.geometry.head import head_mesh
 from tsvpov.render.image import require_images
+from tsvpov.render.options import RenderOptions
+from tsvpov.render.pov.povray import find_povray
 from tsvpov.render.still import render_frame as render_one
-from tsvpov.render.trace import RenderOptions
-from tsvpov.anim.video import FRAME_LIMIT
+from tsvpov.util import interrupts
+from tsvpov.util.errors import shown, TsvpovError
+from tsvpov.util.extras import require
+from tsvpov.util.files import (atomic_output, describe_os_error, OutputError, read_regular, sweep_temporaries,
+                               temporary_folder, UnreadableInput)
+
 
 MANIFEST = "manifest.json"
 LOCK = ".lock"
@@ -177,8 +180,6 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
     -------
     Outcome
     """
-    from tsvpov.anim.interpolate import Interpolator
-    from tsvpov.render.pov.povray import find_povray
 
     require_images()
     povray = find_povray()
@@ -386,8 +387,6 @@ class _executor:
         distributed = require("distributed")
         Client, LocalCluster = distributed.Client, distributed.LocalCluster
         if self.scheduler == "local":
-            import logging
-
             # TLS with a certificate made for this run: a local user who can reach the port
             # but not this process's memory cannot join the cluster or run code on it.
             security = _temporary_security()
@@ -436,8 +435,6 @@ class _executor:
         started, in this process, would log each connection it then finds closed as
         critical, with a traceback; the run says itself why it stops."""
         if self.cluster is not None:
-            import logging
-
             logging.getLogger("distributed").setLevel(logging.CRITICAL + 1)
 
     def __exit__(self, kind, value, tb):

@@ -4,23 +4,31 @@ Plate 1: the four-patch hairstyle, each patch's hair in its own colour, and natu
 Plate 2: (a) the reference surface, (b) the 20-tooth comb's paths drawn in yellow over it,
 (c) the 4000 strands before combing, (d) after. Plate 3: a strip of frames of the morph.
 Plate 4: 7000 hairs combed with 40, 20 and 12 teeth (rows, top to bottom), two variants each.
+
+``tsvpov plates`` (:func:`plates_command`, at the end) draws them.
 """
 
+import time
 from dataclasses import replace
 from pathlib import Path
 
+import click
 import numpy as np
 
-from tsvpov.model.build import Combed, build, build_from_particles
+from tsvpov.anim.frames import animate, FRAME_NAME
+from tsvpov.anim.keys import load_animation
+from tsvpov.cli.app import main, progress_printer, reports_errors
+from tsvpov.cli.options import quiet_option
+from tsvpov.geometry.head import head_mesh, Mesh, vertex_normals
+from tsvpov.model.build import build, build_from_particles, Combed
+from tsvpov.render.options import RenderOptions
+from tsvpov.render.pov.scene import Overlay
+from tsvpov.render.pov.template import resolve_template
+from tsvpov.render.still import render_groom
+from tsvpov.style.hairstyle import load
 from tsvpov.util.errors import TsvpovError
 from tsvpov.util.extras import require
 from tsvpov.util.files import atomic_path
-from tsvpov.style.hairstyle import load
-from tsvpov.geometry.head import Mesh, head_mesh, vertex_normals
-from tsvpov.render.still import render_groom
-from tsvpov.render.pov.scene import Overlay
-from tsvpov.render.pov.template import resolve_template
-from tsvpov.render.trace import RenderOptions
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"  # tsvpov/scenes, a link to the repository's scenes/
 PATCH_COLORS = ((0.45, 0.06, 0.05), (0.05, 0.3, 0.07), (0.06, 0.12, 0.45), (0.45, 0.35, 0.03))
@@ -115,8 +123,6 @@ def plate2(out, options, *, scale=1.0, only=None, progress=None):
 def plate3(out, options, *, scale=1.0, only=None, frames=6, jobs=1, progress=None):
     """Frames of the morph, rendered by the animation machinery into ``out`` itself (with
     its manifest, so that re-running renders only what changed)."""
-    from tsvpov.anim.interpolate import load_animation
-    from tsvpov.anim.frames import FRAME_NAME, animate
 
     anim = load_animation(SCENES / "plate3.toml")
     if scale != 1.0:
@@ -210,3 +216,33 @@ def plates(out, which=(1, 2, 3, 4), *, size=512, scale=1.0, jobs=1, progress=Non
         contact_sheet(panels, columns, out / f"plate{n}.png", title=f"Plate {n}")
         made[n] = panels
     return made
+
+
+@main.command("plates")
+@reports_errors
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for plate1.png … plate4.png (contact sheets) and the panels in plateN/.")
+@click.option("--plates", "which", default="1,2,3,4", show_default=True, metavar="LIST",
+              help="Which plates, e.g. 2 or 1,4.")
+@click.option("--size", type=click.IntRange(16, 4096), default=512, show_default=True,
+              help="Panel width and height in pixels.")
+@click.option("--jobs", type=click.IntRange(1, 256), default=1, show_default=True,
+              help="Frames of Plate 3 rendered at once.")
+@quiet_option
+def plates_command(output, which, size, jobs, quiet):
+    """Reproduce the paper's plates from the bundled scenes.
+
+    Plate 1: the four-patch hairstyle, per-patch colours and natural. Plate 2: (a) the
+    reference surface, (b) the comb's tooth paths, (c) before and (d) after combing.
+    Plate 3: frames of the morph. Plate 4: 40, 20 and 12 teeth, two variants each.
+    """
+    try:
+        chosen = sorted({int(x) for x in which.split(",") if x.strip()})
+    except ValueError:
+        raise click.BadParameter(f"{which!r}: give plate numbers like 1,2", param_hint="'--plates'") from None
+    if not chosen or any(n not in PLATES for n in chosen):
+        raise click.BadParameter(f"{which!r}: the plates are {', '.join(map(str, PLATES))}", param_hint="'--plates'")
+    start = time.perf_counter()
+    plates(output, chosen, size=size, jobs=jobs, progress=progress_printer(quiet))
+    if not quiet:
+        click.echo(f"wrote {', '.join(f'{output}/plate{n}.png' for n in chosen)} in {time.perf_counter() - start:.0f} s")

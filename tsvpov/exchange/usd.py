@@ -41,10 +41,13 @@ import contextlib
 
 import numpy as np
 
+from tsvpov.anim.interpolate import Interpolator
+from tsvpov.geometry.head import head_mesh
+from tsvpov.model.build import build_from_particles
+from tsvpov.style.hairstyle import DEFAULT_HEAD_COLOR, DEFAULT_METERS_PER_UNIT
 from tsvpov.util.errors import shown
 from tsvpov.util.extras import require
-from tsvpov.util.files import OutputError, atomic_path
-from tsvpov.style.hairstyle import DEFAULT_HEAD_COLOR, DEFAULT_METERS_PER_UNIT
+from tsvpov.util.files import atomic_path, OutputError
 
 #: The suffixes written as USD; ``.usd`` is binary (USD's own default).
 FORMATS = (".usda", ".usdc", ".usd")
@@ -68,15 +71,12 @@ def write_usd(groom, path, *, head=None, meters_per_unit=DEFAULT_METERS_PER_UNIT
 
 
 def write_animation(animation, path, frames=None, *, progress=None):
-    """Build the frames of an :class:`~tsvpov.anim.interpolate.Animation` (all, or the numbers in
+    """Build the frames of an :class:`~tsvpov.anim.keys.Animation` (all, or the numbers in
     ``frames``, in order) and write them as one USD stage at ``path``, a time sample a frame.
 
     The frames are built here, one after the other (each is a model build; nothing is
     rendered). ``progress(done, total)`` is called as each is added.
     """
-    from tsvpov.anim.interpolate import Interpolator
-    from tsvpov.model.build import build_from_particles
-    from tsvpov.geometry.head import head_mesh
 
     require("pxr")
     numbers = list(frames) if frames is not None else list(range(animation.first, animation.last + 1))

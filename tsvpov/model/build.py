@@ -7,16 +7,18 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from tsvpov.geometry.head import head_mesh
 from tsvpov.model.comb import comb
-from tsvpov.util.constants import STREAM_COMB, STREAM_FREE, STREAM_INITIAL, STREAM_SHADOW, STREAM_VARIATION
+from tsvpov.model.hug import patch_shell
 from tsvpov.model.particles import initial_strands
 from tsvpov.model.reconstruct import along_strands, particle_knots, reconstruct
+from tsvpov.model.rooting import push_out, ROOT_CLEARANCE, root_on_scalp
 from tsvpov.model.shadow import attenuation, particle_shadow
-from tsvpov.model.hug import patch_shell
-from tsvpov.model.rooting import ROOT_CLEARANCE, push_out, root_on_scalp
 from tsvpov.model.shell import Grid
-from tsvpov.util.threads import in_parallel
 from tsvpov.model.variation import cut_strands, strand_ends, vary_colors, wander
+from tsvpov.util.constants import STREAM_COMB, STREAM_FREE, STREAM_INITIAL, STREAM_SHADOW, STREAM_VARIATION
+from tsvpov.util.errors import HairstyleError
+from tsvpov.util.threads import in_parallel
 
 
 @dataclass(frozen=True)
@@ -169,8 +171,6 @@ def _needed_head(hairstyle):
     """The head the strands need, or None: patches rooted on the scalp or hugging the head
     and ``strands.push_out`` must have one (``render.head``), and frizz and flyaways are
     kept out of it when there is one."""
-    from tsvpov.util.errors import HairstyleError
-    from tsvpov.geometry.head import head_mesh
 
     needs = [(f"patch[{i}].root", "\"scalp\" roots the hair on the head", "use root = \"surface\"")
              for i, p in enumerate(hairstyle.patches) if p.root == "scalp"]

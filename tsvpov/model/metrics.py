@@ -33,10 +33,14 @@ All are per patch, from the normalised particles before (``stu_initial``) and af
 :func:`patch_summaries` is the shorter account ``tsvpov build`` prints after a build.
 """
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from tsvpov.geometry.head import inside
+from tsvpov.model.build import build
+from tsvpov.model.hug import patch_shell
+from tsvpov.model.rooting import scalp_under_roots
 from tsvpov.model.shell import Grid, outward_fraction
 
 #: Columns across s per cell of the grid, for the density profile and partings.
@@ -193,7 +197,6 @@ INSIDE_WARNING = 0.005
 
 def inside_head(groom, mesh):
     """The fraction of each patch's strand samples inside the head mesh : list of float."""
-    from tsvpov.geometry.head import inside
 
     hit = inside(mesh, groom.points)
     return [float(hit[groom.patch == i].mean()) if np.any(groom.patch == i) else 0.0
@@ -203,8 +206,6 @@ def inside_head(groom, mesh):
 def root_to_scalp(groom, patches, mesh):
     """:attr:`PatchMetrics.root_to_scalp` of every patch : list of float (inf where the
     shell's normal lines miss the head)."""
-    from tsvpov.model.hug import patch_shell
-    from tsvpov.model.rooting import scalp_under_roots
 
     out = []
     for i, patch in enumerate(patches):
@@ -221,10 +222,6 @@ def root_to_scalp(groom, patches, mesh):
 def quick_inside_head(style, mesh, hairs=300):
     """:func:`inside_head` of ``style``'s uncombed strands, ``hairs`` a patch: an estimate
     that costs milliseconds, for ``check`` and before a render."""
-    from dataclasses import replace
-
-    from tsvpov.model.build import build
-
     few = style.with_overrides(hairs=min(style.hairs, hairs * len(style.patches)))
     # as few free hairs too: 640,000 of them would otherwise all be built for an estimate
     few = replace(few, patches=tuple(replace(p, combs=(), free_hairs=min(p.free_hairs, hairs)) for p in few.patches))

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tsvpov.geometry.head import inside
 from tsvpov.geometry.lagrange import Curve
 
 
@@ -128,7 +129,6 @@ def wander(points, t, variation, rng, *, head=None):
     move *= amount[..., None].astype(np.float32)
     out = points + move
     if head is not None and (variation.frizz or variation.strays):
-        from tsvpov.geometry.head import inside
 
         # only the samples that sank are tested again: the others do not move
         flat_out, flat_points, flat_move = out.reshape(-1, 3), points.reshape(-1, 3), move.reshape(-1, 3)

@@ -19,7 +19,8 @@ from tsvpov.render.image import require_images
 from tsvpov.render.pov.povray import find_povray
 from tsvpov.render.pov.scene import Setup
 from tsvpov.util.progress import meter
-from tsvpov.render.trace import RenderOptions, render_written, write_render_folder
+from tsvpov.render.trace import render_written, write_render_folder
+from tsvpov.render.options import RenderOptions
 from tsvpov.shade.shading import BAKED, shade
 from tsvpov.shade.shadowmap import transmittance
 

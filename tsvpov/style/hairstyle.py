@@ -10,17 +10,18 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from tsvpov.util import tomlfile
 from tsvpov.geometry.coons import CoonsPatch, PatchError
-from tsvpov.model.comb import Comb, repeated_paths, tooth_gaps
-from tsvpov.util.constants import MAX_CELLS, MAX_HAIRS, MAX_SAMPLES_PER_PATCH, MAX_SEED
-from tsvpov.util.errors import HairstyleError
 from tsvpov.geometry.lagrange import Curve, lebesgue_constant
+from tsvpov.model.comb import Comb, repeated_paths, tooth_gaps
 from tsvpov.model.particles import INITIAL_FORMS
-from tsvpov.shade.shading import SHADING_MODES, FibreConstants, Light, ShadingConstants, melanin_color
-from tsvpov.shade.shadowmap import SHADOW_MODES
 from tsvpov.model.shell import Shell
 from tsvpov.model.variation import Variation
+from tsvpov.shade.shading import FibreConstants, Light, melanin_color, SHADING_MODES, ShadingConstants
+from tsvpov.shade.shadowmap import SHADOW_MODES
+from tsvpov.util import tomlfile
+from tsvpov.util.budget import check, control_point_cost, Limits
+from tsvpov.util.constants import MAX_CELLS, MAX_HAIRS, MAX_SAMPLES_PER_PATCH, MAX_SEED
+from tsvpov.util.errors import HairstyleError
 
 DEFAULT_RESOLUTION = (20, 20, 10)  # §6: "20x20x10 for all the TSVs in our tests"
 #: §4.2's Th, the optical thickness of one hair: Plate 2's look (4000 hairs, 20 a cell).
@@ -273,7 +274,6 @@ def _written_control_points(top):
 
 
 def _read_hairstyle(top, limits=None):
-    from tsvpov.util.budget import Limits, check, control_point_cost
 
     check(top.source, [control_point_cost(_written_control_points(top))], limits or Limits())
     seed = top.number("seed", 0, lo=0, hi=MAX_SEED, integer=True)

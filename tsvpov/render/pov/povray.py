@@ -43,6 +43,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from tsvpov.render.pov.template import TEMPLATES
 from tsvpov.util import interrupts
 from tsvpov.util.errors import TsvpovError
 from tsvpov.util.files import POV_PATH, TEMPORARY, temporary_base, temporary_folder
@@ -374,7 +375,6 @@ def _png_bound(width, height):
 def _slow_hint(source):
     """What to do about a POV-Ray run over its time limit: a bundled template is slow by its
     scene's size alone; the user's own may loop."""
-    from tsvpov.render.pov.template import TEMPLATES
 
     hint = "raise it with --time-limit, or render fewer hairs, a smaller image or with --preview"
     if source is not None and Path(source).resolve().parent != TEMPLATES.resolve():
