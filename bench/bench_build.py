@@ -22,7 +22,7 @@ CHILD = r"""
 import json, resource, sys, time
 import numpy as np
 from tsvpov.model.build import build, stage_rng
-from tsvpov.model.comb import comb
+from tsvpov.model.comb import comb_particles
 from tsvpov.style.hairstyle import load
 from tsvpov.model.particles import initial_strands
 from tsvpov.model.shell import Grid
@@ -34,7 +34,7 @@ stu = initial_strands(patch.hairs, grid.M, rng=stage_rng(0, 0))
 best_comb = best_build = float("inf")
 for _ in range(int(sys.argv[3])):
     t0 = time.perf_counter()
-    comb(stu, patch.combs[0], grid, rng=stage_rng(0, 1))
+    comb_particles(stu, patch.combs[0], grid, rng=stage_rng(0, 1))
     t1 = time.perf_counter()
     build(style)
     t2 = time.perf_counter()

@@ -48,7 +48,7 @@ def one(style, groom, strands, work):
     emit = time.perf_counter() - t0
     size = (folder / "tsv_hair.inc").stat().st_size / 1e6
     t0 = time.perf_counter()
-    log = pov.render(pov.find_povray(), folder / "scene.pov", folder / "out.png", width=SIZE, height=SIZE,
+    log = pov.run_povray(pov.find_povray(), folder / "scene.pov", folder / "out.png", width=SIZE, height=SIZE,
                      threads=os.cpu_count() or 1, antialias=pov.ADAPTIVE_AA)
     wall = time.perf_counter() - t0
     return dict(emit=emit, mb=size, parse=seconds(log, "Parse"), trace=seconds(log, "Trace"), wall=wall,

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from tsvpov.model.comb import Comb, comb, influence, reflect, repeated_paths, tooth_gaps, tooth_halfwidth, vertical_motion
+from tsvpov.model.comb import Comb, comb_particles, influence, reflect, repeated_paths, tooth_gaps, tooth_halfwidth, vertical_motion
 from tsvpov.util.constants import TOOTH_EPSILON
 from tsvpov.geometry.lagrange import Curve
 from tsvpov.model.particles import initial_strands
@@ -71,7 +71,7 @@ def comb_from(p):
 @settings(max_examples=30, deadline=None)
 def test_pass_keeps_particles_in_the_cube_and_never_changes_t(p):
     stu = hair(600, p["seed"])
-    out = comb(stu, comb_from(p), GRID, rng=np.random.default_rng(p["seed"]))
+    out = comb_particles(stu, comb_from(p), GRID, rng=np.random.default_rng(p["seed"]))
     assert out.stu.shape == stu.shape
     assert np.all((out.stu >= 0) & (out.stu <= 1))
     np.testing.assert_array_equal(out.stu[..., 1], stu[..., 1])
@@ -82,7 +82,7 @@ def test_pass_keeps_particles_in_the_cube_and_never_changes_t(p):
 def test_only_particles_under_a_tooth_and_in_the_stroke_are_picked(p):
     c = comb_from(p)
     stu = hair(600, p["seed"])
-    out = comb(stu, c, GRID, rng=np.random.default_rng(p["seed"]))
+    out = comb_particles(stu, c, GRID, rng=np.random.default_rng(p["seed"]))
     s, t, u = np.moveaxis(stu, -1, 0)
     centres = np.stack([path(t.ravel())[:, 0] for path in out.paths])
     r = np.abs(s.ravel() - centres).min(axis=0).reshape(s.shape)
@@ -99,7 +99,7 @@ def test_teeth_spaced_as_in_section_6_do_not_interfere():
     # the tooth that moved it is the nearest one.
     c = make_comb(20, 0.02, 0.045, 0.5, ((0.0, 0.0), (0.02, 0.5), (0.0, 1.0)))
     stu = hair(4000, 3)
-    out = comb(stu, c, GRID, rng=np.random.default_rng(3))
+    out = comb_particles(stu, c, GRID, rng=np.random.default_rng(3))
     rows = np.flatnonzero(out.first >= 0)
     j = out.first[rows]
     t = stu[rows, j, 1]
@@ -116,7 +116,7 @@ def test_density_dips_at_the_tooth_centre():
     # Figure 5: one wide tooth, straight down the middle, combed through every layer.
     c = make_comb(1, 0.3, 0.3, 1.0)
     stu = hair(4000, 5)
-    out = comb(stu, c, GRID, rng=np.random.default_rng(5))
+    out = comb_particles(stu, c, GRID, rng=np.random.default_rng(5))
     s = out.stu[..., 0].ravel()
     centre = np.mean(np.abs(s - 0.5) < 0.03)
     shoulder = np.mean((np.abs(s - 0.5) > 0.09) & (np.abs(s - 0.5) < 0.15)) / 2
@@ -133,7 +133,7 @@ def test_swept_strand_keeps_a_constant_signed_offset_from_the_comb_path(seed, wa
     c = Comb(repeated_paths([p[1] for p in path], [p[0] for p in path], 10, (0.1, 0.9)),
              0.02, 0.06, 0.5, (t0, 1.0), 0.002)
     stu = hair(800, seed)
-    out = comb(stu, c, GRID, rng=np.random.default_rng(seed))
+    out = comb_particles(stu, c, GRID, rng=np.random.default_rng(seed))
     t = stu[0, :, 1]
     for i in np.flatnonzero(out.first >= 0)[:200]:
         k, j = out.tooth[i], out.first[i]
@@ -150,7 +150,7 @@ def test_combed_particles_end_higher(seed, teeth):
     spacing = 1.0 / teeth
     c = make_comb(teeth, 0.3 * spacing, 0.9 * spacing, 0.7)
     stu = hair(1000, seed)
-    out = comb(stu, c, GRID, rng=np.random.default_rng(seed))
+    out = comb_particles(stu, c, GRID, rng=np.random.default_rng(seed))
     moved = out.combed
     assert moved.any()
     assert out.stu[..., 2][moved].mean() > stu[..., 2][moved].mean()
@@ -171,7 +171,7 @@ def test_vertical_motion_swaps_with_uncombed_particles_of_the_cell_above():
     assert any(np.allclose(np.sort(new[:2]), o) for o in options)
     assert new[2] in (0.1, 0.12)
     assert new[3] == 0.6
-    assert new[4] == pytest.approx(1.15)  # reflected by comb() into [0, 1]
+    assert new[4] == pytest.approx(1.15)  # reflected by comb_particles() into [0, 1]
     assert motion.lifted.ravel().tolist() == [False, False, False, False, True]
 
 
@@ -197,7 +197,7 @@ def test_plate2_passes_keep_every_layer_and_lift_only_into_empty_cells():
     before = np.bincount(grid.cells(stu)[..., 2].ravel(), minlength=grid.N)
     rng = np.random.default_rng(1)
     for _ in range(6):
-        out = comb(stu, patch.combs[0], grid, rng=rng)
+        out = comb_particles(stu, patch.combs[0], grid, rng=rng)
         layer0, after = grid.cells(stu)[..., 2], grid.cells(out.stu)[..., 2]
         assert np.all(after[out.combed] >= layer0[out.combed])
         stu = out.stu
@@ -213,7 +213,7 @@ def test_repeated_passes_do_not_crowd_the_outer_layer():
     for teeth in (20, 12, 40, 20, 12):
         spacing = 1.0 / teeth
         c = make_comb(teeth, 0.4 * spacing, 0.8 * spacing, 0.5, ((0.0, 0.0), (0.02, 0.5), (0.0, 1.0)))
-        out = comb(stu, c, GRID, rng=rng)
+        out = comb_particles(stu, c, GRID, rng=rng)
         assert out.stu[..., 2][out.combed].mean() > stu[..., 2][out.combed].mean()
         stu = out.stu
     top = np.mean(GRID.cells(stu)[..., 2] == GRID.N - 1)
@@ -247,7 +247,7 @@ def test_repeated_passes_with_different_combs():
              make_comb(40, 0.01, 0.02, 0.6)]
     rng = np.random.default_rng(9)
     for c in combs:
-        out = comb(stu, c, GRID, rng=rng)
+        out = comb_particles(stu, c, GRID, rng=rng)
         assert out.combed.any()
         assert np.all((out.stu >= 0) & (out.stu <= 1))
         np.testing.assert_array_equal(out.stu[..., 1], stu[..., 1])
@@ -256,8 +256,8 @@ def test_repeated_passes_with_different_combs():
 
 def test_same_generator_state_same_result():
     c = make_comb(20, 0.02, 0.04, 0.5, variation=0.003)
-    a = comb(hair(500), c, GRID, rng=np.random.default_rng(4)).stu
-    b = comb(hair(500), c, GRID, rng=np.random.default_rng(4)).stu
+    a = comb_particles(hair(500), c, GRID, rng=np.random.default_rng(4)).stu
+    b = comb_particles(hair(500), c, GRID, rng=np.random.default_rng(4)).stu
     assert a.tobytes() == b.tobytes()
 
 
@@ -265,5 +265,5 @@ def test_explicit_paths_of_different_shapes():
     paths = (Curve(np.array([0.0, 1.0]), np.array([[0.2], [0.3]])),
              Curve(np.array([0.0, 0.5, 1.0]), np.array([[0.6], [0.7], [0.6]])))
     c = Comb(paths, 0.05, 0.1, 0.5, (0.0, 1.0))
-    out = comb(hair(1000), c, GRID, rng=np.random.default_rng(0))
+    out = comb_particles(hair(1000), c, GRID, rng=np.random.default_rng(0))
     assert set(np.unique(out.tooth[out.tooth >= 0])) == {0, 1}

@@ -175,7 +175,7 @@ def test_assemble_puts_lines_of_every_layout_in_key_order():
     a = text.Layout("a", (1, 2), "\n")
     b = text.Layout("bb", (2, 1), ";")
     assert a.width % text.ALIGN == 0 and b.width % text.ALIGN == 0
-    got = text.assemble([(a.render([[1.5], [2.25]]), [2, 0]), (b.render([[-3.0]]), [1])])
+    got = text.assemble([(a.fill([[1.5], [2.25]]), [2, 0]), (b.fill([[-3.0]]), [1])])
     assert got.decode().split() == ["a", "2.25", "bb-03.0;a", "1.50"]
 
 

@@ -35,7 +35,7 @@ def _render(tmp_path, body, monkeypatch, **kw):
     povray = pov.find_povray()
     with temporary_folder("test") as folder:
         (folder / "scene.pov").write_text("// a stand-in reads nothing of it\n")
-        return pov.render(povray, folder / "scene.pov", tmp_path / "out.png", width=4, height=4, threads=1, **kw)
+        return pov.run_povray(povray, folder / "scene.pov", tmp_path / "out.png", width=4, height=4, threads=1, **kw)
 
 
 def _setuid_files(*folders):

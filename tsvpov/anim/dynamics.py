@@ -20,7 +20,7 @@ particles of one position-based system (Müller, Heidelberger, Hennix and Ratcli
   They are projected Jacobi-style (each point moved by the mean of its constraints'
   corrections), so that every constraint of every patch is one array operation.
 - A point that ends a substep inside the head is moved out through the nearest face plane,
-  ``clearance`` in front of it (:func:`.head.out_of`).
+  ``clearance`` in front of it (:func:`tsvpov.geometry.head.out_of`).
 
 A patch's free hairs (``free_hairs``) are simulated beside them, in the same substeps, as
 chains of ``free_points`` particles each (:class:`Hairs`): the root pinned to the posed

@@ -53,7 +53,7 @@ from tsvpov.geometry.head import head_mesh
 from tsvpov.render.image import require_images
 from tsvpov.render.options import RenderOptions
 from tsvpov.render.pov.povray import find_povray
-from tsvpov.render.still import render_frame as render_one
+from tsvpov.render.still import render_frame
 from tsvpov.util import interrupts
 from tsvpov.util.errors import shown, TsvpovError
 from tsvpov.util.extras import require
@@ -127,14 +127,14 @@ class FrameJob:
     channel: object = None  # Dask's queue for POV-Ray's progress; None: the local worker's own, if any
 
 
-def render_frame(job):
+def render_job(job):
     """Render one frame on whichever process runs this; returns the PNG's bytes."""
     global _BUSY
     channel, number = job.channel if job.channel is not None else _CHANNEL, job.frame.number
     progress = (lambda message: channel.put((number, message))) if channel is not None else None
     _BUSY = True
     try:
-        return render_one(job.frame, job.options, template=job.template, head=job.head, progress=progress)
+        return render_frame(job.frame, job.options, template=job.template, head=job.head, progress=progress)
     finally:
         _BUSY = False
         if _STOPPED is not None:  # unwound: the run is stopping, and wants no result
@@ -317,7 +317,7 @@ def _animate(animation, directory, interpolator, povray, *, template, frames, op
                     number = waiting.pop(0)
                     frame_job = job(number)
                     with interrupts.deferred():  # a worker may start here: it begins with them held
-                        pending[pool.submit(render_frame, frame_job)] = number
+                        pending[pool.submit(render_job, frame_job)] = number
                 finished, _ = cf.wait(list(pending), timeout=REPORT_EVERY if report else None,
                                       return_when=cf.FIRST_COMPLETED)
                 for number, message in drain():
@@ -496,7 +496,7 @@ def _worker(parent, channel=None):
 def _stop(number, frame):
     """Ctrl-C or SIGTERM in a worker: waiting for work, it exits at once; rendering, it
     unwinds the frame (POV-Ray killed, temporaries removed) and then exits, without
-    waiting for more work or for a second signal (:func:`render_frame`)."""
+    waiting for more work or for a second signal (:func:`render_job`)."""
     global _STOPPED
     if not _BUSY:  # nothing to unwind, and nothing to print
         os._exit(128 + number)

@@ -383,7 +383,7 @@ class UntrustedCheckpoint(TsvpovError):
 
 def _read_checkpoint(path, digest, like):
     """The arrays of a checkpoint of this animation (``digest``) by name, the names and
-    shapes of ``like`` (:meth:`.Simulation.state`), or None for a missing one, one tsvpov
+    shapes of ``like`` (:meth:`tsvpov.anim.dynamics.Simulation.state`), or None for a missing one, one tsvpov
     wrote for another animation or version, or one whose simulation had blown up (not
     finite). Anything else is refused (:class:`UntrustedCheckpoint`): the file is read as
     a plain file of bounded size, and parsed without inflating or unpickling anything."""

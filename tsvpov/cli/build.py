@@ -190,7 +190,7 @@ def stats(source, as_json, seed, hairs):
     Per patch: partings (runs of near-empty columns across s in the outer half of the
     shell) and their width, clumpiness (coefficient of variation of cell counts) before and
     after combing, the fraction of particles the comb moved, the mean depth u of moved and
-    unmoved particles, and the density profile across s at a few t. docs/outputs.md defines them.
+    unmoved particles, and the density profile across s at a few t. docs/cli.md defines them.
     """
     if source.suffix.lower() == ".npz":
         if seed is not None or hairs is not None:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tsvpov.geometry.head import head_mesh
-from tsvpov.model.comb import comb
+from tsvpov.model.comb import comb_particles
 from tsvpov.model.hug import patch_shell
 from tsvpov.model.particles import initial_strands
 from tsvpov.model.reconstruct import along_strands, particle_knots, reconstruct
@@ -127,7 +127,7 @@ def comb_patch(patch, index, hairstyle, *, progress=None):
     for c, pass_ in enumerate(patch.combs):
         if progress:
             progress(f"{patch.name}: comb pass {c + 1}/{len(patch.combs)} ({pass_.teeth} teeth)")
-        result = comb(stu, pass_, grid, rng=stage_rng(seed, index, STREAM_COMB, c))
+        result = comb_particles(stu, pass_, grid, rng=stage_rng(seed, index, STREAM_COMB, c))
         stu = result.stu
         combed += result.combed.any(axis=1)
     return Combed(initial, stu, combed)

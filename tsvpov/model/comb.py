@@ -123,7 +123,7 @@ def repeated_paths(knots, offsets, teeth, s_range=(0.0, 1.0)):
     """Tooth paths for a comb of ``teeth`` equal teeth spread evenly across ``s_range``.
 
     Tooth ``k`` rests at ``s_k = a + (k + ½)(b - a)/teeth`` and follows
-    ``C_k(t) = s_k + offset(t)``, with ``offset`` the curve (:mod:`.lagrange`) through
+    ``C_k(t) = s_k + offset(t)``, with ``offset`` the curve (:mod:`tsvpov.geometry.lagrange`) through
     ``(knots, offsets)``.
     """
     a, b = s_range
@@ -152,7 +152,7 @@ def tooth_gaps(paths, t_range):
     return float(gaps[k]), k
 
 
-def comb(stu, comb, grid, *, rng):
+def comb_particles(stu, comb, grid, *, rng):
     """Apply one comb pass.
 
     Parameters
@@ -287,7 +287,7 @@ def vertical_motion(stu, combed, grid, rng):
         lifted[up] = True
         moved[a] = moved[b] = moved[up] = True
     top = combed & ~moved & (layer == grid.N - 1)
-    u[top] += lift  # no cell above: lift, and comb() reflects it back inside
+    u[top] += lift  # no cell above: lift, and comb_particles() reflects it back inside
     lifted[top] = True
     shape = stu.shape[:2]
     return VerticalMotion(u.reshape(shape), swapped.reshape(shape), lifted.reshape(shape))

@@ -1,7 +1,7 @@
 """Groom metrics: numbers, from the particles, that say what combing did.
 
 All are per patch, from the normalised particles before (``stu_initial``) and after
-(``stu``) combing; the README defines each:
+(``stu``) combing; docs/cli.md ("stats") defines each:
 
 ``density``
     Particles across s in ``bins`` columns at a few t layers, relative to the mean column

@@ -1,6 +1,6 @@
 """§4.1: hair reconstruction — strands rebuilt through their particles.
 
-Each strand is the C¹ curve of :mod:`.lagrange` (Hermite, with Lagrange tangents;
+Each strand is the C¹ curve of :mod:`tsvpov.geometry.lagrange` (Hermite, with Lagrange tangents;
 docs/paper-notes.md, note 8) through its particles in normalised ``(s, t, u)``, parameterised by t and
 sampled ``samples_per_segment`` times per particle interval, then mapped to world space
 through the shell (docs/paper-notes.md, note 14). Samples run from the strand's first

@@ -108,7 +108,7 @@ ROW_TABLE_MIN = 64
 class RowCubics:
     """A surface at fixed sample parameters ``t``, as one cubic in s per row and interval.
 
-    The surfaces of :mod:`.coons` and :mod:`.guides` are, at each fixed ``t``, C¹ cubic
+    The surfaces of :mod:`tsvpov.geometry.coons` and :mod:`tsvpov.model.hug` are, at each fixed ``t``, C¹ cubic
     pieces in s between their ``breaks`` (their curves' knots), and so are their t
     derivatives. Each piece's coefficients are solved from the surface at four s inside it,
     so evaluating is a look-up and three Horner steps: the same values to rounding.

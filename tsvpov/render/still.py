@@ -1,10 +1,10 @@
 """The pipeline, composed in one place:
 
-    hairstyle ─▶ build (§2–4.2) ─▶ shade (§4.3) ─▶ scene ─▶ trace ─▶ image (─▶ sequence)
+    hairstyle ─▶ build (§2–4.2) ─▶ shade (§4.3) ─▶ scene ─▶ trace ─▶ image (─▶ frames)
 
 Each arrow is one stage's function; this module only passes one stage's results to the
-next. The command line (stills, scene folders), :mod:`.plates` and :mod:`.sequence` (one
-frame per worker) all render through :func:`render_groom`, so a still and an animation
+next. The command line (stills, scene folders), :mod:`tsvpov.cli.plates` and
+:mod:`tsvpov.anim.frames` (one frame per worker) all render through :func:`render_groom`, so a still and an animation
 frame are made the same way.
 """
 

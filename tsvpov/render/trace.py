@@ -104,7 +104,7 @@ def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(),
         if frame is not None:
             declares["TSV_Frame"] = int(frame)
         with temporary_folder("pass") as out:
-            log = pov.render(povray, scene, out / "pass.png", width=options.width, height=options.height,
+            log = pov.run_povray(povray, scene, out / "pass.png", width=options.width, height=options.height,
                              threads=threads, antialias=options.antialias, quality=4 if options.preview else 9,
                              source=source, line_offset=line_offset, declares=declares, limits=options.limits,
                              read=read, progress=progress, alpha=options.alpha, tokens=tokens)

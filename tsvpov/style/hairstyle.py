@@ -1,6 +1,6 @@
 """The hairstyle file: TOML in, frozen dataclasses out, every value checked.
 
-The format is documented key by key in the README ("Hairstyle files"). Every error names
+The format is documented key by key in docs/hairstyle.md. Every error names
 the file and the key path (``patch[2].comb[0].teeth``, indices from 0) and says what to do.
 """
 

@@ -380,7 +380,7 @@ def _sweeps(points, radius, keep, turns, run, n_runs, per, digits, decimals):
     K = points.shape[1]
     kept, slot = np.unique(s * K + k, return_inverse=True)
     c, rad = (digits, decimals), (1, decimals)
-    text = Layout("<", c, ",", c, ",", c, ">", rad, align=False).render(
+    text = Layout("<", c, ",", c, ",", c, ">", rad, align=False).fill(
         np.concatenate([points.reshape(-1, 3)[kept], radius[kept % K][:, None]], axis=1))
     w = text.shape[1]
     lines = []
@@ -400,7 +400,7 @@ def _sweeps(points, radius, keep, turns, run, n_runs, per, digits, decimals):
             line[:, -len(tail):] = np.frombuffer(tail, dtype=np.uint8)
             lines.append((line, ids[which] + 1))
     opened = np.flatnonzero(pieces > 1)
-    lines.append((_UNION.render(count=len(opened)), opened * _STRIDE))
+    lines.append((_UNION.fill(count=len(opened)), opened * _STRIDE))
     return lines
 
 
@@ -429,9 +429,9 @@ def _textures(colors, entry, turns, run, strand, first, used, way, axis, points,
     tail = Layout("}scale", (integer_digits(span[g], decimals), decimals), " translate<", p, ",", p, ",", p,
                   f">}}finish{{{finish}}}}}}}\n")
     return [
-        (head.render(run_axis), g * _STRIDE + _HEAD),
-        (item.render(np.column_stack([lo + key / span[gi], colors[s, k]])), gi * _STRIDE + _HEAD + 1 + j),
-        (tail.render(np.column_stack([span[g], origin])), g * _STRIDE + _TAIL),
+        (head.fill(run_axis), g * _STRIDE + _HEAD),
+        (item.fill(np.column_stack([lo + key / span[gi], colors[s, k]])), gi * _STRIDE + _HEAD + 1 + j),
+        (tail.fill(np.column_stack([span[g], origin])), g * _STRIDE + _TAIL),
     ]
 
 

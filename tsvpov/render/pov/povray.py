@@ -265,7 +265,7 @@ def memory_limit(requested):
     return limit
 
 
-def render(povray, scene, output, *, width, height, threads, antialias=NO_AA, quality=9, declares=None,
+def run_povray(povray, scene, output, *, width, height, threads, antialias=NO_AA, quality=9, declares=None,
            source=None, line_offset=0, limits=Limits(), read=(), progress=None, alpha=False, tokens=None):
     """Render the scene file ``scene`` to ``output``, a linear 16-bit PNG.
 

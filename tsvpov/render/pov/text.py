@@ -79,7 +79,7 @@ class Layout:
     def width(self):
         return self.row.size
 
-    def render(self, values=None, count=None):
+    def fill(self, values=None, count=None):
         """Lines with ``values`` (N, fields) in the fields, or ``count`` copies of a line
         without fields : (N, width) uint8."""
         if not self.fields:
@@ -97,7 +97,7 @@ def assemble(blocks):
     Parameters
     ----------
     blocks : sequence of (lines, keys)
-        ``lines`` (N, width) uint8 from :meth:`Layout.render`; ``keys`` (N,) int64, unique
+        ``lines`` (N, width) uint8 from :meth:`Layout.fill`; ``keys`` (N,) int64, unique
         over all blocks: each line's place in the text.
     """
     blocks = [(lines, np.asarray(keys, dtype=np.int64)) for lines, keys in blocks if len(lines)]
