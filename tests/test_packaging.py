@@ -99,14 +99,19 @@ def _module_name(path):
 
 
 def _imports(path, *, inner=None):
-    """``(module, names)`` of every import in a file, relative ones resolved within tsvpov;
-    with ``inner`` True only those inside a function, with False only those outside."""
+    """``(module, names)`` of every import in a file that runs, relative ones resolved within
+    tsvpov; with ``inner`` True only those inside a function, with False only those outside.
+
+    Imports under ``if TYPE_CHECKING:`` are left out: they name a later stage's types in an
+    annotation (the model's ``build`` takes a ``Hairstyle``) and never run."""
     rel = path.relative_to(PACKAGE.parent).with_suffix("")
     package = list(rel.parts[:-1])
     found = []
 
     def visit(node, in_function):
         for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and ast.unparse(child.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING"):
+                continue  # names for annotations only: never imported when the code runs
             here = in_function or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
             if inner is None or inner == here:
                 if isinstance(child, ast.ImportFrom):
@@ -210,3 +215,38 @@ def test_the_model_imports_nothing_heavy():
         for path in (PACKAGE / stage).glob("*.py"):
             modules = {m.split(".")[0] for m, _ in _imports(path, inner=False)}
             assert not modules & HEAVY, path
+
+
+# --- types at the hand-offs -----------------------------------------------------------------
+
+def _public_functions(path):
+    """``(name, node)`` of a module's public functions and its public classes' public methods
+    (not nested functions, not the click commands, which click calls)."""
+    tree = ast.parse(path.read_text())
+    found = []
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and not node.name.startswith("_"):
+            decorators = {ast.unparse(d).split("(")[0] for d in node.decorator_list}
+            if not any(d.startswith(("main.", "click.")) for d in decorators):
+                found.append((node.name, node))
+        elif isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+            found += [(f"{node.name}.{f.name}", f) for f in node.body
+                      if isinstance(f, ast.FunctionDef) and not f.name.startswith("_")]
+    return found
+
+
+def test_public_functions_say_their_types():
+    untyped = []
+    for path in _modules():
+        for name, node in _public_functions(path):
+            args = node.args.posonlyargs + node.args.args + node.args.kwonlyargs
+            args += [a for a in (node.args.vararg, node.args.kwarg) if a is not None]
+            missing = [a.arg for a in args if a.annotation is None and a.arg not in ("self", "cls")]
+            if missing or node.returns is None:
+                untyped.append(f"{path.relative_to(PACKAGE.parent)}: {name}"
+                               + (f" ({', '.join(missing)})" if missing else "") + (" → ?" if node.returns is None else ""))
+    assert not untyped, f"{len(untyped)} public functions without types:\n" + "\n".join(untyped)
+
+
+def test_the_package_ships_its_types():
+    assert (PACKAGE / "py.typed").is_file()
