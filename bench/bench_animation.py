@@ -1,6 +1,6 @@
 """Benchmark animations: frames per minute for Plate 3, local pool and Dask.
 
-Run by hand (`make bench`); prints a Markdown table for the README: 24 frames of
+Run by hand (`make bench`); prints a Markdown table for docs/benchmarks.md: 24 frames of
 scenes/plate3.toml at 256×256, preview quality, with --jobs 1, --jobs 2, and Dask on a
 LocalCluster of 2 workers, in the same run. Each run renders into a fresh folder.
 """

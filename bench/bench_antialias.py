@@ -1,6 +1,6 @@
 """Benchmark antialiasing: camera rays per pixel, POV-Ray parses and time, per --aa mode.
 
-Run by hand (`make bench`); prints a Markdown table for the README. Plate 2 (4000 hairs) at
+Run by hand (`make bench`); prints a Markdown table for docs/benchmarks.md. Plate 2 (4000 hairs) at
 512×512, Kajiya-Kay shading, the default template: each mode renders through
 `tsvpov.render.trace.render`, the rays per pixel come from POV-Ray's own statistics, and each
 image is compared with a reference of 65 rays a pixel (``supersample`` with 8 × 8 more).

@@ -1,6 +1,6 @@
 """Benchmark the model: one comb pass and the full build, over hair counts.
 
-Run by hand (`make bench`); it prints a Markdown table for the README. Each hair count runs
+Run by hand (`make bench`); it prints a Markdown table for docs/benchmarks.md. Each hair count runs
 in its own interpreter so that its peak memory is its own. Times are the best of a few
 repeats, measured inside the process; interpreter start-up and imports are reported apart.
 """

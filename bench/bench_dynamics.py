@@ -1,6 +1,6 @@
 """Benchmark §5 dynamics: the simulation's cost per frame for scenes/swing.toml.
 
-Run by hand (`make bench`); prints a Markdown table for the README. The boundary curves of
+Run by hand (`make bench`); prints a Markdown table for docs/benchmarks.md. The boundary curves of
 every patch are simulated over all 72 frames (in process, no checkpoints, nothing built or
 rendered), three times; the best run counts. Then the same with 10, 30, 100 and 300 free
 hairs in every patch (100 to 3,000 in all, of 20 points each), whose rest shapes are made

@@ -1,6 +1,6 @@
 """Benchmark rendering: emission, POV-Ray parse and trace, for both strand forms.
 
-Run by hand (`make bench`); prints Markdown tables for the README. For Plate 2 (4000 hairs)
+Run by hand (`make bench`); prints Markdown tables for docs/benchmarks.md. For Plate 2 (4000 hairs)
 and 7000 hairs at 512×512 with adaptive antialiasing, the same strands are emitted as one
 2-point sweep per segment (the default) and as one b_spline sweep per strand, rendered, and
 compared with OpenImageIO. Then the wall time of a whole `tsvpov render` of Plate 2.

@@ -1,6 +1,6 @@
 """Benchmark scale: POV-Ray's cost per emitted segment, and the stages of a 100k-strand still.
 
-Run by hand (`make bench`); prints Markdown tables for the README.
+Run by hand (`make bench`); prints Markdown tables for docs/benchmarks.md.
 
 1. Plate 2 (4000 hairs, 304,000 segments, every sample written) as ``segments`` and as ``pieces``; POV-Ray
    renders each at 512×512 without antialiasing, and its peak memory (less that of the same
