@@ -10,13 +10,14 @@ import os
 import re
 import stat
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 from tsvpov.render.image import require_images, write_image
 from tsvpov.render.options import MAX_SIZE, RenderOptions
 from tsvpov.render.pov import povray as pov
-from tsvpov.render.pov.scene import HAIR, HEAD, SCENE, SETUP, framed_view
+from tsvpov.render.pov.scene import HAIR, HEAD, SCENE, SETUP, View, framed_view
 from tsvpov.render.trace import trace
 from tsvpov.util.budget import Cost, Limits, check
 from tsvpov.util.errors import TsvpovError, shown
@@ -44,8 +45,10 @@ class SceneFolderError(TsvpovError):
     exit_code = 2
 
 
-def trace_folder(folder, output, options=RenderOptions(), *, width=None, height=None, limits=None, progress=None,
-                 warn=None):
+def trace_folder(folder: str | os.PathLike[str], output: str | os.PathLike[str],
+                 options: RenderOptions = RenderOptions(), *, width: int | None = None, height: int | None = None,
+                 limits: Limits | None = None, progress: Callable[[str], object] | None = None,
+                 warn: Callable[[str], object] | None = None) -> dict[str, float | None]:
     """``tsvpov trace``: render a scene folder from ``tsvpov scene`` into the image ``output``,
     in the same sandbox and with the same options as ``render``.
 
@@ -98,7 +101,7 @@ def trace_folder(folder, output, options=RenderOptions(), *, width=None, height=
     return {"povray": seconds, "rays_per_pixel": rays, "width": width, "height": height}
 
 
-def copy_scene_folder(folder, copy):
+def copy_scene_folder(folder: str | os.PathLike[str], copy: str | os.PathLike[str]) -> bytes:
     """Copy the scene folder ``folder`` into the empty folder ``copy`` : the text of the
     copy's ``scene.pov`` (bytes), its paths rewritten.
 
@@ -211,7 +214,8 @@ _HEADER_INCLUDE = re.compile(rb"#declare[ \t]+TSV_(Setup|Head|Hair)File[ \t]*=[ 
 _GENERATED = {b"Setup": SETUP, b"Head": HEAD, b"Hair": HAIR}
 
 
-def point_at_copy(text, folder, copy, *, source):
+def point_at_copy(text: bytes, folder: str | os.PathLike[str], copy: str | os.PathLike[str], *,
+                  source: str | os.PathLike[str]) -> bytes:
     """``scene.pov``'s text (bytes) with every absolute path inside ``folder`` pointing into
     ``copy`` instead : bytes.
 
@@ -256,7 +260,7 @@ ALPHA_UNUSED = ("does not use TSV_Alpha, so --alpha leaves every pixel opaque (a
                 "give its background `transmit TSV_Alpha`, as the default and hair-only templates do.")
 
 
-def uses_alpha(text):
+def uses_alpha(text: str | bytes) -> bool:
     """Whether POV-Ray scene text (str or bytes) uses ``TSV_Alpha`` outside its comments."""
     data = text.encode("utf-8", "replace") if isinstance(text, str) else text
     code, last = [], 0
@@ -268,7 +272,8 @@ def uses_alpha(text):
     return re.search(rb"\bTSV_Alpha\b", b" ".join(code)) is not None
 
 
-def trace_size(view, width, height, *, source):
+def trace_size(view: View | None, width: int | None, height: int | None, *,
+               source: str | os.PathLike[str]) -> tuple[int, int, str | None]:
     """The size ``trace`` renders a scene framed for ``view`` at : (width, height, warning).
 
     Given both, they are used; the warning (else None) says when their aspect is not the
@@ -298,6 +303,7 @@ def trace_size(view, width, height, *, source):
         height = max(1, round(width * view.height / view.width))
         name, side = "height", height
     else:
+        assert height is not None  # not both None: that returned above
         width = max(1, round(height * view.width / view.height))
         name, side = "width", width
     if side > MAX_SIZE:

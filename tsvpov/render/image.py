@@ -9,10 +9,13 @@ premultiplies POV-Ray's PNG as it reads it), as EXR stores them; PNG and TIFF st
 and alpha apart, so their colour is divided by the alpha before it is encoded.
 """
 
+import os
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from tsvpov.util.errors import TsvpovError
 from tsvpov.util.extras import require
@@ -24,13 +27,13 @@ FORMATS = {".png": "uint8", ".tif": "uint16", ".tiff": "uint16", ".exr": "half"}
 FORMAT_HELP = ".png (8-bit sRGB), .exr (linear half float) or .tif (16-bit sRGB)"
 
 
-def require_images():
+def require_images() -> Any:  # the OpenImageIO module, which ships no types
     """OpenImageIO, or an error naming the extra to install: call it before long work."""
     return require("OpenImageIO")
 
 
 
-def read_linear(path):
+def read_linear(path: str | os.PathLike[str]) -> np.ndarray:
     """A linear image file as float32 pixels : (h, w, c)."""
     oiio = require_images()
     buf = oiio.ImageBuf(str(path))
@@ -39,13 +42,13 @@ def read_linear(path):
     return np.asarray(buf.get_pixels(oiio.FLOAT), dtype=np.float32)
 
 
-def srgb_encode(linear):
+def srgb_encode(linear: ArrayLike) -> np.ndarray:
     """IEC 61966-2-1 transfer function, for values in [0, 1]."""
     x = np.clip(linear, 0.0, 1.0)
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
 
 
-def write_image(path, linear):
+def write_image(path: str | os.PathLike[str], linear: ArrayLike) -> None:
     """Write linear pixels (h, w, c) to ``path`` in the format its extension names.
 
     Written to a temporary file beside ``path`` and renamed: never a partial image.

@@ -18,6 +18,7 @@ Antialiasing, one of :data:`AA_MODES`:
 """
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -73,9 +74,9 @@ class RenderOptions:
     preview: bool = False
     aa: str = "supersample"
     samples: int = 8
-    shading: str = None
+    shading: str | None = None
     strands: str = "segments"
-    shadow: str = None
+    shadow: str | None = None
     alpha: bool = False
     simplify: float = 0.25
     cull: bool = True
@@ -83,9 +84,9 @@ class RenderOptions:
     memory_limit: int = pov.DEFAULT_MEMORY_LIMIT
 
     #: Fields that change how a render runs, not the image it makes.
-    RUN_ONLY = ("threads", "time_limit", "memory_limit")
+    RUN_ONLY: ClassVar[tuple[str, ...]] = ("threads", "time_limit", "memory_limit")
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name, choices in (("aa", AA_MODES), ("shading", SHADING_MODES), ("strands", STRAND_FORMS),
                               ("shadow", SHADOW_MODES)):
             if getattr(self, name) not in choices and not (name in ("shading", "shadow") and getattr(self, name) is None):
@@ -104,12 +105,12 @@ class RenderOptions:
             raise ValueError(f"RenderOptions.memory_limit must be a number of bytes >= 0, not {self.memory_limit!r}")
 
     @property
-    def limits(self):
+    def limits(self) -> pov.Limits:
         """The :class:`~tsvpov.render.pov.povray.Limits` of each POV-Ray run."""
         return pov.Limits(self.time_limit, self.memory_limit)
 
     @property
-    def antialias(self):
+    def antialias(self) -> tuple[str, ...]:
         """POV-Ray's antialiasing options for each pass."""
         if self.preview or self.aa in ("off", "accumulate"):
             return pov.NO_AA
@@ -118,6 +119,6 @@ class RenderOptions:
         return pov.supersample_aa(max(1, int(np.ceil(np.sqrt(self.samples) - 1e-9))))
 
     @property
-    def passes(self):
+    def passes(self) -> int:
         """POV-Ray renders averaged into the image: ``samples`` for ``accumulate``, else 1."""
         return self.samples if self.aa == "accumulate" and not self.preview else 1

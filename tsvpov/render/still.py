@@ -8,29 +8,39 @@ next. The command line (stills, scene folders), :mod:`tsvpov.cli.plates` and
 frame are made the same way.
 """
 
+from __future__ import annotations
+
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from tsvpov.model.build import build, build_from_particles
+from tsvpov.model.build import Groom, build, build_from_particles
 from tsvpov.util.files import POV_PATH, OutputError, UnsafePath, check_output, describe_os_error, staging_folder, temporary_folder
-from tsvpov.geometry.head import head_mesh
+from tsvpov.geometry.head import Mesh, head_mesh
 from tsvpov.render.image import require_images
 from tsvpov.render.pov.povray import find_povray
-from tsvpov.render.pov.scene import Setup
+from tsvpov.render.pov.scene import Overlay, Setup
+from tsvpov.render.pov.template import Template
 from tsvpov.util.progress import meter
 from tsvpov.render.trace import render_written, write_render_folder
 from tsvpov.render.options import RenderOptions
-from tsvpov.shade.shading import BAKED, shade
+from tsvpov.shade.shading import BAKED, StrandColors, shade
 from tsvpov.shade.shadowmap import transmittance
+from tsvpov.style.hairstyle import Hairstyle, RenderSettings
+
+if TYPE_CHECKING:  # the animation stage, after this one, hands its frames to render_frame
+    from tsvpov.anim.interpolate import Frame
 
 
-def scene_setup(settings):
+def scene_setup(settings: RenderSettings) -> Setup:
     """The :class:`~tsvpov.render.pov.scene.Setup` of a hairstyle's ``[render]`` settings."""
     return Setup(settings.camera, settings.lights, settings.background, settings.head_color)
 
 
-def shade_groom(groom, settings, mode=None, *, shadow=None, head=None, progress=None):
+def shade_groom(groom: Groom, settings: RenderSettings, mode: str | None = None, *, shadow: str | None = None,
+                head: Mesh | None = None, progress: Callable[[str], object] | None = None) -> StrandColors:
     """§4.3 for a built groom under a hairstyle's camera and lights : StrandColors.
 
     ``mode`` and ``shadow`` default to the hairstyle's ``render.model`` and
@@ -53,8 +63,10 @@ def shade_groom(groom, settings, mode=None, *, shadow=None, head=None, progress=
                  visible=visible, progress=meter(progress, "shading"))
 
 
-def render_groom(groom, settings, output, options=RenderOptions(), *, template, head, frame=None, overlay=None,
-                 progress=None):
+def render_groom(groom: Groom, settings: RenderSettings, output: str | os.PathLike[str],
+                 options: RenderOptions = RenderOptions(), *, template: Template, head: Mesh | None,
+                 frame: int | None = None, overlay: Overlay | None = None,
+                 progress: Callable[[str], object] | None = None) -> dict[str, float | None]:
     """Shade a built groom and render it into the image ``output``.
 
     The strands and their colours are let go of once the scene is written, so that POV-Ray
@@ -80,7 +92,8 @@ def render_groom(groom, settings, output, options=RenderOptions(), *, template, 
     return {"shade": shaded, **times}
 
 
-def render_still(style, output, options=RenderOptions(), *, template, progress=None):
+def render_still(style: Hairstyle, output: str | os.PathLike[str], options: RenderOptions = RenderOptions(), *,
+                 template: Template, progress: Callable[[str], object] | None = None) -> dict[str, float | None]:
     """``tsvpov render``: build ``style`` and render it into ``output``.
 
     What can fail before the work (a missing OpenImageIO or POV-Ray, a bad head mesh)
@@ -109,7 +122,8 @@ def render_still(style, output, options=RenderOptions(), *, template, progress=N
     return {"build": built[0], **times, "total": time.perf_counter() - start}
 
 
-def write_scene_folder(style, folder, options=RenderOptions(), *, template, progress=None):
+def write_scene_folder(style: Hairstyle, folder: str | os.PathLike[str], options: RenderOptions = RenderOptions(),
+                       *, template: Template, progress: Callable[[str], object] | None = None) -> None:
     """``tsvpov scene``: the scene files in ``folder`` (created if missing, files replaced).
 
     They are written to a staging folder beside it and moved in once all are written.
@@ -135,7 +149,8 @@ def write_scene_folder(style, folder, options=RenderOptions(), *, template, prog
             raise OutputError(describe_os_error(e, folder)) from None
 
 
-def render_frame(frame, options, *, template, head, progress=None):
+def render_frame(frame: Frame, options: RenderOptions, *, template: Template, head: Mesh | None,
+                 progress: Callable[[str], object] | None = None) -> bytes:
     """One animation frame, on whichever process runs this : the PNG's bytes.
 
     ``frame`` (:class:`~tsvpov.anim.interpolate.Frame`) carries the interpolated hairstyle and

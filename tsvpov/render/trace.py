@@ -6,35 +6,47 @@ antialiasing pass the :class:`~tsvpov.render.options.RenderOptions` ask for, and
 image into place only when complete. It builds nothing and reads no hairstyle.
 """
 
+from __future__ import annotations
+
 import ctypes
 import os
 import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tsvpov.geometry.head import Mesh
 from tsvpov.render.image import read_linear, require_images, write_image
 from tsvpov.render.options import RenderOptions
 from tsvpov.render.pov import povray as pov
-from tsvpov.render.pov.scene import HEADER_LINES, SCENE, View, estimated_tokens, write_scene
+from tsvpov.render.pov.scene import HEADER_LINES, SCENE, Overlay, Setup, View, estimated_tokens, write_scene
+from tsvpov.render.pov.template import Template
+from tsvpov.shade.shading import StrandColors
 from tsvpov.util.constants import INV_GOLDEN
 from tsvpov.util.files import check_output, temporary_folder
 
+if TYPE_CHECKING:  # built by the model stage, which this one does not import
+    from tsvpov.model.build import Groom
 
-def subpixel_offsets(n):
+
+def subpixel_offsets(n: int) -> np.ndarray:
     """``n`` sub-pixel shifts in ``[-½, ½)²``, evenly spread (a rank-1 lattice); (0, 0) for n = 1."""
     i = np.arange(n)
     return np.stack([(i + 0.5) / n - 0.5, (i * INV_GOLDEN + 0.5) % 1.0 - 0.5], axis=1)
 
 
-def write_render_folder(directory, groom, colors, setup, options, *, template, head, folder=None, overlay=None):
+def write_render_folder(directory: str | os.PathLike[str], groom: Groom, colors: StrandColors, setup: Setup,
+                        options: RenderOptions, *, template: Template, head: Mesh | None,
+                        folder: str | os.PathLike[str] | None = None, overlay: Overlay | None = None) -> Path:
     """The scene files of a render in ``directory``: ``scene.pov`` and its includes."""
     return write_scene(directory, groom, colors, setup, template=template, view=View(options.width, options.height),
                        strands=options.strands, head=head, folder=folder, overlay=overlay, simplify=options.simplify,
                        cull=options.cull)
 
 
-def release_memory():
+def release_memory() -> None:
     """Hand the memory this process freed back to the system (glibc keeps freed blocks for
     reuse), so that POV-Ray, which runs next, can have it."""
     try:
@@ -43,7 +55,9 @@ def release_memory():
         pass
 
 
-def render_written(write, output, options=RenderOptions(), *, template, frame=None, progress=None, what="hair"):
+def render_written(write: Callable[[Path], object], output: str | os.PathLike[str],
+                   options: RenderOptions = RenderOptions(), *, template: Template, frame: int | None = None,
+                   progress: Callable[[str], object] | None = None, what: str = "hair") -> dict[str, float | None]:
     """Trace the scene that ``write(folder)`` writes into a temporary folder and write the
     image ``output`` (its extension names the format).
 
@@ -63,7 +77,7 @@ def render_written(write, output, options=RenderOptions(), *, template, frame=No
     check_output(output, kind="image")
     require_images()
     povray = pov.find_povray()
-    times = {}
+    times: dict[str, float | None] = {}
     with temporary_folder("render") as work:
         say(f"writing the POV-Ray scene ({what}, {options.strands})")
         t0 = time.perf_counter()
@@ -79,7 +93,9 @@ def render_written(write, output, options=RenderOptions(), *, template, frame=No
     return times
 
 
-def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(), progress=None):
+def trace(povray: pov.PovRay, scene: str | os.PathLike[str], options: RenderOptions, *, source: str | None,
+          line_offset: int = 0, frame: int | None = None, read: Iterable[str | os.PathLike[str]] = (),
+          progress: Callable[[str], object] | None = None) -> tuple[np.ndarray, float | None]:
     """Trace a scene file with POV-Ray, every pass of ``options``' antialiasing : (h, w, c)
     linear float64 pixels, and the camera rays traced per pixel (None if POV-Ray did not say).
 
@@ -92,7 +108,8 @@ def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(),
     threads = options.threads or os.cpu_count() or 1
     accumulate = options.aa == "accumulate" and not options.preview
     shifts = subpixel_offsets(options.passes)
-    total, rays = None, 0
+    total: np.ndarray | None = None
+    rays: int | None = 0
     for k, (dx, dy) in enumerate(shifts):
         if len(shifts) > 1:
             say(f"POV-Ray pass {k + 1}/{len(shifts)} (accumulation buffer)")
@@ -112,4 +129,5 @@ def trace(povray, scene, options, *, source, line_offset=0, frame=None, read=(),
         counted = pov.camera_rays(log)
         rays = None if counted is None or rays is None else rays + counted
         total = pixels if total is None else total + pixels
+    assert total is not None  # options.passes >= 1: at least one pass
     return total / len(shifts), None if rays is None else rays / (options.width * options.height)

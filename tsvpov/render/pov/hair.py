@@ -30,8 +30,10 @@ are formatted on threads and written in order, so the same strands give the same
 """
 
 import os
+from typing import BinaryIO
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from tsvpov.util.constants import MIN_STRAND_AXIS
 from tsvpov.util.threads import in_parallel
@@ -62,7 +64,9 @@ _HEAD, _TAIL = _STRIDE // 2, _STRIDE - 1
 _UNION = Layout("union{\n")
 
 
-def write_hair(path, points, radius, colors, *, baked, strands, every=1, tolerance=None, shown=None):
+def write_hair(path: str | os.PathLike[str], points: np.ndarray, radius: np.ndarray, colors: np.ndarray, *, baked: bool,
+               strands: str, every: int = 1, tolerance: np.ndarray | None = None,
+               shown: np.ndarray | None = None) -> None:
     """The strands' include, streamed a block of strands at a time.
 
     Parameters
@@ -102,7 +106,9 @@ def write_hair(path, points, radius, colors, *, baked, strands, every=1, toleran
                           tolerance=tolerance, shown=shown)
 
 
-def write_strands(f, points, radius, colors, *, per=1, tolerance=None, shown=None, finish="TSV_HairFinish"):
+def write_strands(f: BinaryIO, points: np.ndarray, radius: np.ndarray, colors: np.ndarray, *, per: int = 1,
+                  tolerance: np.ndarray | None = None, shown: np.ndarray | None = None,
+                  finish: str = "TSV_HairFinish") -> None:
     """Strands as unions of linear sweeps of up to ``per`` segments, one textured run each
     (see the module docstring), written to the binary file ``f``; ``tolerance`` and
     ``shown`` as for :func:`write_hair`."""
@@ -125,7 +131,7 @@ def write_strands(f, points, radius, colors, *, per=1, tolerance=None, shown=Non
             f.write(text)
 
 
-def coordinate_decimals(radius):
+def coordinate_decimals(radius: ArrayLike) -> int:
     """Decimals of the coordinates and radii: a tenth of the thinnest radius or finer, and
     never fewer than 5 : int."""
     radius = np.asarray(radius)
@@ -133,7 +139,7 @@ def coordinate_decimals(radius):
     return max(5, int(np.ceil(-np.log10(thinnest / 10.0))))
 
 
-def live_ends(points):
+def live_ends(points: np.ndarray) -> np.ndarray:
     """The last sample of each strand that is not a copy of the one before : (n,) intp.
 
     A strand cut short (:mod:`tsvpov.model.variation`) repeats its cut point to the end; 0 for
@@ -145,7 +151,8 @@ def live_ends(points):
     return np.where(moved.any(axis=1), last, 0)
 
 
-def strand_runs(points, alive, slack):
+def strand_runs(points: np.ndarray, alive: np.ndarray,
+                slack: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where each strand turns back along its axis by more than ``slack``.
 
     Parameters
@@ -233,7 +240,7 @@ def _dyadic(shape, forced, mergeable):
     return keep
 
 
-def kept_samples(points, tolerance, forced=None):
+def kept_samples(points: np.ndarray, tolerance: np.ndarray, forced: np.ndarray | None = None) -> np.ndarray:
     """The samples each strand needs, the others lying within ``tolerance`` (n, K) of the
     straight segment between two kept ones : (n, K) bool.
 
@@ -256,7 +263,7 @@ def kept_samples(points, tolerance, forced=None):
     return _dyadic((n, K), forced, straight)
 
 
-def kept_colors(colors, key_in, key_end, forced):
+def kept_colors(colors: np.ndarray, key_in: np.ndarray, key_end: np.ndarray, forced: np.ndarray) -> np.ndarray:
     """The colour-map entries each strand needs : (n, K) bool.
 
     An entry goes when its colour is within :data:`COLOR_TOLERANCE` of the blend, by key,
@@ -277,7 +284,7 @@ def kept_colors(colors, key_in, key_end, forced):
     return _dyadic(key_in.shape, forced, alike)
 
 
-def stretches(alive):
+def stretches(alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The first and the last sample of every stretch of ``alive`` samples : two (n, K) bool."""
     before = np.zeros_like(alive)
     before[:, 1:] = alive[:, :-1]

@@ -40,6 +40,7 @@ import stat
 import shutil
 import subprocess
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -55,7 +56,7 @@ ADAPTIVE_AA = ("+A0.3", "+AM2", "+R3", "-J")
 NO_AA = ("-A",)
 
 
-def supersample_aa(n):
+def supersample_aa(n: int) -> tuple[str, ...]:
     """POV-Ray's own supersampling of every pixel, ``n × n`` rays more (threshold 0 makes
     method 1 take them everywhere), jitter off; in one parse."""
     return ("+A0.0", "+AM1", f"+R{n}", "-J")
@@ -91,7 +92,7 @@ class Limits:
     memory: int = DEFAULT_MEMORY_LIMIT
 
 
-def parse_size(text):
+def parse_size(text: str | int) -> int:
     """``"8G"``, ``"512M"``, ``"1.5GiB"`` or a number of bytes : int. Raises ValueError."""
     m = re.fullmatch(r"\s*(\d+(?:\.\d+)?)\s*([kmgt]?)(?:i?b)?\s*", str(text), re.IGNORECASE)
     if not m:
@@ -99,7 +100,7 @@ def parse_size(text):
     return int(float(m.group(1)) * 1024 ** "_kmgt".index(m.group(2).lower() or "_"))
 
 
-def format_size(n):
+def format_size(n: float) -> str:
     for unit, size in (("G", 2**30), ("M", 2**20), ("K", 2**10)):
         if n >= size:
             return f"{n / size:.3g}{unit}"
@@ -115,10 +116,10 @@ class PovRay:
     """A usable POV-Ray: its binary and version."""
 
     binary: str
-    version: tuple
+    version: tuple[int, ...]
 
 
-def find_povray():
+def find_povray() -> PovRay:
     """The POV-Ray to use: ``$TSVPOV_POVRAY`` or ``povray`` on ``PATH``, 3.7 or newer."""
     configured = os.environ.get("TSVPOV_POVRAY")
     if configured:
@@ -152,7 +153,7 @@ def _version(binary):
     return version
 
 
-def hand_command(scene, *, width, height):
+def hand_command(scene: str | os.PathLike[str], *, width: int, height: int) -> list[str]:
     """The command that renders a scene folder by hand as ``render`` would (``-D``: no
     preview window, which Debian's POV-Ray otherwise draws in ANSI on a terminal) : list."""
     return ["povray", f"+W{width}", f"+H{height}", "-D", *supersample_aa(3), str(scene)]
@@ -164,7 +165,8 @@ def _as_nobody():
     return os.geteuid() == 0 and os.environ.get("TSVPOV_SANDBOX", "bwrap") != "off"
 
 
-def sandbox(binary, *, read, home, cwd):
+def sandbox(binary: str, *, read: Iterable[str | os.PathLike[str]], home: str | os.PathLike[str],
+            cwd: str | os.PathLike[str]) -> list[str]:
     """The command prefix that confines POV-Ray (empty when sandboxing is off).
 
     ``read`` folders are visible read-only, nothing of the host is writable; ``home`` and
@@ -250,7 +252,7 @@ def _user(as_nobody):
     return dict(user=NOBODY, group=NOBODY, extra_groups=[]) if as_nobody else {}
 
 
-def memory_limit(requested):
+def memory_limit(requested: int) -> int:
     """The address-space limit for POV-Ray : bytes, or 0 for none. Never above the hard
     limit this process runs under (``ulimit -v`` could not raise it); raises PovRayError
     when that is too little for POV-Ray to start."""
@@ -265,8 +267,12 @@ def memory_limit(requested):
     return limit
 
 
-def run_povray(povray, scene, output, *, width, height, threads, antialias=NO_AA, quality=9, declares=None,
-           source=None, line_offset=0, limits=Limits(), read=(), progress=None, alpha=False, tokens=None):
+def run_povray(povray: PovRay, scene: str | os.PathLike[str], output: str | os.PathLike[str], *, width: int,
+               height: int, threads: int, antialias: Sequence[str] = NO_AA, quality: int = 9,
+               declares: Mapping[str, float] | None = None, source: str | None = None, line_offset: int = 0,
+               limits: Limits = Limits(), read: Iterable[str | os.PathLike[str]] = (),
+               progress: Callable[[str], object] | None = None, alpha: bool = False,
+               tokens: int | None = None) -> str:
     """Render the scene file ``scene`` to ``output``, a linear 16-bit PNG.
 
     POV-Ray may read the folder of ``scene`` and those in ``read`` (absolute paths, plain
@@ -480,7 +486,7 @@ def _tell(progress, chunks, said, last, tokens=None):
     return said, last
 
 
-def parse_message(read, tokens=None):
+def parse_message(read: int, tokens: int | None = None) -> str:
     """``"POV-Ray parsing: 1.2M of ~3.4M tokens (35%)"``: ``read`` tokens of an estimated
     ``tokens`` (the tokens read alone when that is None or 0)."""
     if not tokens:
@@ -494,7 +500,7 @@ def _millions(n):
     return f"{n / 1e6:.1f}M" if n >= 100_000 else f"{n / 1000:.0f}K"
 
 
-def camera_rays(log):
+def camera_rays(log: str) -> int | None:
     """The camera rays POV-Ray traced, from its statistics (``Rays:``), or None."""
     m = re.search(r"^Rays:\s+(\d+)", log, re.MULTILINE)
     return int(m.group(1)) if m else None

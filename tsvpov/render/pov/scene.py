@@ -23,18 +23,28 @@ The writer only writes numbers it is given: the colours come from the shading st
 hairstyle file is copied into the scene language.
 """
 
+from __future__ import annotations
+
 import os
 import re
 import stat
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tsvpov.geometry.head import Mesh
 from tsvpov.util.constants import CAMERA_VERTICAL
 from tsvpov.util.errors import TsvpovError
 from tsvpov.render.pov.hair import STRAND_FORMS, write_hair, write_strands
+from tsvpov.render.pov.template import Template
 from tsvpov.render.pov.visibility import visible_samples
+
+if TYPE_CHECKING:  # the scene writer takes what the model, shading and hairstyle hand on
+    from tsvpov.model.build import Groom
+    from tsvpov.shade.shading import Light, StrandColors
+    from tsvpov.style.hairstyle import Camera
 
 SETUP, HEAD, HAIR, SCENE = "tsv_setup.inc", "tsv_head.inc", "tsv_hair.inc", "scene.pov"
 _SAFE_PATH = re.compile(r'[^"\\\x00-\x1f\x7f]+')
@@ -47,8 +57,8 @@ class Overlay:
     """Geometry drawn with the hair, for figures: ``surfaces`` are (Mesh, rgb) pairs lit by
     POV-Ray; ``curves`` are ((n, K, 3) points, radius, rgb) drawn as self-lit tubes."""
 
-    surfaces: tuple = ()
-    curves: tuple = ()
+    surfaces: tuple[tuple[Mesh, tuple[float, float, float]], ...] = ()
+    curves: tuple[tuple[np.ndarray, float, tuple[float, float, float]], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -65,18 +75,20 @@ class Setup:
 
     Attributes
     ----------
-    camera : object with ``location``, ``look_at`` (3,) and ``angle`` (degrees, horizontal)
-    lights : sequence of objects with ``position`` and ``color`` (3,)
+    camera : Camera
+        Its ``location``, ``look_at`` (3,) and ``angle`` (degrees, horizontal).
+    lights : tuple of Light
+        Their ``position`` and ``color`` (3,).
     background, head_color : (3,) linear RGB
     """
 
-    camera: object
-    lights: tuple
-    background: tuple
-    head_color: tuple
+    camera: Camera
+    lights: tuple[Light, ...]
+    background: tuple[float, float, float]
+    head_color: tuple[float, float, float]
 
 
-def camera_vectors(camera, view):
+def camera_vectors(camera: Camera, view: View) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """POV-Ray ``location``, ``direction``, ``right`` and ``up`` for a right-handed world.
 
     Given explicitly (no ``look_at``), so that the image is not mirrored by POV-Ray's
@@ -94,8 +106,10 @@ def camera_vectors(camera, view):
     return location, direction, right * aspect, up
 
 
-def write_scene(directory, groom, colors, setup, *, template, view, strands="segments", head=None,
-                folder=None, overlay=None, simplify=0.0, cull=False):
+def write_scene(directory: str | os.PathLike[str], groom: Groom, colors: StrandColors, setup: Setup, *,
+                template: Template, view: View, strands: str = "segments", head: Mesh | None = None,
+                folder: str | os.PathLike[str] | None = None, overlay: Overlay | None = None, simplify: float = 0.0,
+                cull: bool = False) -> Path:
     """Write ``scene.pov`` and its includes into ``directory`` (which must exist).
 
     Parameters
@@ -152,7 +166,7 @@ def write_scene(directory, groom, colors, setup, *, template, view, strands="seg
     return directory / SCENE
 
 
-def write_overlay(path, overlay):
+def write_overlay(path: str | os.PathLike[str], overlay: Overlay) -> None:
     """Append ``overlay``'s surfaces and curves to the include at ``path``."""
     with open(path, "a") as f:
         for mesh, rgb in overlay.surfaces:
@@ -169,7 +183,7 @@ def write_overlay(path, overlay):
             write_strands(f, points, np.full(K, radius), colors, finish="TSV_OverlayFinish")
 
 
-def scene_header(directory):
+def scene_header(directory: str | os.PathLike[str]) -> list[str]:
     """The lines put before the template in ``scene.pov``."""
     folder = str(Path(directory).resolve())
     if not _SAFE_PATH.fullmatch(folder):
@@ -188,11 +202,12 @@ def scene_header(directory):
 HEADER_LINES = len(scene_header("/"))
 
 
-def write_scene_file(directory, template, folder):
+def write_scene_file(directory: str | os.PathLike[str], template: Template, folder: str | os.PathLike[str]) -> None:
     Path(directory, SCENE).write_text("\n".join(scene_header(folder)) + "\n" + template.text)
 
 
-def write_setup(path, groom, setup, view, *, baked, has_head):
+def write_setup(path: str | os.PathLike[str], groom: Groom, setup: Setup, view: View, *, baked: bool,
+                has_head: bool) -> None:
     """``tsv_setup.inc``: the camera, lights and colours (see the module docstring).
 
     The camera vectors are written to full precision, so that POV-Ray finds them
@@ -234,7 +249,7 @@ def write_setup(path, groom, setup, view, *, baked, has_head):
     Path(path).write_text("\n".join(lines) + "\n")
 
 
-def framed_view(directory):
+def framed_view(directory: str | os.PathLike[str]) -> View | None:
     """The :class:`View` a scene folder was written for, read back from its setup include
     (None when it does not say).
 
@@ -261,7 +276,7 @@ TOKEN_SAMPLE = 1 << 16
 TOKEN_PIECES = 16
 
 
-def estimated_tokens(directory):
+def estimated_tokens(directory: str | os.PathLike[str]) -> int:
     """About how many tokens POV-Ray reads to parse the scene in ``directory`` : int.
 
     Each ``.pov`` and ``.inc`` file directly in it (plain files only, no link followed)
@@ -295,7 +310,7 @@ def estimated_tokens(directory):
     return total
 
 
-def write_head(path, mesh):
+def write_head(path: str | os.PathLike[str], mesh: Mesh) -> None:
     with open(path, "w") as f:
         f.write("// Generated by tsvpov: the head mesh.\n#declare TSV_HeadMesh = ")
         _mesh2(f, mesh)

@@ -40,14 +40,14 @@ class Template:
     text: str
 
     @property
-    def keeps_hidden_hair(self):
+    def keeps_hidden_hair(self) -> bool:
         """The template asks for the hair the head hides from the camera to be written too,
         with a line ``// tsvpov: keep hidden hair`` (its floor catches the hair's shadow, or
         a mirror shows it); otherwise baked renders leave that hair out."""
         return any(line.strip().lower() == KEEP_HIDDEN_HAIR for line in self.text.splitlines())
 
     @property
-    def description(self):
+    def description(self) -> str:
         """The template's first comment paragraph, without its ``tsvpov template "x":``."""
         words = []
         for line in self.text.splitlines():
@@ -62,12 +62,12 @@ class Template:
         return rest.strip() if sep and prefix.startswith("tsvpov template") else text
 
 
-def bundled_templates():
+def bundled_templates() -> dict[str, Path]:
     """Bundled templates by name : dict of str to Path."""
     return {p.stem: p for p in sorted(TEMPLATES.glob("*.pov"))}
 
 
-def resolve_template(spec):
+def resolve_template(spec: str) -> Template:
     """A bundled template's name, or a path to a POV-Ray scene file : Template."""
     bundled = bundled_templates()
     path = bundled.get(spec) or Path(spec)

@@ -8,12 +8,16 @@ lines of different layouts are put in order by :func:`assemble`. POV-Ray reads `
 and ``"-0.25"`` as it reads ``0.25`` and ``-0.25``.
 """
 
+from collections.abc import Iterable
+from typing import cast
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 _DIGIT = np.frombuffer(b"0123456789", dtype=np.uint8)
 
 
-def integer_digits(values, decimals):
+def integer_digits(values: ArrayLike, decimals: int) -> int:
     """How many integer digits :func:`fixed` needs for every value of ``values`` : int >= 1."""
     top = float(np.max(np.abs(values))) if np.size(values) else 0.0
     if not np.isfinite(top):
@@ -21,7 +25,7 @@ def integer_digits(values, decimals):
     return max(1, len(str(int(round(top * 10 ** decimals)) // 10 ** decimals)))
 
 
-def fixed(values, digits, decimals):
+def fixed(values: ArrayLike, digits: int, decimals: int) -> np.ndarray:
     """Numbers as fixed-width text : (N, 1 + digits + 1 + decimals) uint8.
 
     A space or ``-``, ``digits`` integer digits (zero-padded), a point and ``decimals``
@@ -61,8 +65,8 @@ class Layout:
     and padding to a multiple of :data:`ALIGN` bytes (spaces before a final newline).
     """
 
-    def __init__(self, *parts, align=True):
-        self.fields = []  # (column, digits, decimals)
+    def __init__(self, *parts: str | tuple[int, int], align: bool = True) -> None:
+        self.fields: list[tuple[int, int, int]] = []  # (column, digits, decimals)
         row = bytearray()
         for part in parts:
             if isinstance(part, str):
@@ -76,14 +80,14 @@ class Layout:
         self.row = np.frombuffer(bytes(row), dtype=np.uint8)
 
     @property
-    def width(self):
+    def width(self) -> int:
         return self.row.size
 
-    def fill(self, values=None, count=None):
+    def fill(self, values: ArrayLike | None = None, count: int | None = None) -> np.ndarray:
         """Lines with ``values`` (N, fields) in the fields, or ``count`` copies of a line
         without fields : (N, width) uint8."""
         if not self.fields:
-            return np.broadcast_to(self.row, (count, self.width))
+            return np.broadcast_to(self.row, (cast(int, count), self.width))  # given without fields
         values = np.asarray(values, dtype=np.float64).reshape(-1, len(self.fields))
         out = np.broadcast_to(self.row, (len(values), self.width)).copy()
         for f, (column, digits, decimals) in enumerate(self.fields):
@@ -91,7 +95,7 @@ class Layout:
         return out
 
 
-def assemble(blocks):
+def assemble(blocks: Iterable[tuple[np.ndarray, np.ndarray]]) -> bytes:
     """The lines of several blocks, in the order of their keys : bytes.
 
     Parameters

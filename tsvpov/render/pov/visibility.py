@@ -17,10 +17,19 @@ as hidden only when every such node hits the head and the sample lies more than
 ``HIDDEN_MARGIN`` (plus its radius) beyond that farthest depth.
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from tsvpov.geometry.head import ray_mesh
+from tsvpov.geometry.head import Mesh, ray_mesh
 from tsvpov.util.threads import in_parallel
+
+if TYPE_CHECKING:
+    from tsvpov.render.pov.scene import View
+    from tsvpov.shade.shading import Light
 
 #: Pixels a cell of the grid of head rays spans, and the most cells across the image's
 #: larger side: the rays cost the same for any groom, so small images take fewer.
@@ -33,7 +42,10 @@ MIN_GAP = 4
 HIDDEN_MARGIN = 0.05
 
 
-def visible_samples(points, radius, frame, view, head, lights=(), *, cells=None, margin=HIDDEN_MARGIN):
+def visible_samples(points: np.ndarray, radius: np.ndarray,
+                    frame: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], view: View, head: Mesh,
+                    lights: Sequence[Light] = (), *, cells: int | None = None,
+                    margin: float = HIDDEN_MARGIN) -> np.ndarray:
     """The samples to write: those the head may not hide, and their neighbours along the
     strand (so that every segment with a seen end is written) : (n, K) bool.
 
