@@ -3,16 +3,19 @@ from files that may come from anyone (checkpoints) without trusting them."""
 
 import io
 import math
+import os
 import struct
 import zipfile
+from collections.abc import Collection, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike, DTypeLike
 
 from tsvpov.util.errors import shown
 from tsvpov.util.files import atomic_output
 
 
-def write_arrays(path, arrays):
+def write_arrays(path: str | os.PathLike[str], arrays: Mapping[str, ArrayLike]) -> None:
     """A ``.npz`` of ``arrays`` (name → array), the same bytes for the same arrays."""
     with atomic_output(path) as f, zipfile.ZipFile(f, "w", zipfile.ZIP_STORED) as zf:
         for name, array in arrays.items():
@@ -27,7 +30,8 @@ class ArchiveError(ValueError):
     """A ``.npz`` that is not as :func:`write_arrays` writes it; the message says how."""
 
 
-def stored_arrays(data, wanted, *, allowed):
+def stored_arrays(data: bytes, wanted: Mapping[str, tuple[DTypeLike, tuple[int, ...]]], *,
+                  allowed: Collection[str]) -> dict[str, np.ndarray]:
     """Arrays of a ``.npz`` in ``data`` (bytes) as :func:`write_arrays` writes it, for a file
     that may come from anyone.
 

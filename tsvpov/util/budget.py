@@ -32,9 +32,16 @@ name               what is counted                                              
 =================  ============================================================  ===========
 """
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING
 
 from tsvpov.util.errors import HairstyleError
+
+if TYPE_CHECKING:  # later stages' types, which budgets are estimated for
+    from tsvpov.anim.keys import Animation
+    from tsvpov.render.options import RenderOptions
+    from tsvpov.style.hairstyle import Hairstyle
 
 #: POV-Ray's memory per emitted 2-point sphere sweep, its strand's texture shared (measured:
 #: 3.2 GB for the 3.9 million segments of the long hair at 100,000 strands), and per segment
@@ -71,10 +78,10 @@ class Limits:
     pixels: float = 4096 * 4096
 
     @classmethod
-    def names(cls):
+    def names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in fields(cls))
 
-    def with_overrides(self, pairs):
+    def with_overrides(self, pairs: Iterable[str]) -> "Limits":
         """The limits with ``NAME=VALUE`` texts applied (``--limit``). Raises ValueError."""
         out = self
         for pair in pairs:
@@ -90,7 +97,7 @@ class Limits:
         return out
 
 
-def _number(text):
+def _number(text: str) -> float:
     text = text.strip()
     scale = {"k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}.get(text[-1:].lower(), 1)
     value = float(text[:-1] if scale != 1 else text)
@@ -109,7 +116,7 @@ class Cost:
     key: str
 
 
-def control_point_cost(counts):
+def control_point_cost(counts: Iterable[tuple[str, int]]) -> Cost:
     """The ``control_points`` cost of ``counts``, (key, number of control points) of each
     boundary curve : Cost."""
     counts = list(counts) or [("patch", 0)]
@@ -117,11 +124,11 @@ def control_point_cost(counts):
     return Cost("control_points", sum(n for _, n in counts), key)
 
 
-def _samples_per_strand(style):
+def _samples_per_strand(style: "Hairstyle") -> int:
     return (style.resolution[1] - 1) * style.look.samples_per_segment + 1
 
 
-def hairstyle_costs(style):
+def hairstyle_costs(style: "Hairstyle") -> list[Cost]:
     """The model's costs of a hairstyle : list of Cost."""
     L, M, N = style.resolution
     K = _samples_per_strand(style)
@@ -142,7 +149,7 @@ def hairstyle_costs(style):
     return costs
 
 
-def render_costs(style, options):
+def render_costs(style: "Hairstyle", options: "RenderOptions") -> list[Cost]:
     """POV-Ray's costs of rendering a hairstyle with ``options`` : list of Cost."""
     L, M, N = style.resolution
     K = (M - 1) * style.look.samples_per_segment + 1
@@ -157,7 +164,7 @@ def render_costs(style, options):
             Cost("pixels", options.width * options.height, "--width and --height")]
 
 
-def check(source, costs, limits):
+def check(source: str, costs: Iterable[Cost], limits: Limits) -> None:
     """Refuse the first cost over its limit with :class:`BudgetError`."""
     for cost in costs:
         limit = getattr(limits, cost.name)
@@ -184,7 +191,7 @@ WHAT = {"samples": "strand samples", "control_points": "control points of bounda
 BYTES = ("scene_memory", "usd_memory")
 
 
-def human_bytes(n):
+def human_bytes(n: float) -> str:
     """A byte count as people read it, in the binary units of ``--limit`` (8G is 8 GiB):
     ``1.2 GiB``, ``640 KiB``, ``12 bytes``."""
     for unit, size in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
@@ -193,7 +200,7 @@ def human_bytes(n):
     return f"{n:.0f} bytes"
 
 
-def shown_cost(cost, limit):
+def shown_cost(cost: Cost, limit: float) -> str:
     """One cost against its limit, for ``check``: the value, the limit and the share."""
     if cost.name in BYTES:
         value, most = human_bytes(cost.value), human_bytes(limit)
@@ -203,14 +210,15 @@ def shown_cost(cost, limit):
     return f"cost {cost.name:14s} {value:>16} of at most {most} ({share:.1%})"
 
 
-def check_hairstyle(style, limits, options=None):
+def check_hairstyle(style: "Hairstyle", limits: Limits, options: "RenderOptions | None" = None) -> None:
     """The model's budget of a hairstyle and, given render ``options``, POV-Ray's."""
     check(style.source, hairstyle_costs(style), limits)
     if options is not None:
         check(style.source, render_costs(style, options), limits)
 
 
-def animation_costs(animation, *, frames=None, usd=False, head_vertices=0):
+def animation_costs(animation: "Animation", *, frames: Sequence[int] | None = None, usd: bool = False,
+                    head_vertices: int = 0) -> list[Cost]:
     """The costs of an animation: its keys, its frames' work for ``frames`` (a list of
     frame numbers; None: all), with ``usd`` the memory of holding them in one USD stage
     (``head_vertices`` a frame besides the strands), and its simulation : list of Cost."""
@@ -242,7 +250,8 @@ def animation_costs(animation, *, frames=None, usd=False, head_vertices=0):
     return costs
 
 
-def check_animation(animation, limits, options=None, *, frames=None, usd=False, head_vertices=0):
+def check_animation(animation: "Animation", limits: Limits, options: "RenderOptions | None" = None, *,
+                    frames: Sequence[int] | None = None, usd: bool = False, head_vertices: int = 0) -> None:
     """The animation's budget (:func:`animation_costs`) and every key hairstyle's."""
     check(animation.source, animation_costs(animation, frames=frames, usd=usd, head_vertices=head_vertices), limits)
     for key in animation.keys:

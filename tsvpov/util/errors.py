@@ -1,19 +1,20 @@
 """Errors that reach the user as one clear paragraph."""
 
+import os
 import re
 
 #: Key names printed as they are; others are quoted and escaped.
 _PLAIN_KEY = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 
-def shown(text, limit=80):
+def shown(text: object, limit: int = 80) -> str:
     """A string from a user's file or command line, fit for a one-paragraph message:
     control characters (terminal escapes, newlines) escaped, at most ``limit`` characters."""
     text = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in str(text))
     return text if len(text) <= limit else text[:limit - 1] + "…"
 
 
-def key_part(name):
+def key_part(name: str | int) -> str:
     """One component of a key path as printed: plain names as they are, others quoted."""
     if isinstance(name, int) or _PLAIN_KEY.fullmatch(str(name)):
         return str(name)
@@ -41,7 +42,7 @@ class HairstyleError(TsvpovError):
 
     exit_code = 2
 
-    def __init__(self, source, key, message):
+    def __init__(self, source: str | os.PathLike[str], key: str, message: str) -> None:
         self.source = str(source)
         self.key = key
         self.message = message

@@ -7,6 +7,7 @@ one, and ``make setup`` installs that).
 """
 
 import importlib
+from types import ModuleType
 
 from tsvpov.util.errors import TsvpovError
 from tsvpov.util.interrupts import deferred
@@ -25,7 +26,7 @@ class MissingExtra(TsvpovError):
     """An optional dependency is not installed; the message says which extra brings it."""
 
 
-def require(module):
+def require(module: str) -> ModuleType:
     """Import an optional dependency by its import name, or say how to install it."""
     extra, purpose, package = EXTRAS[module]
     try:

@@ -13,7 +13,9 @@ import re
 import shutil
 import stat
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
+from typing import IO, Any
 
 from tsvpov.util import interrupts
 from tsvpov.util.errors import TsvpovError, shown
@@ -37,7 +39,7 @@ class UnreadableInput(TsvpovError):
     exit_code = 2
 
 
-def read_regular(path, *, limit, what="file", follow=False):
+def read_regular(path: str | os.PathLike[str], *, limit: int, what: str = "file", follow: bool = False) -> bytes:
     """The bytes of ``path``, a regular file of at most ``limit`` bytes.
 
     The file is opened without blocking (a FIFO does not hang) and, unless ``follow``,
@@ -76,7 +78,7 @@ class UnsafePath(TsvpovError):
     exit_code = 2
 
 
-def _alive(pid):
+def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -89,7 +91,7 @@ def _alive(pid):
         return True
 
 
-def _sweep(folder, pattern):
+def _sweep(folder: str | os.PathLike[str], pattern: re.Pattern[str]) -> None:
     """Remove the entries of ``folder`` that ``pattern`` matches and whose process is dead."""
     try:
         entries = list(Path(folder).iterdir())
@@ -105,7 +107,7 @@ def _sweep(folder, pattern):
                     entry.unlink()
 
 
-def temporary_base():
+def temporary_base() -> str:
     """Where temporary folders go: the system's temporary folder when POV-Ray can open paths
     in it (plain ASCII), else ``/tmp`` or ``/var/tmp``."""
     for base in (tempfile.gettempdir(), "/tmp", "/var/tmp"):
@@ -116,14 +118,14 @@ def temporary_base():
                       "TMPDIR to a writable folder with a plain ASCII path.")
 
 
-def sweep_temporaries():
+def sweep_temporaries() -> None:
     """Remove the temporary folders that dead tsvpov runs (killed with ``kill -9``, say)
     left behind."""
     _sweep(temporary_base(), TEMPORARY)
 
 
 @contextlib.contextmanager
-def temporary_folder(kind):
+def temporary_folder(kind: str) -> Iterator[Path]:
     """A temporary folder ``tsvpov-KIND-PID-…`` that POV-Ray can open, removed afterwards.
 
     Folders that dead tsvpov runs left behind are removed first.
@@ -134,7 +136,7 @@ def temporary_folder(kind):
         yield Path(folder)
 
 
-def check_output(path, *, kind="file"):
+def check_output(path: str | os.PathLike[str], *, kind: str = "file") -> None:
     """Refuse, before any work, an output that cannot be written: its folder is missing or
     not writable, or the path is a folder."""
     path = Path(path)
@@ -159,20 +161,21 @@ def check_output(path, *, kind="file"):
     os.unlink(probe)
 
 
-def describe_os_error(e, what, verb="write", *, named=True):
+def describe_os_error(e: OSError, what: str | os.PathLike[str], verb: str = "write", *, named: bool = True) -> str:
     """One sentence for an OSError met while trying to ``verb`` ``what`` (or the file the
     error names, unless not ``named``: a temporary of ours, which means nothing to the user)."""
-    reasons = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exhausted",
-               errno.EACCES: "permission denied", errno.EPERM: "permission denied",
-               errno.EROFS: "the file system is read-only", errno.EISDIR: "it is a folder",
-               errno.ENOENT: "no such file or folder"}
+    reasons: dict[int | None, str] = {  # an OSError's errno may be None
+        errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exhausted",
+        errno.EACCES: "permission denied", errno.EPERM: "permission denied",
+        errno.EROFS: "the file system is read-only", errno.EISDIR: "it is a folder",
+        errno.ENOENT: "no such file or folder"}
     reason = reasons.get(e.errno, e.strerror or str(e))
     where = (e.filename if named else None) or what
     return f"cannot {verb} {shown(where, 200)}: {reason}."
 
 
 @contextlib.contextmanager
-def staging_folder(folder):
+def staging_folder(folder: str | os.PathLike[str]) -> Iterator[Path]:
     """A temporary folder beside ``folder``, to fill and then move into it (stale ones of
     dead runs are removed first)."""
     folder = Path(folder)
@@ -188,7 +191,7 @@ def staging_folder(folder):
 
 
 @contextlib.contextmanager
-def atomic_path(path):
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """A temporary path beside ``path``, renamed to ``path`` when the block succeeds.
 
     The temporary name keeps ``path``'s extension, for writers that choose the format by
@@ -220,7 +223,7 @@ def atomic_path(path):
 
 
 @contextlib.contextmanager
-def atomic_output(path, mode="wb"):
+def atomic_output(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO[Any]]:
     """Like :func:`atomic_path`, with the temporary file opened in ``mode``."""
     with atomic_path(path) as tmp, open(tmp, mode) as f:
         yield f

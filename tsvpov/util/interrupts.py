@@ -31,15 +31,16 @@ import contextlib
 import os
 import signal
 import threading
+from collections.abc import Iterator
 
 ENV = "TSVPOV_CRASH_AT"
-_passed = {}
+_passed: dict[str, int] = {}
 #: The signals that stop a run.
 STOPPING = {signal.SIGINT, signal.SIGTERM}
 
 
 @contextlib.contextmanager
-def deferred():
+def deferred() -> Iterator[None]:
     """Hold Ctrl-C and SIGTERM back over the block (in the main thread; elsewhere, nothing
     to do). Processes started in it begin with them held too, until they let them go
     (:func:`release`)."""
@@ -54,7 +55,7 @@ def deferred():
 
 
 @contextlib.contextmanager
-def ignored():
+def ignored() -> Iterator[None]:
     """Ignore Ctrl-C and SIGTERM over the block (in the main thread; elsewhere, nothing to
     do), so that processes started in it, from any thread, ignore them for good: those of a
     Dask cluster that the run stops itself. Deferred, not lost, in this process."""
@@ -70,12 +71,12 @@ def ignored():
                 signal.signal(number, handler)
 
 
-def release():
+def release() -> None:
     """Let Ctrl-C and SIGTERM through again (a worker, once its handlers are set)."""
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOPPING)
 
 
-def point(name):
+def point(name: str) -> None:
     """Stop here if ``TSVPOV_CRASH_AT`` says so."""
     spec = os.environ.get(ENV)
     if not spec:

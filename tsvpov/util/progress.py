@@ -3,13 +3,14 @@
 
 import threading
 import time
+from collections.abc import Callable
 
 #: Seconds between two reports of one stage. Read at each report, so that tests can set it
 #: to 0 and see every step.
 REPORT_EVERY = 2.0
 
 
-def time_left(seconds):
+def time_left(seconds: float) -> str:
     """``"about 4 s left"``, ``"about 3 min left"``."""
     if seconds < 90:
         return f"about {max(1, round(seconds))} s left"
@@ -22,12 +23,13 @@ class Meter:
     nothing). Safe to call from worker threads; the time left assumes the rest goes as fast
     as what is done."""
 
-    def __init__(self, say, label, *, clock=time.monotonic):
+    def __init__(self, say: Callable[[str], object], label: str, *,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.say, self.label, self.clock = say, label, clock
         self.start = self.last = clock()
         self.lock = threading.Lock()
 
-    def __call__(self, done, total):
+    def __call__(self, done: float, total: float) -> None:
         with self.lock:
             now = self.clock()
             if total <= 0 or done <= 0 or now - self.last < REPORT_EVERY:
@@ -41,12 +43,12 @@ class Meter:
                 self.say(f"{self.label}: {int(100 * share)}%, {time_left(left)}")
 
 
-def meter(progress, label):
+def meter(progress: Callable[[str], object] | None, label: str) -> Meter | None:
     """A :class:`Meter` telling ``progress``, or None when ``progress`` is None."""
     return None if progress is None else Meter(progress, label)
 
 
-def counter(progress, total):
+def counter(progress: Callable[[int, int], object] | None, total: int) -> Callable[[int], None]:
     """``add(n)``: adds ``n`` to a running count and tells ``progress(count, total)``;
     safe from several threads. Does nothing when ``progress`` is None."""
     if progress is None:
@@ -54,7 +56,7 @@ def counter(progress, total):
     lock = threading.Lock()
     done = [0]
 
-    def add(n):
+    def add(n: int) -> None:
         with lock:  # told in order: the count never goes back
             done[0] += n
             progress(done[0], total)

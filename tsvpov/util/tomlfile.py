@@ -13,24 +13,31 @@ command says what the file is and which command takes it.
 
 import difflib
 import math
+import os
 import re
 import tomllib
+from collections.abc import Collection, Iterable
 from pathlib import Path
+from typing import Any, Literal, NoReturn, Self, overload
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.util.constants import MAX_COORDINATE, MAX_INPUT_BYTES, MIN_COORDINATE
 from tsvpov.util.errors import HairstyleError, key_part, shown
 
-#: The default of a key that must be given.
-MISSING = object()
+#: The default of a key that must be given. Typed Any so that it may stand in for the
+#: default of any getter, whose parameter then says what a default is (``default: float``).
+MISSING: Any = object()
 
 #: A file named inside a hairstyle or animation file: a plain relative path. Files may
 #: come from strangers, so ``..`` is refused separately and the path stays in the folder.
 RELATIVE_PATH = re.compile(r"[A-Za-z0-9_.][A-Za-z0-9_./-]{0,200}")
 
+#: The kinds of TOML file.
+FileKind = Literal["hairstyle", "animation"]
 #: The two kinds of TOML file: the table only that kind has, and what takes it.
-KINDS = {
+KINDS: dict[FileKind, tuple[str, str]] = {
     "hairstyle": ("patch", "`tsvpov render`, `build` and `check` take it, and an animation names it in a [[key]]"),
     "animation": ("key", "`tsvpov animate` renders it"),
 }
@@ -65,12 +72,12 @@ _SUFFIXES = {
 _POV_LINE = re.compile(r"\s*(#(include|declare|version|local|macro)\b|(camera|light_source|sphere_sweep|global_settings)\s*\{)")
 
 
-def read(path, *, kind):
-    """Read and parse a TOML file of ``kind`` ("hairstyle" or "animation") : Table."""
+def read(path: str | os.PathLike[str], *, kind: FileKind) -> tuple["Table", str]:
+    """Read and parse a TOML file of ``kind`` ("hairstyle" or "animation") : (Table, its text)."""
     path = Path(path)
     try:
         if not path.is_file():  # a FIFO or a device would hang or never end
-            what = "does not exist" if not path.exists() else "is not a regular file"
+            what: str | None = "does not exist" if not path.exists() else "is not a regular file"
             raise HairstyleError(path, "", f"cannot read the file: it {what}. Give {_a(kind)} file (TOML).")
         size = path.stat().st_size
         with open(path, "rb") as f:
@@ -103,7 +110,7 @@ def read(path, *, kind):
     return Table(str(path), "", data), text
 
 
-def kind_of(path):
+def kind_of(path: str | os.PathLike[str]) -> FileKind:
     """"animation" for a readable TOML file with [[key]] tables and no [[patch]], else
     "hairstyle" (whose reader then reports whatever else is wrong with the file)."""
     try:
@@ -116,7 +123,7 @@ def kind_of(path):
     return "animation" if "key" in data and "patch" not in data else "hairstyle"
 
 
-def loads(text, *, source):
+def loads(text: str, *, source: str) -> "Table":
     """TOML text as a checked :class:`Table`."""
     try:
         data = _parse(text)
@@ -125,7 +132,7 @@ def loads(text, *, source):
     return Table(source, "", data)
 
 
-def _parse(text):
+def _parse(text: str) -> dict[str, Any]:
     """``tomllib.loads``, with its failures on hostile input (nesting too deep for the
     parser, integers too long to convert) as ordinary syntax errors."""
     try:
@@ -138,11 +145,11 @@ def _parse(text):
         raise tomllib.TOMLDecodeError(f"a value cannot be read ({shown(e, 100)})") from None
 
 
-def _a(kind):
+def _a(kind: str) -> str:
     return f"an {kind}" if kind[0] in "aeiou" else f"a {kind}"
 
 
-def _identify(path, start):
+def _identify(path: Path, start: bytes) -> str | None:
     """What a file other than TOML is, from its first bytes ``start`` and its extension,
     worded for "is …, not a hairstyle file" : str, or None for (possibly) TOML."""
     for magic, what in _MAGIC:
@@ -160,13 +167,13 @@ def _identify(path, start):
     return None
 
 
-def _looks_like_pov(text):
+def _looks_like_pov(text: str) -> bool:
     """POV-Ray SDL (asked only of text that is not TOML: ``#include`` is a TOML comment)."""
     lines = [l for l in text.splitlines()[:50] if l.strip() and not l.lstrip().startswith("//")]
     return bool(lines) and bool(_POV_LINE.match(lines[0]))
 
 
-def _looks_like_obj(text):
+def _looks_like_obj(text: str) -> bool:
     lines = [l for l in text.splitlines()[:50] if l.strip() and not l.startswith("#")]
     return bool(lines) and all(_OBJ_LINE.match(l) for l in lines)
 
@@ -181,31 +188,33 @@ class Table:
     path : str
         This table's key path in the file ("" for the top level).
     data : dict
+        The table as parsed: str keys, or int ones for a list read item by item
+        (:meth:`of_list`).
     """
 
-    def __init__(self, source, path, data):
+    def __init__(self, source: str, path: str, data: dict[Any, Any]) -> None:
         self.source, self.path, self.data = source, path, data
-        self.used = set()
+        self.used: set[str | int] = set()
 
     @classmethod
-    def of_list(cls, source, path, items):
+    def of_list(cls, source: str, path: str, items: Iterable[Any]) -> Self:
         """A list read item by item, its items keyed by index: ``path[i]``."""
         return cls(source, path, dict(enumerate(items)))
 
-    def key(self, name):
+    def key(self, name: str | int) -> str:
         if isinstance(name, int):
             return f"{self.path}[{name}]"
         return f"{self.path}.{key_part(name)}" if self.path else key_part(name)
 
-    def fail(self, name, message):
+    def fail(self, name: str | int | None, message: str) -> NoReturn:
         raise HairstyleError(self.source, self.path if name in (None, "") else self.key(name), message)
 
-    def given(self, name):
+    def given(self, name: str) -> bool:
         """Whether the file gives ``name`` (it then counts as a known key)."""
         self.used.add(name)
         return name in self.data
 
-    def raw(self, name, default, expected):
+    def raw(self, name: str | int, default: Any, expected: str) -> Any:
         """The value as written, or ``default``; a missing required key is an error that
         points at a near spelling of it in the file, if there is one."""
         self.used.add(name)
@@ -213,12 +222,23 @@ class Table:
             return self.data[name]
         if default is MISSING:
             strangers = [k for k in self.data if isinstance(k, str) and k not in self.used]
-            close = _near(name, strangers)
+            close = _near(name, strangers) if isinstance(name, str) else None
             hint = f" The file has {shown(repr(close))}: did you mean {name!r}?" if close else ""
             self.fail(name, f"is required: give {expected}.{hint}")
         return default
 
-    def number(self, name, default=MISSING, *, lo=None, hi=None, lo_open=False, integer=False):
+    @overload
+    def number(self, name: str | int, default: int = MISSING, *, lo: float | None = None, hi: float | None = None,
+               lo_open: bool = False, integer: Literal[True]) -> int: ...
+    @overload
+    def number(self, name: str | int, default: float = MISSING, *, lo: float | None = None,
+               hi: float | None = None, lo_open: bool = False, integer: Literal[False] = False) -> float: ...
+    @overload
+    def number(self, name: str | int, default: float = MISSING, *, lo: float | None = None,
+               hi: float | None = None, lo_open: bool = False, integer: bool) -> int | float: ...
+
+    def number(self, name: str | int, default: float = MISSING, *, lo: float | None = None, hi: float | None = None,
+               lo_open: bool = False, integer: bool = False) -> float:
         kind = "an integer" if integer else "a number"
         value = self.raw(name, default, kind)
         if name not in self.data:
@@ -235,7 +255,7 @@ class Table:
             self.fail(name, f"must be <= {hi}, got {got}.")
         return int(value) if integer else float(value)
 
-    def _magnitude(self, name, value):
+    def _magnitude(self, name: str | int, value: float) -> None:
         """Non-integer numbers must be finite, 0 or of a size geometry can work with."""
         if isinstance(value, int) and abs(value) > MAX_COORDINATE:
             self.fail(name, f"must be 0 or between {MIN_COORDINATE:g} and {MAX_COORDINATE:g} in size, "
@@ -245,13 +265,13 @@ class Table:
         if value != 0 and not MIN_COORDINATE <= abs(value) <= MAX_COORDINATE:
             self.fail(name, f"must be 0 or between {MIN_COORDINATE:g} and {MAX_COORDINATE:g} in size, got {value:g}.")
 
-    def boolean(self, name, default):
+    def boolean(self, name: str, default: bool) -> bool:
         value = self.raw(name, default, "true or false")
         if not isinstance(value, bool):
             self.fail(name, f"must be true or false, not {describe(value)}.")
         return value
 
-    def string(self, name, default, pattern, explain):
+    def string(self, name: str, default: str, pattern: re.Pattern[str], explain: str) -> str:
         value = self.raw(name, default, "a string")
         if not isinstance(value, str):
             self.fail(name, f"must be a string, not {describe(value)}.")
@@ -259,13 +279,14 @@ class Table:
             self.fail(name, f"{shown(repr(value))} is not allowed: {explain}.")
         return value
 
-    def choice(self, name, default, choices):
+    def choice(self, name: str, default: str, choices: Collection[str]) -> str:
         value = self.raw(name, default, f"one of {', '.join(choices)}")
         if not isinstance(value, str) or value not in choices:
             self.fail(name, f"{shown(repr(value))} is not one of {', '.join(choices)}.")
         return value
 
-    def file(self, name, default=MISSING, *, owner, noun="file", suffixes=None, special=()):
+    def file(self, name: str, default: str = MISSING, *, owner: str, noun: str = "file",
+             suffixes: Collection[str] | None = None, special: Collection[str] = ()) -> Path | str:
         """A file beside this table's file, named by a plain relative path : Path.
 
         The file may come from a stranger, so the path must stay inside the folder of
@@ -293,7 +314,15 @@ class Table:
                             f"{noun} itself beside the {owner} file.")
         return real
 
-    def vector(self, name, default, size, *, lo=None, hi=None, integer=False):
+    @overload
+    def vector(self, name: str, default: Iterable[int], size: int, *, lo: float | None = None,
+               hi: float | None = None, integer: Literal[True]) -> tuple[int, ...]: ...
+    @overload
+    def vector(self, name: str, default: Iterable[float], size: int, *, lo: float | None = None,
+               hi: float | None = None, integer: Literal[False] = False) -> tuple[float, ...]: ...
+
+    def vector(self, name: str, default: Iterable[float], size: int, *, lo: float | None = None,
+               hi: float | None = None, integer: bool = False) -> tuple[float, ...]:
         value = self.raw(name, default, f"a list of {size} numbers")
         if name not in self.data:
             return tuple(default)
@@ -302,7 +331,8 @@ class Table:
         items = Table.of_list(self.source, self.key(name), value)
         return tuple(items.number(i, lo=lo, hi=hi, integer=integer) for i in range(size))
 
-    def points(self, name, dim, default=MISSING, *, min_count=2):
+    def points(self, name: str | int, dim: int, default: ArrayLike = MISSING, *,
+               min_count: int = 2) -> NDArray[np.float64]:
         what = f"a list of at least {min_count} points, each [{', '.join('xyz'[:dim] if dim == 3 else 'st')}]"
         value = self.raw(name, default, what)
         if name not in self.data:
@@ -327,13 +357,13 @@ class Table:
             out[i] = p
         return out
 
-    def table(self, name):
+    def table(self, name: str) -> "Table":
         value = self.raw(name, {}, "a table")
         if not isinstance(value, dict):
             self.fail(name, f"must be a table ([{self.key(name)}]), not {describe(value)}.")
         return Table(self.source, self.key(name), value)
 
-    def tables(self, name, *, required=False):
+    def tables(self, name: str, *, required: bool = False) -> list["Table"]:
         value = self.raw(name, MISSING if required else [], f"one or more [[{self.key(name)}]] tables")
         if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
             self.fail(name, f"must be an array of tables ([[{self.key(name)}]]), not {describe(value)}.")
@@ -341,7 +371,7 @@ class Table:
             self.fail(name, f"needs at least one [[{self.key(name)}]] table.")
         return [Table(self.source, f"{self.key(name)}[{i}]", v) for i, v in enumerate(value)]
 
-    def done(self):
+    def done(self) -> None:
         """Reject keys nobody asked for: they are almost always typos."""
         for name in self.data:
             if name not in self.used:
@@ -351,7 +381,7 @@ class Table:
                                 f"{', '.join(sorted(str(k) for k in self.used))}.")
 
 
-def _near(name, candidates):
+def _near(name: str, candidates: Iterable[object]) -> str | None:
     """The candidate ``name`` is most likely a misspelling of, or None: one that differs in
     case only first (``U1`` for ``u1``, which difflib finds too far), then a close one."""
     same = [c for c in candidates if isinstance(c, str) and c.lower() == name.lower()]
@@ -362,14 +392,14 @@ def _near(name, candidates):
     return lower[close[0]] if close else None
 
 
-def describe(value):
+def describe(value: object) -> str:
     """A short description of a TOML value for messages: its kind and (part of) its text."""
     kind = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
             list: "a list", dict: "a table"}.get(type(value), type(value).__name__)
     return f"{kind} {shown(_short_repr(value), 40)}"
 
 
-def _short_repr(value, depth=0):
+def _short_repr(value: object, depth: int = 0) -> str:
     """``repr`` of the start of a value: deeply nested or huge values are cut, not walked."""
     if isinstance(value, (list, dict)):
         if depth >= 3:
