@@ -7,11 +7,13 @@ the edge ``s = 0`` and ``V2`` the edge ``s = 1``.
 """
 
 from dataclasses import dataclass
+from typing import Self
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.util.constants import CORNER_TOLERANCE, DEGENERACY_SAMPLES, DEGENERATE_NORMAL
-from tsvpov.geometry.lagrange import Curve, weights
+from tsvpov.geometry.lagrange import Basis, Curve, weights
 
 
 class PatchError(ValueError):
@@ -20,7 +22,7 @@ class PatchError(ValueError):
     ``key`` names the offending boundary curve(s) for the hairstyle reader.
     """
 
-    def __init__(self, key, message):
+    def __init__(self, key: str, message: str) -> None:
         self.key = key
         super().__init__(message)
 
@@ -43,19 +45,19 @@ class CoonsPatch:
     v2: Curve
 
     @classmethod
-    def from_points(cls, u1, u2, v1, v2):
+    def from_points(cls, u1: ArrayLike, u2: ArrayLike, v1: ArrayLike, v2: ArrayLike) -> Self:
         """Build a patch from control points, each ``(m, 3)``, and check it (note 10)."""
         patch = cls(*(Curve.uniform(np.asarray(c, dtype=np.float64)) for c in (u1, u2, v1, v2)))
         patch.check()
         return patch
 
     @property
-    def size(self):
+    def size(self) -> float:
         """Diagonal of the control points' bounding box, the patch's length scale."""
         pts = np.concatenate([c.points for c in (self.u1, self.u2, self.v1, self.v2)])
         return float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
 
-    def check(self):
+    def check(self) -> None:
         """Raise :class:`PatchError` if corners do not meet or the normal vanishes.
 
         docs/paper-notes.md, note 10: ``U1(0)=V1(0)``, ``U1(1)=V2(0)``, ``U2(0)=V1(1)``,
@@ -103,8 +105,8 @@ class CoonsPatch:
         # to the next, where a smooth surface's normals agree.
         unit = (normal / length[:, None]).reshape(len(g), len(g), 3)
         for axis, name in ((0, "s"), (1, "t")):
-            a, b = (np.take(unit, range(0, len(g) - 1), axis=axis), np.take(unit, range(1, len(g)), axis=axis))
-            turned = np.einsum("ijk,ijk->ij", a, b) <= 0.0
+            before, after = (np.take(unit, range(0, len(g) - 1), axis=axis), np.take(unit, range(1, len(g)), axis=axis))
+            turned = np.einsum("ijk,ijk->ij", before, after) <= 0.0
             if turned.any():
                 i, j = np.argwhere(turned)[0]
                 raise PatchError(
@@ -115,11 +117,12 @@ class CoonsPatch:
                 )
 
     @property
-    def breaks(self):
+    def breaks(self) -> NDArray[np.float64]:
         """The s values between which ``S`` is one cubic in s : sorted (b,) float64."""
         return np.union1d(self.u1.knots, self.u2.knots)
 
-    def evaluate(self, s, t):
+    def evaluate(self, s: ArrayLike,
+                 t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Points and partial derivatives of ``S``.
 
         Parameters
@@ -139,7 +142,7 @@ class CoonsPatch:
         left, dleft = self._edge_term(self.v1, t)
         right, dright = self._edge_term(self.v2, t)
         flat = s.ravel()
-        basis = weights(self.u1.knots, flat)
+        basis: Basis | None = weights(self.u1.knots, flat)
         u1, du1 = self.u1.evaluate(flat, basis)
         if not np.array_equal(self.u2.knots, self.u1.knots):
             basis = None  # U2 has another number of control points
@@ -162,7 +165,7 @@ class CoonsPatch:
         return p, dp_ds, dp_dt
 
     @staticmethod
-    def _edge_term(v, t):
+    def _edge_term(v: Curve, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``V(t) - (1-t) V(0) - t V(1)`` and its derivative, for L(t) and R(t)."""
         pts, dpts = v.evaluate(t)
         v0, v1 = v.points[0], v.points[-1]
@@ -170,5 +173,5 @@ class CoonsPatch:
         return pts - (1 - t_) * v0 - t_ * v1, dpts + v0 - v1
 
 
-def _fmt(p):
+def _fmt(p: NDArray[np.float64]) -> str:
     return "(" + ", ".join(f"{v:.4g}" for v in p) + ")"

@@ -1,16 +1,25 @@
 """The head the hair grows on: a mesh file read with trimesh, or the bundled default."""
 
 import hashlib
+import os
 import threading
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.util.constants import MAX_COORDINATE, MAX_HEAD_BYTES, MAX_HEAD_FACES
 from tsvpov.util.errors import HairstyleError, TsvpovError, shown
 from tsvpov.util.extras import MissingExtra, require
+
+if TYPE_CHECKING:  # for annotations only: the poses a Mesh keeps
+    from tsvpov.geometry.pose import Pose
+
+_Kept = TypeVar("_Kept")
 
 
 @dataclass(frozen=True)
@@ -21,29 +30,29 @@ class Mesh:
     in order, so that :func:`inside` can take points back to it and use its :attr:`sides`.
     """
 
-    vertices: np.ndarray
-    normals: np.ndarray
-    faces: np.ndarray
-    rest: tuple = None
+    vertices: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    faces: NDArray[np.int64]
+    rest: "tuple[Mesh, tuple[Pose, ...]] | None" = None
 
-    def posed(self, pose):
+    def posed(self, pose: "Pose") -> "Mesh":
         """The mesh moved by a :class:`~tsvpov.geometry.pose.Pose`."""
         base, poses = self.rest or (self, ())
         return Mesh(pose.points(self.vertices), pose.vectors(self.normals), self.faces, rest=(base, poses + (pose,)))
 
     @property
-    def sides(self):
+    def sides(self) -> "Sides":
         """The :class:`Sides` of this mesh, made on first use and kept for meshes of the
         same vertices and faces (an animation's frames pose one head many times)."""
         return _kept(self, Sides)
 
     @property
-    def buckets(self):
+    def buckets(self) -> "_Buckets":
         """The :class:`_Buckets` of this mesh's triangles, kept as :attr:`sides` is."""
         return _kept(self, _Buckets)
 
 
-def _kept(mesh, make):
+def _kept(mesh: Mesh, make: Callable[[Mesh], _Kept]) -> _Kept:
     """``make(mesh)``, or the one made before for a mesh of the same vertices and faces.
 
     The digest is kept on the mesh too (its arrays are not changed after it is made), so
@@ -67,12 +76,12 @@ def _kept(mesh, make):
 
 #: The :class:`Sides` and :class:`_Buckets` of the last few meshes, by a digest of their
 #: vertices and faces.
-_SIDES = {}
+_SIDES: dict[tuple[str, bytes], Any] = {}  # a Sides or a _Buckets, as the key's name says
 _SIDES_KEPT = 8
 _SIDES_LOCK = threading.Lock()
 
 
-def head_mesh(setting, *, source="<hairstyle>"):
+def head_mesh(setting: str | os.PathLike[str] | None, *, source: str = "<hairstyle>") -> Mesh | None:
     """The head a hairstyle's ``render.head`` names: None (no head), "default" (the bust
     below) or a mesh file's path : Mesh or None.
 
@@ -91,7 +100,7 @@ def head_mesh(setting, *, source="<hairstyle>"):
         raise HairstyleError(source, "render.head", f"{e} Give a valid mesh file, \"default\" or \"none\".") from None
 
 
-def default_head():
+def default_head() -> Mesh:
     """A plain bust matching the bundled hairstyles: head of radius about 1 at the origin
     (slightly narrower than deep), neck and shoulders, face towards +z. Made here, with
     NumPy alone, rather than shipped: it costs no file, no licence and no dependency.
@@ -106,10 +115,11 @@ def default_head():
         _cylinder(0.42, 1.3, 48) + [0.0, -1.2, -0.05],
         _icosphere(3) * [1.45, 0.42, 0.7] + [0.0, -1.95, -0.05],
     ]
-    faces = [_icosphere.faces[4], _cylinder.faces[48], _icosphere.faces[3]]
+    # mypy knows no attributes of functions: the faces are kept on them (see _icosphere)
+    part_faces = [_icosphere.faces[4], _cylinder.faces[48], _icosphere.faces[3]]  # type: ignore[attr-defined]
     offset = np.cumsum([0] + [len(v) for v in parts[:-1]])
     vertices = np.concatenate(parts)
-    faces = np.concatenate([f + o for f, o in zip(faces, offset)])
+    faces = np.concatenate([f + o for f, o in zip(part_faces, offset)])
     return Mesh(vertices, vertex_normals(vertices, faces), faces)
 
 
@@ -138,7 +148,7 @@ def _icosphere(subdivisions):
     return v
 
 
-_icosphere.faces = {}
+_icosphere.faces = {}  # type: ignore[attr-defined]  # a function's attribute, which mypy does not know
 
 
 def _cylinder(radius, height, sections):
@@ -157,10 +167,10 @@ def _cylinder(radius, height, sections):
     return v
 
 
-_cylinder.faces = {}
+_cylinder.faces = {}  # type: ignore[attr-defined]  # a function's attribute, which mypy does not know
 
 
-def load_head(path):
+def load_head(path: str | os.PathLike[str]) -> Mesh:
     """Read a mesh file (OBJ, PLY, STL, GLB); a clear error when it cannot be read.
 
     The file may come from a stranger: it must be a regular file of at most
@@ -225,7 +235,7 @@ def _mesh(mesh):
     return Mesh(vertices, vertex_normals(vertices, faces), faces)
 
 
-def vertex_normals(vertices, faces):
+def vertex_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
     """Area-weighted vertex normals (trimesh's own want SciPy, which we do not need)."""
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     face = np.cross(b - a, c - a)  # length is twice the area: the weight
@@ -240,7 +250,7 @@ def vertex_normals(vertices, faces):
 _BUCKETS = 96
 
 
-def inside(mesh, points):
+def inside(mesh: Mesh, points: ArrayLike) -> NDArray[np.bool_]:
     """Which points lie inside the head : (...,) bool.
 
     The winding number along a ray in +z: each triangle the ray crosses counts +1 or -1 by
@@ -254,7 +264,7 @@ def inside(mesh, points):
     return inside_coordinates(mesh, pts.reshape(-1, 3).T).reshape(pts.shape[:-1])
 
 
-def inside_coordinates(mesh, coords):
+def inside_coordinates(mesh: Mesh, coords: NDArray[np.float64]) -> NDArray[np.bool_]:
     """:func:`inside` for points given coordinates first, (3, p) : (p,) bool. Each row
     should be contiguous (NumPy is slow on arrays of threes)."""
     if mesh.rest is not None:  # counted on the mesh before its poses
@@ -292,7 +302,7 @@ class Sides:
 
     OUTSIDE, INSIDE, UNSURE = 0, 1, 2
 
-    def __init__(self, mesh):
+    def __init__(self, mesh: Mesh) -> None:
         v = mesh.vertices
         extent = float(np.max(v.max(axis=0) - v.min(axis=0)))
         self.size = size = max(extent, 1e-9) / SIDE_CELLS
@@ -342,7 +352,7 @@ class Sides:
         self.cells = np.full(sure.size, self.UNSURE, dtype=np.int8)
         self.cells[sure] = side[run[sure]]
 
-    def of(self, coords):
+    def of(self, coords: NDArray[np.float64]) -> NDArray[np.int8]:
         """``OUTSIDE``, ``INSIDE`` or ``UNSURE`` for each point, given coordinates first
         (3, p) : (p,) int8."""
         count = np.shape(coords)[1]
@@ -540,7 +550,7 @@ _PAIRS_PER_BLOCK = 1 << 20
 _RAYS_PER_BLOCK = 256
 
 
-def ray_mesh(mesh, origins, directions, *, ahead=False):
+def ray_mesh(mesh: Mesh, origins: ArrayLike, directions: ArrayLike, *, ahead: bool = False) -> NDArray[np.float64]:
     """The signed distance along each (unit) direction to the nearest triangle of ``mesh``
     on the line through each origin : (r,) float64, ``inf`` where the line misses.
 
@@ -593,7 +603,7 @@ _POINTS_PER_BLOCK = 1024
 _CANDIDATE_FACES = 16
 
 
-def face_normals(mesh):
+def face_normals(mesh: Mesh) -> NDArray[np.float64]:
     """Unit outward normal of every face : (f, 3) float64 (zero for a degenerate face)."""
     tri = mesh.vertices[mesh.faces]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -601,7 +611,7 @@ def face_normals(mesh):
     return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
 
 
-def out_of(mesh, points, clearance):
+def out_of(mesh: Mesh, points: ArrayLike, clearance: float) -> NDArray[np.float64]:
     """Points inside the head moved out through the nearest face plane, to ``clearance``
     in front of it : (p, 3) float64.
 

@@ -15,15 +15,22 @@ continuous, and it reproduces quadratics exactly. Two knots make a straight line
 not ring, such as the shadow, along the strands.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Self
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 CUBIC = 4
 LINEAR = 2
 
+#: ``(index, w, dw)`` of :func:`weights`: knot indices (p, k) and the weights and their
+#: derivatives (p, k) over them.
+Basis = tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]
 
-def tangent_matrix(knots):
+
+def tangent_matrix(knots: ArrayLike) -> NDArray[np.float64]:
     """``D`` : (m, m), so that ``D @ values`` are the curve's slopes at the knots: the
     derivative at each knot of the quadratic through it and its neighbours."""
     x = np.asarray(knots, dtype=np.float64)
@@ -49,7 +56,7 @@ def tangent_matrix(knots):
 DENSE_TANGENTS = 64
 
 
-def _tangent_entries(x, rows, cols):
+def _tangent_entries(x: NDArray[np.float64], rows: NDArray[np.intp], cols: NDArray[np.intp]) -> NDArray[np.float64]:
     """``tangent_matrix(x)[rows, cols]``, elementwise, without the dense (m, m) matrix: a
     curve of many control points costs memory linear in them (the same numbers)."""
     m = x.size
@@ -64,7 +71,7 @@ def _tangent_entries(x, rows, cols):
     return out
 
 
-def weights(knots, x, *, order=CUBIC):
+def weights(knots: ArrayLike, x: ArrayLike, *, order: int = CUBIC) -> Basis:
     """Basis weights of the curve and their derivatives, over a window of knots.
 
     Parameters
@@ -125,7 +132,7 @@ def weights(knots, x, *, order=CUBIC):
     return index, w, dw
 
 
-def combine(values, index, w):
+def combine(values: NDArray[np.float64], index: NDArray[np.intp], w: NDArray[np.float64]) -> NDArray[np.float64]:
     """Interpolate a small table of control values with precomputed weights.
 
     Parameters
@@ -148,7 +155,7 @@ def combine(values, index, w):
     return out
 
 
-def matrix(knots, x, *, order=CUBIC):
+def matrix(knots: NDArray[np.float64] | Sequence[float], x: ArrayLike, *, order: int = CUBIC) -> NDArray[np.float64]:
     """Dense interpolation matrix ``W`` : (k, m), so that ``W @ values`` interpolates.
 
     For many curves that share their knots — every strand has its particles at the same
@@ -162,7 +169,7 @@ def matrix(knots, x, *, order=CUBIC):
     return out
 
 
-def lebesgue_constant(knots, *, order=CUBIC, samples=257):
+def lebesgue_constant(knots: ArrayLike, *, order: int = CUBIC, samples: int = 257) -> float:
     """``max_x Σ |w_a(x)|`` over the knot span: how far the curve can move when each
     control value moves by at most 1. At least 1; 1.25 for Catmull-Rom on even knots.
     """
@@ -183,21 +190,21 @@ class Curve:
         The control points.
     """
 
-    knots: np.ndarray
-    points: np.ndarray
+    knots: NDArray[np.float64]
+    points: NDArray[np.float64]
 
     @classmethod
-    def uniform(cls, points):
+    def uniform(cls, points: ArrayLike) -> Self:
         """A curve on ``[0, 1]`` with its control points at evenly spaced parameters."""
         points = np.asarray(points, dtype=np.float64)
         return cls(np.linspace(0.0, 1.0, len(points)), points)
 
-    def __call__(self, x):
+    def __call__(self, x: ArrayLike) -> NDArray[np.float64]:
         """Points at parameters ``x`` : (k,) → (k, d)."""
         index, w, _ = weights(self.knots, x)
         return combine(self.points, index, w)
 
-    def evaluate(self, x, basis=None):
+    def evaluate(self, x: ArrayLike, basis: Basis | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Points and first derivatives at ``x``: two (k, d) arrays.
 
         ``basis`` may pass :func:`weights` already computed for these knots and ``x``.

@@ -3,9 +3,12 @@ reference surface" as a whole, a head turn). One pose moves the boundary curves'
 points and the head mesh alike, so the hair stays on the head."""
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Self
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 
 @dataclass(frozen=True)
@@ -19,39 +22,39 @@ class Pose:
     translate : (3,) float64
     """
 
-    rotation: np.ndarray
-    center: np.ndarray
-    translate: np.ndarray
+    rotation: NDArray[np.float64]
+    center: NDArray[np.float64]
+    translate: NDArray[np.float64]
 
     @classmethod
-    def identity(cls, center=(0.0, 0.0, 0.0)):
+    def identity(cls, center: ArrayLike = (0.0, 0.0, 0.0)) -> Self:
         return cls(np.eye(3), np.asarray(center, dtype=np.float64), np.zeros(3))
 
     @classmethod
-    def from_angles(cls, degrees, *, center, translate=(0.0, 0.0, 0.0)):
+    def from_angles(cls, degrees: ArrayLike, *, center: ArrayLike, translate: ArrayLike = (0.0, 0.0, 0.0)) -> Self:
         """Rotation by ``degrees`` about x, then y, then z (through ``center``)."""
         return cls(rotation_matrix(np.radians(degrees)), np.asarray(center, dtype=np.float64),
                    np.asarray(translate, dtype=np.float64))
 
-    def points(self, p):
+    def points(self, p: ArrayLike) -> NDArray[np.float64]:
         """Posed positions : (..., 3) → (..., 3)."""
         return (np.asarray(p, dtype=np.float64) - self.center) @ self.rotation.T + self.center + self.translate
 
-    def unposed(self, p):
+    def unposed(self, p: ArrayLike) -> NDArray[np.float64]:
         """Positions before the pose (the inverse of :meth:`points`) : (..., 3) → (..., 3)."""
         return (np.asarray(p, dtype=np.float64) - self.center - self.translate) @ self.rotation + self.center
 
-    def unposed_coordinates(self, c):
+    def unposed_coordinates(self, c: ArrayLike) -> NDArray[np.float64]:
         """:meth:`unposed` for points given coordinates first : (3, n) → (3, n)."""
         shift = (self.center + self.translate)[:, None]
         return self.rotation.T @ (np.asarray(c, dtype=np.float64) - shift) + self.center[:, None]
 
-    def vectors(self, v):
+    def vectors(self, v: ArrayLike) -> NDArray[np.float64]:
         """Posed directions (normals, tangents): rotated only : (..., 3) → (..., 3)."""
         return np.asarray(v, dtype=np.float64) @ self.rotation.T
 
 
-def rotation_matrix(radians):
+def rotation_matrix(radians: Iterable[float]) -> NDArray[np.float64]:
     """``Rz · Ry · Rx`` for angles (x, y, z) in radians : (3, 3)."""
     x, y, z = radians
     rx = np.array([[1, 0, 0], [0, math.cos(x), -math.sin(x)], [0, math.sin(x), math.cos(x)]])
