@@ -35,11 +35,14 @@ Corners shared by two curves, and points two patches share, are one particle. Ev
 NumPy on fixed-size arrays in a fixed order, so the same frames give the same bytes.
 """
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Self
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from tsvpov.geometry.head import inside_coordinates, out_of
+from tsvpov.geometry.head import Mesh, inside_coordinates, out_of
 
 #: The names of the arrays :meth:`Simulation.state` may hold (the last three with free hairs).
 STATE_ARRAYS = ("x", "v", "target", "hair_x", "hair_v", "hair_target")
@@ -89,7 +92,7 @@ class Dynamics:
         How far in front of the head a point pushed out of it is put.
     """
 
-    gravity: tuple = (0.0, -9.81, 0.0)
+    gravity: tuple[float, ...] = (0.0, -9.81, 0.0)
     damping: float = 3.0
     stiffness: float = 100.0
     free_stiffness: float = 20.0
@@ -126,7 +129,8 @@ class Simulation:
     hairs : Hairs or None
     """
 
-    def __init__(self, dynamics, driven, *, fps, meters_per_unit, chains=None):
+    def __init__(self, dynamics: Dynamics, driven: Sequence[Mapping[str, ArrayLike]], *, fps: float,
+                 meters_per_unit: float, chains: Sequence[np.ndarray | None] | None = None) -> None:
         self.dynamics = dynamics
         self.h = 1.0 / (fps * dynamics.substeps)
         self.gravity = np.asarray(dynamics.gravity, dtype=np.float64) / meters_per_unit
@@ -192,7 +196,7 @@ class Simulation:
         self._both = np.concatenate(self._ends)
         self._moving = w[:, None]
         has_chains = chains is not None and any(c is not None and len(c) for c in chains)
-        self.hairs = Hairs(dynamics, chains, self.h) if has_chains else None
+        self.hairs = Hairs(dynamics, chains, self.h) if has_chains and chains is not None else None
 
     def _gather(self, curves):
         """(n, 3) particle positions from per-patch curves (corners taken from U1 and U2)."""
@@ -202,35 +206,36 @@ class Simulation:
                 x[idx[c]] = np.asarray(d[c], dtype=np.float64)
         return x
 
-    def chains(self):
+    def chains(self) -> list[np.ndarray | None]:
         """Per patch, its free hairs' chains now, (m, P, 3), or None."""
         return [None] * len(self.index) if self.hairs is None else self.hairs.chains()
 
-    def curves(self):
+    def curves(self) -> list[dict[str, np.ndarray]]:
         """Per patch, ``{curve: (k, 3) control points}`` now."""
         return [{c: self.x[idx[c]].copy() for c in CURVES} for idx in self.index]
 
-    def kinetic_energy(self):
+    def kinetic_energy(self) -> float:
         """½ Σ |v|² over the moving points, curves' and free hairs', in world units²/s²
         (unit masses)."""
         hairs = 0.0 if self.hairs is None else 0.5 * float(np.sum(self.hairs.v ** 2))
         return 0.5 * float(np.sum(self.v[self.free] ** 2)) + hairs
 
-    def state(self):
+    def state(self) -> dict[str, np.ndarray]:
         """The arrays a checkpoint keeps, by name (of :data:`STATE_ARRAYS`) : dict."""
         out = {"x": self.x, "v": self.v, "target": self.target}
         if self.hairs is not None:
             out.update({"hair_x": self.hairs.x, "hair_v": self.hairs.v, "hair_target": self.hairs.target})
         return out
 
-    def restore(self, state):
+    def restore(self, state: Mapping[str, ArrayLike]) -> None:
         """Take the arrays of :meth:`state` back (each the shape it has here)."""
         self.x, self.v, self.target = (np.array(state[k], dtype=np.float64) for k in ("x", "v", "target"))
         if self.hairs is not None:
             h = self.hairs
             h.x, h.v, h.target = (np.array(state[k], dtype=np.float64) for k in ("hair_x", "hair_v", "hair_target"))
 
-    def step(self, driven, head=None, rotation=None, chains=None):
+    def step(self, driven: Sequence[Mapping[str, ArrayLike]], head: Mesh | None = None,
+             rotation: ArrayLike | None = None, chains: Sequence[np.ndarray | None] | None = None) -> None:
         """Advance one frame towards the frame's driven curves (per patch, as in the
         constructor) and chains, colliding with ``head`` (the frame's posed Mesh, or None).
 
@@ -333,8 +338,9 @@ class Hairs:
         The substep, seconds.
     """
 
-    def __init__(self, dynamics, chains, h):
+    def __init__(self, dynamics: Dynamics, chains: Sequence[np.ndarray | None], h: float) -> None:
         self.dynamics, self.h = dynamics, h
+        self.blocks: list[slice | None]  # per patch, its hairs' place in the arrays, or None
         self.blocks, arrays, at = [], [], 0
         points = {np.shape(c)[1] for c in chains if c is not None and len(c)}
         if len(points) != 1:
@@ -374,11 +380,11 @@ class Hairs:
         d = self.x[:, apart:] - self.x[:, :-apart]
         return np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
 
-    def chains(self):
+    def chains(self) -> list[np.ndarray | None]:
         """Per patch, its chains now, (m, P, 3), or None."""
         return [None if b is None else self.x[:, :, b].transpose(2, 1, 0).copy() for b in self.blocks]
 
-    def begin(self, chains, pull):
+    def begin(self, chains: Sequence[np.ndarray | None], pull: np.ndarray) -> Self:
         """Start a frame towards ``chains`` (per patch, as in the constructor), with
         ``pull`` (3,) the acceleration of gravity less what the springs hold."""
         goal = np.empty_like(self.x)
@@ -390,10 +396,10 @@ class Hairs:
         self._frame = (self.target, goal, pull[:, None, None])
         return self
 
-    def end(self):
+    def end(self) -> None:
         self.target = self._frame[1]
 
-    def advance(self, fraction):
+    def advance(self, fraction: float) -> None:
         """A substep's moves, ``fraction`` of the way from the last frame's targets to this
         one's: forces, bend, follow the leader (then the head test, by the Simulation)."""
         d, h = self.dynamics, self.h
@@ -408,7 +414,7 @@ class Hairs:
             self._bend()
         self._moved = self._follow()
 
-    def settle(self):
+    def settle(self) -> None:
         """The substep's velocities from its moves, less the follow-the-leader correction,
         damped."""
         d, h, v = self.dynamics, self.h, self.v

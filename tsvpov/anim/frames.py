@@ -41,18 +41,22 @@ import re
 import signal
 import stat
 import warnings
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any, TypedDict, cast
 
 import numpy as np
 
 from tsvpov import __version__
-from tsvpov.anim.interpolate import Interpolator
+from tsvpov.anim.interpolate import Frame, Interpolator
+from tsvpov.anim.keys import Animation
 from tsvpov.anim.video import FRAME_LIMIT
-from tsvpov.geometry.head import head_mesh
+from tsvpov.geometry.head import Mesh, head_mesh
 from tsvpov.render.image import require_images
 from tsvpov.render.options import RenderOptions
 from tsvpov.render.pov.povray import find_povray
+from tsvpov.render.pov.template import Template
 from tsvpov.render.still import render_frame
 from tsvpov.util import interrupts
 from tsvpov.util.errors import shown, TsvpovError
@@ -91,12 +95,12 @@ class FrameRangeError(ValueError):
     pass
 
 
-def parse_frames(text, first, last):
+def parse_frames(text: str, first: int, last: int) -> list[int]:
     """Frame numbers from ``"1-48"`` or ``"1,5,10-20"`` : sorted list of int.
 
     Raises :class:`FrameRangeError` with what is wrong.
     """
-    frames = set()
+    frames: set[int] = set()
     for part in text.split(","):
         part = part.strip()
         m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
@@ -120,14 +124,14 @@ def parse_frames(text, first, last):
 class FrameJob:
     """What a worker needs to render one frame: picklable, no file paths to read."""
 
-    frame: object  # animation.Frame
+    frame: Frame
     options: RenderOptions
-    head: object  # Mesh or None, posed
-    template: object  # Template: its text, and the user's file for messages
-    channel: object = None  # Dask's queue for POV-Ray's progress; None: the local worker's own, if any
+    head: Mesh | None  # posed
+    template: Template  # its text, and the user's file for messages
+    channel: Any = None  # Dask's queue for POV-Ray's progress (no types); None: the local worker's own, if any
 
 
-def render_job(job):
+def render_job(job: FrameJob) -> bytes:
     """Render one frame on whichever process runs this; returns the PNG's bytes."""
     global _BUSY
     channel, number = job.channel if job.channel is not None else _CHANNEL, job.frame.number
@@ -141,7 +145,8 @@ def render_job(job):
             os._exit(128 + _STOPPED)
 
 
-def frame_hash(animation, number, options, template_text, head_digest, povray_version):
+def frame_hash(animation: Animation, number: int, options: RenderOptions, template_text: str, head_digest: str,
+               povray_version: Iterable[int]) -> str:
     """A hash of everything that determines one frame's image."""
     fields = dict(tsvpov=__version__, povray=list(povray_version), animation=animation.digest(), frame=number,
                   options={k: v for k, v in asdict(options).items() if k not in options.RUN_ONLY},
@@ -151,13 +156,15 @@ def frame_hash(animation, number, options, template_text, head_digest, povray_ve
 
 @dataclass
 class Outcome:
-    rendered: list
-    skipped: list
-    failed: dict  # frame → message
+    rendered: list[int]
+    skipped: list[int]
+    failed: dict[int, str]  # frame → message
 
 
-def animate(animation, directory, *, template, frames=None, options=RenderOptions(), jobs=1, scheduler=None,
-            overwrite=False, progress=None, report=None):
+def animate(animation: Animation, directory: str | os.PathLike[str], *, template: Template,
+            frames: Sequence[int] | None = None, options: RenderOptions = RenderOptions(), jobs: int = 1,
+            scheduler: str | None = None, overwrite: bool = False, progress: Callable[[int, int], object] | None = None,
+            report: Callable[[int, str], object] | None = None) -> Outcome:
     """Render frames of ``animation`` into ``directory``.
 
     Parameters
@@ -197,7 +204,7 @@ def animate(animation, directory, *, template, frames=None, options=RenderOption
                         report=report)
 
 
-def animation_id(animation):
+def animation_id(animation: Animation) -> str:
     """What names an animation in its frames folder's manifest: its file's absolute path."""
     return str(Path(animation.source).resolve())
 
@@ -356,7 +363,7 @@ def _animate(animation, directory, interpolator, povray, *, template, frames, op
 SCHEDULER_ADDRESS = re.compile(r"(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9][A-Za-z0-9.-]{0,252}):(\d{1,5})")
 
 
-def check_scheduler(text):
+def check_scheduler(text: str | None) -> str | None:
     """``--scheduler``'s value, checked : None, ``"local"`` or a ``tcp://`` or ``tls://``
     address. Raises ValueError saying what is wrong."""
     if text is None or text == "local":
@@ -475,7 +482,7 @@ REPORT_EVERY = 0.5
 
 
 #: The local pool worker's queue for POV-Ray's progress (set as it starts), or None.
-_CHANNEL = None
+_CHANNEL: "multiprocessing.queues.Queue[tuple[int, str]] | None" = None
 
 
 def _worker(parent, channel=None):
@@ -506,12 +513,28 @@ def _stop(number, frame):
 
 
 #: The signal that told this worker to stop, or None.
-_STOPPED = None
+_STOPPED: int | None = None
 #: Whether this worker is rendering a frame.
 _BUSY = False
 
 
-def read_manifest(directory):
+class FrameRecord(TypedDict):
+    """A frame's record in a manifest: the hash of its inputs, and its file's size and SHA-256."""
+
+    inputs: str
+    size: int
+    sha256: str
+
+
+class Manifest(TypedDict, total=False):
+    """A frames folder's manifest, as :func:`read_manifest` checks it."""
+
+    frames: dict[str, FrameRecord]  # by frame number
+    fps: float
+    animation: str
+
+
+def read_manifest(directory: str | os.PathLike[str]) -> Manifest:
     """The manifest of a frames folder, checked : dict with ``frames`` (frame number as str →
     record: ``inputs`` hash, file ``size`` and ``sha256``) and, where it says them, ``fps``
     and ``animation``; empty where there is none.
@@ -535,7 +558,7 @@ def read_manifest(directory):
         raise bad("is not valid JSON") from None
     if not isinstance(document, dict) or not isinstance(document.get("frames", {}), dict):
         raise bad("has no table of frames")
-    frames = {}
+    frames: dict[str, FrameRecord] = {}
     for key, record in document.get("frames", {}).items():
         if not _FRAME_KEY.fullmatch(key):
             raise bad(f"names a frame {shown(key, 40)!r}, not a frame number")
@@ -543,8 +566,8 @@ def read_manifest(directory):
                 or not all(isinstance(record[k], str) and _HEX64.fullmatch(record[k]) for k in ("inputs", "sha256"))
                 or type(record["size"]) is not int or not 0 < record["size"] <= MAX_FRAME):
             raise bad(f"frame {key}'s record is not two SHA-256 hashes and a size up to {MAX_FRAME:,} bytes")
-        frames[key] = record
-    out = {"frames": frames}
+        frames[key] = cast(FrameRecord, record)  # as checked above
+    out: Manifest = {"frames": frames}
     fps = document.get("fps")
     if fps is not None:
         if type(fps) not in (int, float) or not FPS_RANGE[0] <= fps <= FPS_RANGE[1]:
@@ -568,7 +591,7 @@ def _intact(path, record):
     return len(data) == record["size"] and hashlib.sha256(data).hexdigest() == record["sha256"]
 
 
-def check_frames(directory, frames):
+def check_frames(directory: str | os.PathLike[str], frames: Iterable[tuple[int, Path]]) -> None:
     """Refuse to assemble frames that are not the ones ``animate`` wrote, that its manifest
     does not list, or that do not read as images where no manifest says what they should
     be."""
@@ -623,13 +646,13 @@ def _write_manifest(directory, manifest, animation):
         f.write("\n")
 
 
-def frames_fps(directory):
+def frames_fps(directory: str | os.PathLike[str]) -> float | None:
     """The frame rate of the animation whose frames are in ``directory``, from its
     manifest : float, or None where there is no manifest saying it."""
     return read_manifest(directory).get("fps")
 
 
-def existing_frames(directory):
+def existing_frames(directory: str | os.PathLike[str]) -> list[tuple[int, Path]]:
     """Frame files in ``directory``, by number : sorted list of (number, Path)."""
     found = []
     for p in sorted(Path(directory).iterdir()):

@@ -20,6 +20,7 @@ import collections
 import hashlib
 import os
 import stat
+from collections.abc import Iterable
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
@@ -27,15 +28,15 @@ import numpy as np
 
 from tsvpov import __version__
 from tsvpov.anim.dynamics import Simulation, STATE_ARRAYS
-from tsvpov.anim.keys import CURVES, EASINGS
+from tsvpov.anim.keys import CURVES, EASINGS, Animation
 from tsvpov.geometry.coons import CoonsPatch, PatchError
-from tsvpov.geometry.head import head_mesh
+from tsvpov.geometry.head import Mesh, head_mesh
 from tsvpov.geometry.pose import Pose
 from tsvpov.model.build import comb_patch, Combed, free_particles, rest_free_strands
 from tsvpov.model.hug import patch_shell
 from tsvpov.model.shell import Shell
 from tsvpov.shade.shading import Light
-from tsvpov.style.hairstyle import Camera
+from tsvpov.style.hairstyle import Camera, Hairstyle
 from tsvpov.util.arrays import ArchiveError, stored_arrays, write_arrays
 from tsvpov.util.constants import CHECKPOINT_MIN_LIMIT, CHECKPOINT_OVERHEAD, CHECKPOINT_SIZE_FACTOR
 from tsvpov.util.errors import HairstyleError, shown, TsvpovError
@@ -47,10 +48,10 @@ class Frame:
     """Everything one frame needs: picklable, so that it can travel to a render worker."""
 
     number: int
-    style: object  # Hairstyle
-    particles: tuple  # Combed per patch
+    style: Hairstyle
+    particles: tuple[Combed, ...]  # per patch
     pose: Pose  # of the surfaces, and of the head with them
-    free: tuple = None  # per patch, its free hairs as [dynamics] moved them, (m, K, 3) or None
+    free: tuple[np.ndarray | None, ...] | None = None  # per patch, its free hairs as [dynamics] moved them, (m, K, 3)
 
 
 class Interpolator:
@@ -62,22 +63,23 @@ class Interpolator:
     before the frames it needs instead of from the first frame.
     """
 
-    def __init__(self, animation, *, checkpoints=None):
+    def __init__(self, animation: Animation, *, checkpoints: str | os.PathLike[str] | None = None) -> None:
         self.animation = animation
-        self._combed = collections.OrderedDict()
+        self._combed: collections.OrderedDict[int, list[Combed]] = collections.OrderedDict()
         self.checkpoints = checkpoints
-        self._sim = None  # (Simulation, the frame it is at)
-        self._simulated = collections.OrderedDict()
-        self._simulated_chains = {}
-        self._rest = collections.OrderedDict()  # per key: its free hairs at rest
-        self._rest_chains = collections.OrderedDict()  # and their chains
-        self._head = None
+        self._sim: tuple[Simulation, int] | None = None  # (Simulation, the frame it is at)
+        self._simulated: collections.OrderedDict[int, list[dict[str, np.ndarray]]] = collections.OrderedDict()
+        self._simulated_chains: dict[int, list[np.ndarray | None]] = {}
+        # per key: its free hairs at rest, and their chains
+        self._rest: collections.OrderedDict[int, list[np.ndarray | None]] = collections.OrderedDict()
+        self._rest_chains: collections.OrderedDict[int, list[np.ndarray | None]] = collections.OrderedDict()
+        self._head: tuple[Mesh | None] | None = None
 
     #: Combed keys kept: frames go in order, so a span's two keys and the next one suffice;
     #: an animation of thousands of keys does not keep them all.
     CACHED_KEYS = 3
 
-    def combed(self, i):
+    def combed(self, i: int) -> list[Combed]:
         """Key ``i``'s combed particles per patch (combed once while it stays cached)."""
         def make():
             style = self.animation.keys[i].hairstyle
@@ -95,7 +97,7 @@ class Interpolator:
                 cache.popitem(last=False)
         return cache[i]
 
-    def frame(self, number):
+    def frame(self, number: int) -> Frame:
         """Everything frame ``number`` needs : Frame (combs the keys around it, once)."""
         i, w, style, pose = self.style(number)
         j = min(i + 1, len(self.animation.keys) - 1)
@@ -140,25 +142,26 @@ class Interpolator:
         """Free hairs' samples (m, K, 3) to the points of their chains (m, P, 3)."""
         return None if strands is None else strands[:, self._chain_at(strands.shape[1])]
 
-    def free_strands(self, number):
+    def free_strands(self, number: int) -> tuple[np.ndarray | None, ...]:
         """Per patch, its free hairs at frame ``number`` as the dynamics moved them,
         (m, K, 3), or None: the rest shape plus the chain's displacement, interpolated
         between its points along the strand."""
         number = max(number, self.animation.first)
         self.simulated(number)
         rest, moved = self._free_rest(number), self._simulated_chains[number]
-        out = []
+        out: list[np.ndarray | None] = []
         for strands, chain in zip(rest, moved):
             if strands is None:
                 out.append(None)
                 continue
+            assert chain is not None  # a patch with free hairs has their chains
             K, P = strands.shape[1], chain.shape[1]
             at = self._chain_at(K)
             weight = np.stack([np.interp(np.arange(K), at, np.eye(P)[p]) for p in range(P)], axis=1)  # (K, P)
             out.append(strands + np.einsum("kp,mpd->mkd", weight, chain - self._chains(strands)))
         return tuple(out)
 
-    def check(self, frames):
+    def check(self, frames: Iterable[int]) -> None:
         """Build every frame's posed surfaces, combing nothing, so that a pose that is only
         invalid at some frame is found before any frame renders. (Under ``[dynamics]`` the
         surfaces as keyed and posed: the simulated ones are checked as each frame is made.)
@@ -168,7 +171,7 @@ class Interpolator:
         for number in frames:
             self.style(number, simulate=False)
 
-    def style(self, number, *, simulate=True):
+    def style(self, number: int, *, simulate: bool = True) -> tuple[int, float, Hairstyle, Pose]:
         """The key span, its weight, the interpolated and posed hairstyle and the pose of a
         frame. A pose that folds or collapses a patch there is bad input in the animation.
         ``simulate=False`` leaves ``[dynamics]`` out: the curves as keyed and posed."""
@@ -187,9 +190,8 @@ class Interpolator:
                 raise HairstyleError(anim.source, key,
                                      f"at frame {number}, patch {p.name!r} is not a valid surface: "
                                      f"{str(e).rstrip('.')}. {change}.") from None
-        patches = tuple(patches)
         style = replace(
-            a, source=f"{anim.source} frame {number}", seed=anim.seed, patches=patches,
+            a, source=f"{anim.source} frame {number}", seed=anim.seed, patches=tuple(patches),
             shadow_th=_mix(a.shadow_th, b.shadow_th, w), shadow_noise=_mix(a.shadow_noise, b.shadow_noise, w),
             look=replace(a.look, root_radius=_mix(a.look.root_radius, b.look.root_radius, w),
                          tip_radius=_mix(a.look.tip_radius, b.look.tip_radius, w),
@@ -212,7 +214,7 @@ class Interpolator:
     #: Simulated frames kept: frames are asked for in order.
     CACHED_FRAMES = 4
 
-    def simulated(self, number):
+    def simulated(self, number: int) -> list[dict[str, np.ndarray]]:
         """Per patch, the boundary curves of frame ``number`` under ``[dynamics]``."""
         if number in self._simulated:
             return self._simulated[number]
@@ -309,7 +311,7 @@ class Interpolator:
         digest = np.frombuffer(self._state_digest().encode(), np.uint8)
         write_arrays(path, {**sim.state(), "digest": digest})
 
-    def pose(self, number):
+    def pose(self, number: int) -> tuple[Pose, dict[str, dict[str, np.ndarray]]]:
         """The rigid :class:`~tsvpov.geometry.pose.Pose` about the first hairstyle's ``center`` and
         the curve offsets at a frame (identity and none without poses)."""
         poses = self.animation.poses
@@ -320,7 +322,7 @@ class Interpolator:
         p, q = poses[i], poses[min(i + 1, len(poses) - 1)]
         angles = _mixv(p.rotate, q.rotate, w)
         translate = _mixv(p.translate, q.translate, w)
-        offsets = {}
+        offsets: dict[str, dict[str, np.ndarray]] = {}
         for name in set(p.offsets) | set(q.offsets):
             offsets[name] = {}
             for c in set(p.offsets.get(name, {})) | set(q.offsets.get(name, {})):

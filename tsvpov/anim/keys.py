@@ -8,10 +8,13 @@ hair. :func:`load_animation` reads and checks it, and every hairstyle it names, 
 """
 
 import hashlib
+import os
 from dataclasses import dataclass
 
+import numpy as np
+
 from tsvpov.anim.dynamics import MAX_FREE_POINTS, MAX_ITERATIONS, MAX_SUBSTEPS, Dynamics
-from tsvpov.style.hairstyle import load
+from tsvpov.style.hairstyle import Hairstyle, load
 from tsvpov.util import tomlfile
 from tsvpov.util.budget import Cost, Limits, check
 from tsvpov.util.constants import MAX_SEED
@@ -30,7 +33,7 @@ MAX_FRAME = 100_000
 @dataclass(frozen=True)
 class Key:
     frame: int
-    hairstyle: object  # Hairstyle
+    hairstyle: Hairstyle
     easing: str
     text: str  # the hairstyle file's text, for the manifest
 
@@ -41,9 +44,9 @@ class PoseKey:
     hairstyle's ``center``), translation, and per-patch offsets of boundary-curve control points."""
 
     frame: int
-    rotate: tuple
-    translate: tuple
-    offsets: dict  # {patch name: {curve: (m, 3) array}}
+    rotate: tuple[float, ...]  # (3,)
+    translate: tuple[float, ...]  # (3,)
+    offsets: dict[str, dict[str, np.ndarray]]  # {patch name: {curve: (m, 3) array}}
     easing: str
 
 
@@ -53,21 +56,21 @@ class Animation:
     text: str
     seed: int
     fps: float
-    keys: tuple
-    poses: tuple
-    dynamics: object = None  # Dynamics, or None: the curves follow their keys and poses exactly
+    keys: tuple[Key, ...]
+    poses: tuple[PoseKey, ...]
+    dynamics: Dynamics | None = None  # None: the curves follow their keys and poses exactly
 
     @property
-    def first(self):
+    def first(self) -> int:
         """The first frame: the earliest key or pose."""
         return min([self.keys[0].frame] + [p.frame for p in self.poses])
 
     @property
-    def last(self):
+    def last(self) -> int:
         """The last frame: the latest key or pose."""
         return max([self.keys[-1].frame] + [p.frame for p in self.poses])
 
-    def digest(self):
+    def digest(self) -> str:
         """A hash of everything in the animation's files."""
         h = hashlib.sha256(self.text.encode())
         for k in self.keys:
@@ -75,7 +78,7 @@ class Animation:
         return h.hexdigest()
 
 
-def load_animation(path, *, limits=None):
+def load_animation(path: str | os.PathLike[str], *, limits: Limits | None = None) -> Animation:
     """Read and check an animation file and the hairstyles it names : Animation.
 
     ``limits`` (:class:`~tsvpov.util.budget.Limits`, default ones when None) bound the number of

@@ -5,6 +5,7 @@ import os
 import stat
 import subprocess
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,7 @@ class FrameError(TsvpovError):
     exit_code = 2
 
 
-def check_fps(fps, *, source="the frame rate"):
+def check_fps(fps: float, *, source: str = "the frame rate") -> float:
     """``fps`` as a float from :data:`MIN_FPS` to :data:`MAX_FPS`; else :class:`FrameError`
     naming ``source`` (where the rate came from)."""
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not MIN_FPS <= fps <= MAX_FPS:
@@ -38,7 +39,7 @@ def check_fps(fps, *, source="the frame rate"):
     return float(fps)
 
 
-def check_frame_files(frames):
+def check_frame_files(frames: Iterable[str | os.PathLike[str]]) -> None:
     """Refuse, without opening any, frames that are not plain regular files of at most
     :data:`FRAME_LIMIT` bytes: a link (to ``/dev/zero``, or to a file of someone else's
     that would be encoded), a FIFO, a device, a folder. Raises :class:`FrameError`."""
@@ -61,7 +62,7 @@ def check_frame_files(frames):
                              "a frame may have; it is not a frame tsvpov rendered.")
 
 
-def read_frame(path):
+def read_frame(path: str | os.PathLike[str]) -> bytes:
     """A frame's bytes, read once without following a link or blocking (a swap after
     :func:`check_frame_files` is caught too) : bytes. Raises :class:`FrameError`."""
     try:
@@ -70,7 +71,7 @@ def read_frame(path):
         raise FrameError(str(e)) from None
 
 
-def encode(frames, output, *, fps):
+def encode(frames: Iterable[str | os.PathLike[str]], output: str | os.PathLike[str], *, fps: float) -> None:
     """Assemble frame images, in order, into ``output``.
 
     Parameters
@@ -107,7 +108,7 @@ def _ffmpeg():
     return require("imageio_ffmpeg").get_ffmpeg_exe()
 
 
-def gif_delay(fps):
+def gif_delay(fps: float) -> int:
     """A GIF frame's delay for ``fps``: in hundredths of a second, the nearest whole
     number (GIF can store no finer), at least 1."""
     return max(1, round(100.0 / fps))
