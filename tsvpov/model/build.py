@@ -3,22 +3,28 @@
 Needs only NumPy: this is what ``tsvpov build`` runs.
 """
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from tsvpov.geometry.head import head_mesh
+from tsvpov.geometry.head import head_mesh, Mesh
 from tsvpov.model.comb import comb_particles
 from tsvpov.model.hug import patch_shell
 from tsvpov.model.particles import initial_strands
 from tsvpov.model.reconstruct import along_strands, particle_knots, reconstruct
 from tsvpov.model.rooting import push_out, ROOT_CLEARANCE, root_on_scalp
 from tsvpov.model.shadow import attenuation, particle_shadow
-from tsvpov.model.shell import Grid
+from tsvpov.model.shell import Grid, Shell
 from tsvpov.model.variation import cut_strands, strand_ends, vary_colors, wander
 from tsvpov.util.constants import STREAM_COMB, STREAM_FREE, STREAM_INITIAL, STREAM_SHADOW, STREAM_VARIATION
 from tsvpov.util.errors import HairstyleError
 from tsvpov.util.threads import in_parallel
+
+if TYPE_CHECKING:
+    from tsvpov.style.hairstyle import Hairstyle, Patch  # a later stage: named in annotations only
 
 
 @dataclass(frozen=True)
@@ -58,24 +64,25 @@ class Groom:
         The free hairs (§5; ``patch.free_hairs``): each patch's come after its TSV strands.
     """
 
-    stu_initial: np.ndarray
-    stu: np.ndarray
-    patch: np.ndarray
-    t: np.ndarray
-    points: np.ndarray
-    shadow: np.ndarray
-    radius: np.ndarray
-    color: np.ndarray
-    resolution: np.ndarray
-    patch_names: tuple
-    combed: np.ndarray
+    stu_initial: NDArray[np.float64]
+    stu: NDArray[np.float64]
+    patch: NDArray[np.int32]
+    t: NDArray[np.float64]
+    points: NDArray[np.float64]
+    shadow: NDArray[np.float64]
+    radius: NDArray[np.float64]
+    color: NDArray[np.float64]
+    resolution: NDArray[np.int64]
+    patch_names: tuple[str, ...]
+    combed: NDArray[np.int32]
     seed: int
-    length: np.ndarray = None
-    tip_color: np.ndarray = None
-    tip_blend: np.ndarray = None
-    free: np.ndarray = None
+    # None for the defaults below, filled in by __post_init__: a built Groom always has them
+    length: NDArray[np.float64] | None = None
+    tip_color: NDArray[np.float64] | None = None
+    tip_blend: NDArray[np.float64] | None = None
+    free: NDArray[np.bool_] | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.length is None:
             object.__setattr__(self, "length", np.ones(self.points.shape[0]))
         if self.tip_color is None:
@@ -85,24 +92,26 @@ class Groom:
         if self.free is None:
             object.__setattr__(self, "free", np.zeros(self.points.shape[0], dtype=bool))
 
-    def base_colors(self):
+    def base_colors(self) -> NDArray[np.float64]:
         """The base colour of every sample, root colour to tip colour : (n, K, 3) float64."""
+        assert self.tip_color is not None and self.tip_blend is not None  # __post_init__ filled them in
         root = self.color[:, None, :]
         return root + self.tip_blend[None, :, None] * (self.tip_color - self.color)[:, None, :]
 
     @property
-    def n_strands(self):
+    def n_strands(self) -> int:
         return self.points.shape[0]
 
-    def without_strands(self):
+    def without_strands(self) -> "Groom":
         """The same groom with no strands (for figures of the surfaces alone)."""
+        assert self.length is not None and self.tip_color is not None and self.free is not None  # __post_init__
         return replace(self, stu_initial=self.stu_initial[:0], stu=self.stu[:0], patch=self.patch[:0],
                        points=self.points[:0], shadow=self.shadow[:0], color=self.color[:0],
                        combed=self.combed[:0], length=self.length[:0], tip_color=self.tip_color[:0],
                        free=self.free[:0])
 
 
-def stage_rng(seed, *key):
+def stage_rng(seed: int, *key: int) -> np.random.Generator:
     """The generator of one stage of one patch: independent of every other stage's draws."""
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
 
@@ -111,12 +120,13 @@ def stage_rng(seed, *key):
 class Combed:
     """One patch's particles: ``initial`` and ``stu`` (n, M, 3), ``combed`` (n,) passes per strand."""
 
-    initial: np.ndarray
-    stu: np.ndarray
-    combed: np.ndarray
+    initial: NDArray[np.float64]
+    stu: NDArray[np.float64]
+    combed: NDArray[np.int32]
 
 
-def comb_patch(patch, index, hairstyle, *, progress=None):
+def comb_patch(patch: "Patch", index: int, hairstyle: "Hairstyle", *,
+               progress: Callable[[str], object] | None = None) -> Combed:
     """§3 for one patch: the initial hair and every comb pass, in order : Combed."""
     grid = Grid(*hairstyle.resolution)
     seed = hairstyle.seed
@@ -133,7 +143,8 @@ def comb_patch(patch, index, hairstyle, *, progress=None):
     return Combed(initial, stu, combed)
 
 
-def patch_strands(shell, index, hairstyle, stu):
+def patch_strands(shell: Shell, index: int, hairstyle: "Hairstyle",
+                  stu: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """§4.1–4.2 for one patch (its ``shell``): strands through the particles and their shadow.
 
     Returns
@@ -152,7 +163,8 @@ def patch_strands(shell, index, hairstyle, stu):
     return t, points, lit
 
 
-def free_particles(patch, index, hairstyle, knots):
+def free_particles(patch: "Patch", index: int, hairstyle: "Hairstyle",
+                   knots: NDArray[np.float64]) -> NDArray[np.float64]:
     """The particles of a patch's free hairs (docs/paper-notes.md, note 24) : (free_hairs, M, 3) float64.
 
     Each is at a random s (its own stream), on the outermost layer (u = 1), at the knots'
@@ -187,14 +199,15 @@ def _needed_head(hairstyle):
     return head_mesh(hairstyle.render.head, source=hairstyle.source)
 
 
-def comb_all(hairstyle, *, progress=None):
+def comb_all(hairstyle: "Hairstyle", *, progress: Callable[[str], object] | None = None) -> list[Combed]:
     """§3 for every patch : list of Combed, in patch order."""
     return in_parallel(lambda i: comb_patch(hairstyle.patches[i], i, hairstyle, progress=progress),
                        range(len(hairstyle.patches)))
 
 
 
-def build(hairstyle, *, head=None, progress=None):
+def build(hairstyle: "Hairstyle", *, head: Mesh | None = None,
+          progress: Callable[[str], object] | None = None) -> Groom:
     """Build every patch of a hairstyle: comb it (§3), then rebuild the strands (§4.1–4.2).
 
     Parameters
@@ -213,7 +226,9 @@ def build(hairstyle, *, head=None, progress=None):
     return build_from_particles(hairstyle, comb_all(hairstyle, progress=progress), head=head, progress=progress)
 
 
-def build_from_particles(hairstyle, particles, *, head=None, progress=None, free=None):
+def build_from_particles(hairstyle: "Hairstyle", particles: Sequence[Combed], *, head: Mesh | None = None,
+                         progress: Callable[[str], object] | None = None,
+                         free: Sequence[ArrayLike | None] | None = None) -> Groom:
     """§4.1–4.2 through given particles, one :class:`Combed` per patch (an animation
     frame interpolates them; Plate 2 shows the hair before combing) : Groom.
 
@@ -269,7 +284,7 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None, free
     t = parts[0][0]
     frac = (t - t[0]) / (t[-1] - t[0]) if t.size > 1 else np.zeros_like(t)
     x = np.clip((frac - look.tip_start) / (1.0 - look.tip_start), 0.0, 1.0)
-    colors = np.concatenate(colors)
+    root_tip = np.concatenate(colors)  # (n, 2, 3)
     counts = [p.hairs + p.free_hairs for p in hairstyle.patches]
     free_flag = [np.repeat([False, True], [p.hairs, p.free_hairs]) for p in hairstyle.patches]
     return Groom(
@@ -280,20 +295,21 @@ def build_from_particles(hairstyle, particles, *, head=None, progress=None, free
         points=np.concatenate([p[1] for p in parts]),
         shadow=np.concatenate([p[2] for p in parts]),
         radius=look.root_radius + frac * (look.tip_radius - look.root_radius),
-        color=colors[:, 0],
+        color=root_tip[:, 0],
         resolution=np.array(hairstyle.resolution, dtype=np.int64),
         patch_names=tuple(p.name for p in hairstyle.patches),
         combed=np.concatenate([x for c, f in zip(particles, free_stu)
                                for x in (c.combed, np.zeros(len(f), dtype=c.combed.dtype))]),
         seed=hairstyle.seed,
         length=np.concatenate(lengths),
-        tip_color=colors[:, 1],
+        tip_color=root_tip[:, 1],
         tip_blend=x * x * (3.0 - 2.0 * x),
         free=np.concatenate(free_flag),
     )
 
 
-def rest_free_strands(patch, shell, stu, head, samples_per_segment):
+def rest_free_strands(patch: "Patch", shell: Shell, stu: NDArray[np.float64], head: Mesh | None,
+                      samples_per_segment: int) -> NDArray[np.float64]:
     """The free hairs of a patch at rest, rebuilt through their particles ``stu`` and, for
     a patch rooted on the scalp, rooted there : (free_hairs, K, 3)."""
     t, points = reconstruct(stu, shell, samples_per_segment)

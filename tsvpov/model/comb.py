@@ -20,12 +20,16 @@ One comb pass, vectorised over all particles:
 5. Anything that leaves ``[0, 1]`` is reflected back inside (§3.4).
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.util.constants import TOOTH_EPSILON, TOOTH_GAP_SAMPLES
 from tsvpov.geometry.lagrange import Curve, weights
+from tsvpov.model.shell import Grid
 
 
 @dataclass(frozen=True)
@@ -51,15 +55,15 @@ class Comb:
         tooth path at each pass (§6: "small random variations").
     """
 
-    paths: tuple
+    paths: tuple[Curve, ...]
     z0: float
     z1: float
     depth: float
-    t_range: tuple
+    t_range: tuple[float, float]
     variation: float = 0.0
 
     @property
-    def teeth(self):
+    def teeth(self) -> int:
         return len(self.paths)
 
 
@@ -84,15 +88,15 @@ class CombResult:
         The tooth paths actually used, random variation included.
     """
 
-    stu: np.ndarray
-    picked: np.ndarray
-    combed: np.ndarray
-    first: np.ndarray
-    tooth: np.ndarray
-    paths: tuple
+    stu: NDArray[np.float64]
+    picked: NDArray[np.bool_]
+    combed: NDArray[np.bool_]
+    first: NDArray[np.intp]
+    tooth: NDArray[np.intp]
+    paths: tuple[Curve, ...]
 
 
-def tooth_halfwidth(u, z0, z1, depth):
+def tooth_halfwidth(u: ArrayLike, z0: float, z1: float, depth: float) -> NDArray[np.float64]:
     """``Z(u)`` of §3.1: the trapezoid's half-width in s at depth u.
 
     ``u' = 1 + (u - 1)/l``; ``Z = ½((1-u') Z0 + u' Z1)`` for ``u' >= 0``, else ε
@@ -102,7 +106,7 @@ def tooth_halfwidth(u, z0, z1, depth):
     return np.where(uprime >= 0.0, 0.5 * ((1.0 - uprime) * z0 + uprime * z1), TOOTH_EPSILON)
 
 
-def influence(r, z):
+def influence(r: ArrayLike, z: ArrayLike) -> NDArray[np.float64]:
     """The zone influence ``Z(s,u) = sign(R) · cos(π/2 · clamp(R/Z(u)))`` of §3.1.
 
     ``clamp`` limits to ±1 (docs/paper-notes.md, note 1), so the influence is 0 at and beyond the
@@ -113,13 +117,14 @@ def influence(r, z):
     return sign * np.cos(0.5 * np.pi * np.clip(r / z, -1.0, 1.0))
 
 
-def reflect(x):
+def reflect(x: ArrayLike) -> NDArray[np.float64]:
     """Fold values back into ``[0, 1]`` as a mirror would (§3.4)."""
     x = np.abs(x) % 2.0
     return np.where(x > 1.0, 2.0 - x, x)
 
 
-def repeated_paths(knots, offsets, teeth, s_range=(0.0, 1.0)):
+def repeated_paths(knots: ArrayLike, offsets: ArrayLike, teeth: int,
+                   s_range: tuple[float, float] = (0.0, 1.0)) -> tuple[Curve, ...]:
     """Tooth paths for a comb of ``teeth`` equal teeth spread evenly across ``s_range``.
 
     Tooth ``k`` rests at ``s_k = a + (k + ½)(b - a)/teeth`` and follows
@@ -132,7 +137,7 @@ def repeated_paths(knots, offsets, teeth, s_range=(0.0, 1.0)):
     return tuple(Curve(np.asarray(knots, dtype=np.float64), (r + offsets)[:, None]) for r in rest)
 
 
-def tooth_gaps(paths, t_range):
+def tooth_gaps(paths: Sequence[Curve], t_range: tuple[float, float]) -> tuple[float, int]:
     """Smallest distance in s between neighbouring tooth paths over the stroke.
 
     Returns ``(gap, k)``: the gap and the index of the left tooth of the closest pair;
@@ -152,7 +157,7 @@ def tooth_gaps(paths, t_range):
     return float(gaps[k]), k
 
 
-def comb_particles(stu, comb, grid, *, rng):
+def comb_particles(stu: ArrayLike, comb: Comb, grid: Grid, *, rng: np.random.Generator) -> CombResult:
     """Apply one comb pass.
 
     Parameters
@@ -200,7 +205,7 @@ def comb_particles(stu, comb, grid, *, rng):
     s_new = centre + np.where(r >= 0.0, away, -away)  # the side is sign(Z(s,u)) = sign(R)
 
     # §3.3: the first pick fixes the signed offset; later particles in the stroke follow.
-    has = picked.any(axis=1)
+    has = cast("NDArray[np.bool_]", picked.any(axis=1))  # (n,); NumPy's stubs allow a scalar for any(axis=1)
     first = np.where(has, np.argmax(picked, axis=1), -1)
     rows = np.flatnonzero(has)
     tooth = np.full(n, -1, dtype=np.intp)
@@ -236,12 +241,13 @@ class VerticalMotion:
         none.
     """
 
-    u: np.ndarray
-    swapped: np.ndarray
-    lifted: np.ndarray
+    u: NDArray[np.float64]
+    swapped: NDArray[np.bool_]
+    lifted: NDArray[np.bool_]
 
 
-def vertical_motion(stu, combed, grid, rng):
+def vertical_motion(stu: NDArray[np.float64], combed: NDArray[np.bool_], grid: Grid,
+                    rng: np.random.Generator) -> VerticalMotion:
     """§3.4's vertical motion (docs/paper-notes.md, note 6) : VerticalMotion.
 
     Layers are visited from the top down. At layer k, each combed particle that has not

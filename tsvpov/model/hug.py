@@ -18,13 +18,18 @@ lifted node and keeps the patch's smoothness, so the shell over it does not step
 """
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.geometry.coons import CoonsPatch
-from tsvpov.geometry.head import inside, ray_mesh
+from tsvpov.geometry.head import inside, Mesh, ray_mesh
 from tsvpov.geometry.lagrange import weights
 from tsvpov.model.shell import Shell
+
+if TYPE_CHECKING:
+    from tsvpov.style.hairstyle import Patch  # a later stage: named in annotations only
 
 #: Nodes per side of the grid of lifts (the border ones stay at 0).
 HUG_NODES = 17
@@ -43,16 +48,17 @@ class LiftedSurface:
         The displacement at node ``(i, j)`` (``s = knots[i]``, ``t = knots[j]``).
     """
 
-    base: CoonsPatch
-    knots: np.ndarray
-    lift: np.ndarray
+    base: "CoonsPatch | LiftedSurface"
+    knots: NDArray[np.float64]
+    lift: NDArray[np.float64]
 
     @property
-    def breaks(self):
+    def breaks(self) -> NDArray[np.float64]:
         """The s values between which ``S'`` is one cubic in s : sorted (b,) float64."""
         return np.union1d(self.base.breaks, self.knots)
 
-    def evaluate(self, s, t):
+    def evaluate(self, s: ArrayLike, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                            NDArray[np.float64]]:
         """Points and partial derivatives of ``S'``, shaped as :meth:`CoonsPatch.evaluate`."""
         p, dp_ds, dp_dt = self.base.evaluate(s, t)
         s = np.asarray(s, dtype=np.float64)
@@ -84,7 +90,7 @@ class LiftedSurface:
         return p, dp_ds, dp_dt
 
 
-def hugged(shell, mesh, distance, nodes=HUG_NODES):
+def hugged(shell: Shell, mesh: Mesh, distance: float, nodes: int = HUG_NODES) -> Shell:
     """The shell over its reference surface lifted to at least ``distance`` off the head,
     along its normal : Shell (``shell`` itself when nothing needs lifting).
 
@@ -98,7 +104,7 @@ def hugged(shell, mesh, distance, nodes=HUG_NODES):
     border[[0, -1], :] = border[:, [0, -1]] = True
     sunk = inside(mesh, points) & ~border.ravel()
     clear = ~sunk & ~border.ravel()
-    rise = np.zeros(len(points))
+    rise: NDArray[np.float64] = np.zeros(len(points))  # (nodes²,), then (nodes, nodes)
     leave = ray_mesh(mesh, points[sunk], normal[sunk], ahead=True)  # where an inside node leaves the head
     rise[sunk] = np.where(np.isfinite(leave), leave + distance, 0.0)
     under = ray_mesh(mesh, points[clear], -normal[clear], ahead=True)  # the head under an outside node
@@ -110,7 +116,10 @@ def hugged(shell, mesh, distance, nodes=HUG_NODES):
     return Shell(LiftedSurface(shell.surface, knots, lift), shell.thickness, shell.flip)
 
 
-def patch_shell(patch, head):
+def patch_shell(patch: "Patch", head: Mesh | None) -> Shell:
     """The shell a patch's strands are rebuilt in: its own, hugging ``head`` when the patch
     asks to : Shell."""
-    return hugged(patch.shell, head, patch.hug) if patch.hug else patch.shell
+    if not patch.hug:
+        return patch.shell
+    assert head is not None, "a patch that hugs needs the head"  # build() reads it from render.head
+    return hugged(patch.shell, head, patch.hug)

@@ -33,15 +33,21 @@ All are per patch, from the normalised particles before (``stu_initial``) and af
 :func:`patch_summaries` is the shorter account ``tsvpov build`` prints after a build.
 """
 
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, replace
+from typing import Any, TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from tsvpov.geometry.head import inside
-from tsvpov.model.build import build
+from tsvpov.geometry.head import inside, Mesh
+from tsvpov.model.build import build, Groom
 from tsvpov.model.hug import patch_shell
 from tsvpov.model.rooting import scalp_under_roots
 from tsvpov.model.shell import Grid, outward_fraction
+
+if TYPE_CHECKING:
+    from tsvpov.style.hairstyle import Hairstyle, Patch  # a later stage: named in annotations only
 
 #: Columns across s per cell of the grid, for the density profile and partings.
 COLUMNS_PER_CELL = 16
@@ -62,25 +68,25 @@ class PatchMetrics:
     moved: float
     u_moved: float
     u_unmoved: float
-    profile_t: tuple
-    density: tuple  # per profile layer, a tuple of column densities
+    profile_t: tuple[float, ...]
+    density: tuple[tuple[float, ...], ...]  # per profile layer, a tuple of column densities
     tip_spread: float = 0.0
-    layers_initial: tuple = ()
-    layers: tuple = ()
-    inside_head: float = None
-    root_to_scalp: float = None
+    layers_initial: tuple[float, ...] = ()
+    layers: tuple[float, ...] = ()
+    inside_head: float | None = None
+    root_to_scalp: float | None = None
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
-    def density_per_cell(self):
+    def density_per_cell(self) -> tuple[tuple[float, ...], ...]:
         """The density profile with one value per grid column of s (the mean of its
         :data:`COLUMNS_PER_CELL` sub-columns) : tuple of tuples, per profile layer."""
         return tuple(tuple(float(x) for x in np.asarray(row).reshape(-1, COLUMNS_PER_CELL).mean(axis=1))
                      for row in self.density)
 
 
-def column_counts(stu, bins, *, outer=False):
+def column_counts(stu: NDArray[np.float64], bins: int, *, outer: bool = False) -> NDArray[np.float64]:
     """Particles per s column in each t layer : (M, bins) float64.
 
     ``stu`` : (n, M, 3); with ``outer``, only particles with ``u ≥ ½``.
@@ -94,7 +100,7 @@ def column_counts(stu, bins, *, outer=False):
     return counts
 
 
-def partings(counts, empty=EMPTY):
+def partings(counts: NDArray[np.float64], empty: float = EMPTY) -> tuple[float, float]:
     """Mean number of partings per layer and their mean width (in columns).
 
     ``counts`` : (layers, bins). A parting is a maximal run of columns below ``empty`` × the
@@ -111,7 +117,8 @@ def partings(counts, empty=EMPTY):
     return runs / counts.shape[0], float(width)
 
 
-def patch_metrics(name, initial, stu, resolution, length=None):
+def patch_metrics(name: str, initial: NDArray[np.float64], stu: NDArray[np.float64], resolution: Sequence[int],
+                  length: NDArray[np.float64] | None = None) -> PatchMetrics:
     """Metrics of one patch; ``initial`` and ``stu`` : (n, M, 3); ``length`` (n,) where
     each strand ends (:attr:`Groom.length`), all 1 when None."""
     grid = Grid(*resolution)
@@ -147,7 +154,7 @@ def _layer_shares(grid, stu):
     return tuple(float(x) for x in counts / max(1, counts.sum()))
 
 
-def moved_depths(initial, stu):
+def moved_depths(initial: NDArray[np.float64], stu: NDArray[np.float64]) -> tuple[NDArray[np.bool_], float, float]:
     """Which particles the comb moved (in s or u), and the mean u of moved and unmoved ones.
 
     Returns
@@ -187,7 +194,7 @@ class PatchSummary:
     combed: float
     u_moved: float
     u_unmoved: float
-    shadow: tuple
+    shadow: tuple[float, float, float]
     outward: float
 
 
@@ -195,7 +202,7 @@ class PatchSummary:
 INSIDE_WARNING = 0.005
 
 
-def inside_head(groom, mesh):
+def inside_head(groom: Groom, mesh: Mesh) -> list[float]:
     """The fraction of each patch's strand samples inside the head mesh : list of float."""
 
     hit = inside(mesh, groom.points)
@@ -203,7 +210,7 @@ def inside_head(groom, mesh):
             for i in range(len(groom.patch_names))]
 
 
-def root_to_scalp(groom, patches, mesh):
+def root_to_scalp(groom: Groom, patches: Sequence["Patch"], mesh: Mesh) -> list[float]:
     """:attr:`PatchMetrics.root_to_scalp` of every patch : list of float (inf where the
     shell's normal lines miss the head)."""
 
@@ -219,7 +226,7 @@ def root_to_scalp(groom, patches, mesh):
     return out
 
 
-def quick_inside_head(style, mesh, hairs=300):
+def quick_inside_head(style: "Hairstyle", mesh: Mesh, hairs: int = 300) -> list[float]:
     """:func:`inside_head` of ``style``'s uncombed strands, ``hairs`` a patch: an estimate
     that costs milliseconds, for ``check`` and before a render."""
     few = style.with_overrides(hairs=min(style.hairs, hairs * len(style.patches)))
@@ -228,7 +235,7 @@ def quick_inside_head(style, mesh, hairs=300):
     return inside_head(build(few, head=mesh), mesh)
 
 
-def patch_summaries(groom, patches, center):
+def patch_summaries(groom: Groom, patches: Sequence["Patch"], center: ArrayLike) -> list[PatchSummary]:
     """A :class:`PatchSummary` per patch of a built groom and its hairstyle's patches."""
     out = []
     for i, p in enumerate(patches):
@@ -241,7 +248,9 @@ def patch_summaries(groom, patches, center):
     return out
 
 
-def groom_metrics(stu_initial, stu, patch, patch_names, resolution, length=None):
+def groom_metrics(stu_initial: NDArray[np.float64], stu: NDArray[np.float64], patch: NDArray[np.integer],
+                  patch_names: Sequence[str], resolution: Iterable[int],
+                  length: NDArray[np.float64] | None = None) -> list[PatchMetrics]:
     """Metrics of every patch of a groom (the arrays of a ``.npz`` from ``tsvpov build``)."""
     return [patch_metrics(name, stu_initial[patch == i], stu[patch == i], tuple(int(r) for r in resolution),
                           None if length is None else length[patch == i])

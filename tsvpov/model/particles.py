@@ -20,20 +20,21 @@ strand, as the paper counts them.
 """
 
 import numpy as np
+from numpy.typing import NDArray
 
 from tsvpov.util.constants import INV_GOLDEN
 
 INITIAL_FORMS = ("uniform", "stratified")
 
 
-def particle_t(M):
+def particle_t(M: int) -> NDArray[np.float64]:
     """Parameters ``t_j`` of the ``M`` particles of every strand : (M,) float64."""
     if M == 1:
         return np.array([0.5])
     return np.arange(M) / (M - 1)
 
 
-def initial_strands(n, M, *, rng, form="uniform"):
+def initial_strands(n: int, M: int, *, rng: np.random.Generator, form: str = "uniform") -> NDArray[np.float64]:
     """Straight strands along t, spread evenly over s and u.
 
     Parameters
@@ -53,6 +54,9 @@ def initial_strands(n, M, *, rng, form="uniform"):
     """
     if n < 1 or M < 1:
         raise ValueError(f"need n >= 1 and M >= 1, got n={n}, M={M}")
+    # float64 both ways; NumPy's stubs call an int array plus a float64 one just "floating"
+    s: NDArray[np.floating]
+    u: NDArray[np.floating]
     if form == "uniform":
         s, u = rng.random(n), rng.random(n)
     elif form == "stratified":

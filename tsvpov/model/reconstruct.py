@@ -8,11 +8,13 @@ particle to its last.
 """
 
 import numpy as np
+from numpy.typing import NDArray
 
 from tsvpov.geometry import lagrange
+from tsvpov.model.shell import Shell
 
 
-def particle_knots(stu):
+def particle_knots(stu: NDArray[np.float64]) -> NDArray[np.float64]:
     """The t values shared by every strand's particles : (M,) float64.
 
     Combing never changes t (§3), so all strands keep the initial ``t_j``.
@@ -23,7 +25,7 @@ def particle_knots(stu):
     return knots
 
 
-def sample_t(knots, samples_per_segment):
+def sample_t(knots: NDArray[np.float64], samples_per_segment: int) -> NDArray[np.float64]:
     """Sample parameters along every strand : (K,) float64, ``K = (M-1)·spp + 1``."""
     M = knots.size
     if M == 1:
@@ -33,7 +35,8 @@ def sample_t(knots, samples_per_segment):
     return knots[j] + (frac - j) * (knots[j + 1] - knots[j])
 
 
-def strand_samples(stu, samples_per_segment):
+def strand_samples(stu: NDArray[np.float64],
+                   samples_per_segment: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Strands resampled in normalised coordinates.
 
     Parameters
@@ -59,7 +62,8 @@ def strand_samples(stu, samples_per_segment):
     return t, out
 
 
-def along_strands(values, knots, t):
+def along_strands(values: NDArray[np.float64], knots: NDArray[np.float64],
+                  t: NDArray[np.float64]) -> NDArray[np.float64]:
     """Per-particle scalars carried to the strand samples by linear interpolation.
 
     Linear, not cubic: a per-particle quantity such as the shadow is noisy, and a cubic
@@ -80,7 +84,8 @@ def along_strands(values, knots, t):
     return values @ lagrange.matrix(knots, t, order=lagrange.LINEAR).T
 
 
-def reconstruct(stu, shell, samples_per_segment):
+def reconstruct(stu: NDArray[np.float64], shell: Shell,
+                samples_per_segment: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """World-space strand samples.
 
     Returns

@@ -16,8 +16,10 @@ than leave a sample inside.
 """
 
 import numpy as np
+from numpy.typing import NDArray
 
-from tsvpov.geometry.head import inside, out_of, ray_mesh
+from tsvpov.geometry.head import inside, Mesh, out_of, ray_mesh
+from tsvpov.model.shell import Shell
 
 #: How far above the scalp roots sit: the innermost strand's ``ROOT_CLEARANCE``, the
 #: outermost's ``ROOT_CLEARANCE + ROOT_LIFT`` (world units; the bundled head is 1 across).
@@ -27,7 +29,8 @@ ROOT_LIFT = 0.005
 ROOT_SAMPLES = 129
 
 
-def scalp_under_roots(shell, mesh, samples=ROOT_SAMPLES):
+def scalp_under_roots(shell: Shell, mesh: Mesh, samples: int = ROOT_SAMPLES
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """Where the normal line through ``S(s, 0)`` meets the head, at ``samples`` values of s.
 
     Returns
@@ -49,7 +52,8 @@ def scalp_under_roots(shell, mesh, samples=ROOT_SAMPLES):
     return s, points, normal, missed
 
 
-def root_on_scalp(points, t, roots, shell, mesh, *, grow):
+def root_on_scalp(points: NDArray[np.float64], t: NDArray[np.float64], roots: NDArray[np.float64], shell: Shell,
+                  mesh: Mesh, *, grow: float) -> tuple[NDArray[np.float64], float]:
     """Strands whose roots start on the head, growing into their paths.
 
     Parameters
@@ -102,7 +106,7 @@ def root_on_scalp(points, t, roots, shell, mesh, *, grow):
 PUSH_ROUNDS = 4
 
 
-def push_out(points, mesh, clearance):
+def push_out(points: NDArray[np.float64], mesh: Mesh, clearance: float) -> tuple[NDArray[np.float64], float]:
     """Strands with no sample inside the head, each keeping its length where it can.
 
     Parameters

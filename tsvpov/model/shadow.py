@@ -9,9 +9,12 @@ particle dims it by ``exp(-Th)`` (ρ is the particle count, :meth:`Grid.density`
 """
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from tsvpov.model.shell import Grid
 
 
-def cell_shadow(density, th):
+def cell_shadow(density: NDArray[np.float64], th: float) -> NDArray[np.float64]:
     """``Φ`` per cell.
 
     Parameters
@@ -32,7 +35,8 @@ def cell_shadow(density, th):
     return th * above
 
 
-def particle_shadow(stu, grid, density, *, th, noise, rng):
+def particle_shadow(stu: NDArray[np.float64], grid: Grid, density: NDArray[np.float64], *, th: float, noise: float,
+                    rng: np.random.Generator) -> NDArray[np.float64]:
     """``Φ`` per particle: its cell's value plus noise : (n, M) float64, >= 0.
 
     The clip at 0 darkens the outermost layer very slightly: its mean ``Φ`` is
@@ -44,6 +48,6 @@ def particle_shadow(stu, grid, density, *, th, noise, rng):
     return np.maximum(phi, 0.0)
 
 
-def attenuation(phi):
+def attenuation(phi: ArrayLike) -> NDArray[np.float64]:
     """The shadow value multiplied into shading, ``exp(-Φ)`` in ``(0, 1]``."""
     return np.exp(-np.asarray(phi, dtype=np.float64))

@@ -7,11 +7,16 @@ innermost hair, on the reference surface; ``u = 1`` the outermost.
 """
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.geometry.coons import CoonsPatch
 from tsvpov.util.constants import WORLD_CHUNK
+
+if TYPE_CHECKING:
+    from tsvpov.model.hug import LiftedSurface  # imports this module: a name for annotations only
 
 
 @dataclass(frozen=True)
@@ -20,8 +25,8 @@ class Shell:
 
     Attributes
     ----------
-    surface : CoonsPatch
-        The reference surface ``S(s, t)``.
+    surface : CoonsPatch or LiftedSurface
+        The reference surface ``S(s, t)`` (:func:`tsvpov.model.hug.hugged` lifts one off the head).
     thickness : float
         ``T``, in world units, > 0.
     flip : bool
@@ -29,16 +34,16 @@ class Shell:
         into the head).
     """
 
-    surface: CoonsPatch
+    surface: "CoonsPatch | LiftedSurface"
     thickness: float
     flip: bool = False
 
-    def normal(self, s, t):
+    def normal(self, s: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
         """Oriented unit normals; ``s`` : (..., k), ``t`` : (k,) → (..., k, 3)."""
         _, ds, dt = self.surface.evaluate(s, t)
         return self._unit_normal(ds, dt)
 
-    def to_world(self, s, t, u):
+    def to_world(self, s: ArrayLike, t: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
         """World positions of shell points.
 
         Parameters
@@ -117,7 +122,7 @@ class RowCubics:
     #: Where inside each interval the surface is sampled (fractions of it).
     NODES = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0])
 
-    def __init__(self, surface, t):
+    def __init__(self, surface: "CoonsPatch | LiftedSurface", t: ArrayLike) -> None:
         t = np.ravel(np.asarray(t, dtype=np.float64))
         self.t = t
         self.breaks = b = np.asarray(surface.breaks, dtype=np.float64)
@@ -133,13 +138,14 @@ class RowCubics:
         self.dt = np.ascontiguousarray(np.einsum("jn,inkd->jdki", solve, dp_dt.reshape(shape)).reshape(12, -1))
         self.width = width
 
-    def evaluate(self, s, t):
+    def evaluate(self, s: ArrayLike, t: ArrayLike) -> tuple[NDArray[np.float64], ...]:
         """Points and partial derivatives, as the surface's own ``evaluate`` (``t`` must be
         the table's)."""
         s = np.asarray(s, dtype=np.float64)
         return tuple(np.moveaxis(a, 0, -1).reshape(s.shape + (3,)) for a in self.evaluate_by_coordinate(s))
 
-    def evaluate_by_coordinate(self, s):
+    def evaluate_by_coordinate(self, s: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                            NDArray[np.float64]]:
         """``evaluate`` with x, y and z first: three (3, s.size) arrays, each coordinate
         contiguous (NumPy runs long loops over them, not loops of 3)."""
         s = np.asarray(s, dtype=np.float64)
@@ -196,10 +202,10 @@ class Grid:
     N: int
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, int, int]:
         return (self.L, self.M, self.N)
 
-    def cells(self, stu):
+    def cells(self, stu: ArrayLike) -> NDArray[np.intp]:
         """Cell indices of particles: ``stu`` (..., 3) → (..., 3) intp.
 
         Coordinates are in ``[0, 1]``; the closed upper face belongs to the last cell.
@@ -208,17 +214,17 @@ class Grid:
         dims = np.array(self.shape)
         return np.minimum((stu * dims).astype(np.intp), dims - 1)
 
-    def flat(self, stu):
+    def flat(self, stu: ArrayLike) -> NDArray[np.intp]:
         """Flat cell numbers ``(i·M + j)·N + k`` of particles : (...,) intp."""
         ijk = self.cells(stu)
         return (ijk[..., 0] * self.M + ijk[..., 1]) * self.N + ijk[..., 2]
 
-    def counts(self, stu):
+    def counts(self, stu: ArrayLike) -> NDArray[np.intp]:
         """Particles per cell : (L, M, N) int64."""
         flat = self.flat(stu).ravel()
         return np.bincount(flat, minlength=self.L * self.M * self.N).reshape(self.shape)
 
-    def density(self, stu):
+    def density(self, stu: ArrayLike) -> NDArray[np.float64]:
         """The density ρ of §2.1 and §4.2: the number of particles in each cell.
 
         "ρ(V) is proportional to the number of the particles in the cell", and ``Th`` is
@@ -232,7 +238,7 @@ class Grid:
         return self.counts(stu).astype(np.float64)
 
 
-def outward_fraction(shell, centre, samples=9):
+def outward_fraction(shell: Shell, centre: ArrayLike, samples: int = 9) -> float:
     """Share of the shell's normals that point away from ``centre`` : float in [0, 1].
 
     docs/paper-notes.md, note 9: the normal's orientation must be checkable. For hair around a head,

@@ -33,8 +33,9 @@ arrays keep one shape for every strand.
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from tsvpov.geometry.head import inside
+from tsvpov.geometry.head import inside, Mesh
 from tsvpov.geometry.lagrange import Curve
 
 
@@ -43,7 +44,7 @@ class Variation:
     """The ``[variation]`` table (see the module docstring); all 0 or None: none."""
 
     length: float = 0.0
-    cut: tuple = None  # ((s, t), …) or None
+    cut: tuple[tuple[float, float], ...] | None = None  # ((s, t), …) or None
     color: float = 0.0
     hue: float = 0.0
     frizz: float = 0.0
@@ -51,11 +52,11 @@ class Variation:
     stray_reach: float = 0.1
 
     @property
-    def any(self):
+    def any(self) -> bool:
         return bool(self.length or self.cut is not None or self.color or self.hue or self.frizz or self.strays)
 
 
-def strand_ends(roots_s, variation, rng):
+def strand_ends(roots_s: NDArray[np.float64], variation: Variation, rng: np.random.Generator) -> NDArray[np.float64]:
     """``t_end`` per strand, in ``(0, 1]`` : (n,) float64.
 
     ``roots_s`` : (n,) normalised ``s`` of each strand's root.
@@ -71,7 +72,7 @@ def strand_ends(roots_s, variation, rng):
     return ends
 
 
-def cut_strands(points, t, ends):
+def cut_strands(points: NDArray[np.float64], t: NDArray[np.float64], ends: NDArray[np.float64]) -> NDArray[np.float64]:
     """Strands ended at their own ``t_end``: every sample past it moved onto the end point.
 
     Parameters
@@ -104,7 +105,8 @@ def cut_strands(points, t, ends):
 _WAVES = 3
 
 
-def wander(points, t, variation, rng, *, head=None):
+def wander(points: NDArray[np.float64], t: NDArray[np.float64], variation: Variation, rng: np.random.Generator, *,
+           head: Mesh | None = None) -> NDArray[np.float64]:
     """Frizz and flyaways: strands displaced smoothly off their paths : (n, K, 3).
 
     The displacement of strand i at parameter t is ``a_i · f(t) · Σ_w d_iw sin(2π ν_iw t +
@@ -142,14 +144,14 @@ def wander(points, t, variation, rng, *, head=None):
     return out
 
 
-def vary_colors(colors, variation, rng):
+def vary_colors(colors: ArrayLike, variation: Variation, rng: np.random.Generator) -> NDArray[np.float64]:
     """Colours per strand, varied in value and hue : (n, ..., 3) float64 in [0, 1].
 
     ``colors`` : (n, ..., 3), e.g. (n, 2, 3) for a root and a tip colour per strand: every
     colour of one strand is turned and scaled alike.
     """
     out = np.asarray(colors, dtype=np.float64).copy()
-    n = out.shape[0]
+    n: int = out.shape[0]  # an int, not Any: NumPy's stubs then know rng.uniform(..., n) is an array
     per_strand = (n,) + (1,) * (out.ndim - 2)
     if variation.hue:
         # Turn the chroma about the grey axis: YIQ's I and Q rotated by the angle.
