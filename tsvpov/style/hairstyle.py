@@ -5,10 +5,15 @@ the file and the key path (``patch[2].comb[0].teeth``, indices from 0) and says 
 """
 
 import math
+import os
 import re
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TypeVar, cast
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.geometry.coons import CoonsPatch, PatchError
 from tsvpov.geometry.lagrange import Curve, lebesgue_constant
@@ -22,6 +27,7 @@ from tsvpov.util import tomlfile
 from tsvpov.util.budget import check, control_point_cost, Limits
 from tsvpov.util.constants import MAX_CELLS, MAX_HAIRS, MAX_SAMPLES_PER_PATCH, MAX_SEED
 from tsvpov.util.errors import HairstyleError
+from tsvpov.util.tomlfile import Table
 
 DEFAULT_RESOLUTION = (20, 20, 10)  # §6: "20x20x10 for all the TSVs in our tests"
 #: §4.2's Th, the optical thickness of one hair: Plate 2's look (4000 hairs, 20 a cell).
@@ -39,6 +45,8 @@ HEAD_FORMATS = (".obj", ".ply", ".stl", ".glb")
 #: Where a patch's strands start: on its shell (the paper), or on the head's scalp.
 ROOTS = ("surface", "scalp")
 MAX_LIGHTS = 8
+#: The dataclasses of shading constants that a table of numbers fills (:func:`_constants`).
+_Constants = TypeVar("_Constants", ShadingConstants, FibreConstants)
 
 
 @dataclass(frozen=True)
@@ -70,11 +78,11 @@ class StrandLook:
 
     root_radius: float
     tip_radius: float
-    color: tuple
+    color: tuple[float, float, float]
     samples_per_segment: int
     initial: str = "uniform"
     fixed_radius: bool = False
-    tip_color: tuple = None
+    tip_color: tuple[float, float, float] | None = None
     tip_start: float = 0.0
     push_out: bool = False
 
@@ -97,16 +105,16 @@ class Patch:
     name: str
     shell: Shell
     hairs: int
-    combs: tuple
-    color: tuple
+    combs: tuple[Comb, ...]
+    color: tuple[float, float, float]
     root: str = "surface"
     root_grow: float = 0.15
-    tip_color: tuple = None
+    tip_color: tuple[float, float, float] | None = None
     hug: float = 0.0
     free_hairs: int = 0
 
     @property
-    def tips(self):
+    def tips(self) -> tuple[float, float, float]:
         """The colour at the tips : (3,) tuple."""
         return self.color if self.tip_color is None else self.tip_color
 
@@ -115,8 +123,8 @@ class Patch:
 class Camera:
     """A pinhole camera: ``location``, ``look_at`` (3,) and the horizontal ``angle`` (degrees)."""
 
-    location: tuple
-    look_at: tuple
+    location: tuple[float, float, float]
+    look_at: tuple[float, float, float]
     angle: float
 
 
@@ -144,11 +152,11 @@ class RenderSettings:
     """
 
     camera: Camera
-    lights: tuple
+    lights: tuple[Light, ...]
     shading: ShadingConstants
-    background: tuple
-    head: object
-    head_color: tuple
+    background: tuple[float, float, float]
+    head: Path | str | None
+    head_color: tuple[float, float, float]
     model: str = "kajiya-kay"
     shadow: str = "tsv"
     hair_opacity: float = 0.05
@@ -188,21 +196,21 @@ class Hairstyle:
 
     source: str
     seed: int
-    center: tuple
-    resolution: tuple
+    center: tuple[float, float, float]
+    resolution: tuple[int, int, int]
     shadow_th: float
     shadow_noise: float
     look: StrandLook
-    patches: tuple
+    patches: tuple[Patch, ...]
     render: RenderSettings
     variation: Variation = Variation()
     meters_per_unit: float = DEFAULT_METERS_PER_UNIT
 
     @property
-    def hairs(self):
+    def hairs(self) -> int:
         return sum(p.hairs for p in self.patches)
 
-    def with_overrides(self, *, seed=None, hairs=None):
+    def with_overrides(self, *, seed: int | None = None, hairs: int | None = None) -> "Hairstyle":
         """A copy with another seed and/or total hair count.
 
         A new total is shared among the patches in proportion to their own counts
@@ -228,7 +236,7 @@ class Hairstyle:
         return out
 
 
-def _check_budget(source, key, hairs, resolution, look):
+def _check_budget(source: str, key: str, hairs: int, resolution: Sequence[int], look: StrandLook) -> None:
     samples = hairs * ((resolution[1] - 1) * look.samples_per_segment + 1)
     if samples > MAX_SAMPLES_PER_PATCH:
         raise HairstyleError(
@@ -238,7 +246,7 @@ def _check_budget(source, key, hairs, resolution, look):
         )
 
 
-def _share(total, weights):
+def _share(total: int, weights: ArrayLike) -> list[int]:
     weights = np.asarray(weights, dtype=np.float64)
     n = len(weights)
     exact = (total - n) * weights / weights.sum()
@@ -248,7 +256,7 @@ def _share(total, weights):
     return [int(b) + 1 for b in base]
 
 
-def load(path, *, limits=None):
+def load(path: str | os.PathLike[str], *, limits: Limits | None = None) -> Hairstyle:
     """Read and check a hairstyle file; raise :class:`HairstyleError` on any problem.
 
     ``limits`` (:class:`~tsvpov.util.budget.Limits`, default ones when None) bound the control
@@ -257,12 +265,12 @@ def load(path, *, limits=None):
     return _read_hairstyle(table, limits)
 
 
-def loads(text, *, source="<hairstyle>", limits=None):
+def loads(text: str, *, source: str = "<hairstyle>", limits: Limits | None = None) -> Hairstyle:
     """Parse and check hairstyle TOML text."""
     return _read_hairstyle(tomlfile.loads(text, source=source), limits)
 
 
-def _written_control_points(top):
+def _written_control_points(top: Table) -> Iterator[tuple[str, int]]:
     """(key, count) of every boundary curve as the file writes it, read before any check:
     the count alone decides whether fitting them is affordable."""
     patches = top.data.get("patch")
@@ -273,7 +281,7 @@ def _written_control_points(top):
                 yield f"patch[{i}].{c}", len(value)
 
 
-def _read_hairstyle(top, limits=None):
+def _read_hairstyle(top: Table, limits: Limits | None = None) -> Hairstyle:
 
     check(top.source, [control_point_cost(_written_control_points(top))], limits or Limits())
     seed = top.number("seed", 0, lo=0, hi=MAX_SEED, integer=True)
@@ -300,7 +308,8 @@ def _read_hairstyle(top, limits=None):
         ),
         initial=strands.choice("initial", "uniform", INITIAL_FORMS),
         fixed_radius=strands.boolean("fixed_radius", False),
-        tip_color=strands.vector("tip_color", None, 3, lo=0.0, hi=1.0) if strands.given("tip_color") else None,
+        tip_color=(strands.vector("tip_color", tomlfile.MISSING, 3, lo=0.0, hi=1.0) if strands.given("tip_color")
+                   else None),
         tip_start=strands.number("tip_start", 0.0, lo=0.0, hi=0.95),
         push_out=strands.boolean("push_out", False),
     )
@@ -318,7 +327,7 @@ def _read_hairstyle(top, limits=None):
     return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches, render, variation, meters)
 
 
-def _read_variation(v):
+def _read_variation(v: Table) -> Variation:
     """``[variation]``: how strands differ (see :mod:`tsvpov.model.variation`)."""
     cut = None
     if v.given("cut"):
@@ -337,7 +346,7 @@ def _read_variation(v):
     return out
 
 
-def _constants(t, cls, ranges):
+def _constants(t: Table, cls: type[_Constants], ranges: Mapping[str, tuple[float, float]]) -> _Constants:
     """A table of shading constants: each field of ``cls`` a number in its ``ranges``
     ``(lo, hi)``, the dataclass's own default when the file does not give it."""
     defaults = cls()
@@ -346,17 +355,18 @@ def _constants(t, cls, ranges):
     return out
 
 
-def _color(t, default):
+def _color(t: Table, default: tuple[float, float, float]) -> tuple[float, float, float]:
     """``color``, or the colour of hair of ``melanin`` (eumelanin: blonde about 0.3,
     brown 1.3, black 8), not both."""
     if t.given("melanin"):
         if t.given("color"):
             t.fail("melanin", "gives the colour as melanin, and 'color' gives it too; keep one of them.")
-        return tuple(float(c) for c in melanin_color(t.number("melanin", lo=0.0, hi=50.0)))
+        rgb = tuple(float(c) for c in melanin_color(t.number("melanin", lo=0.0, hi=50.0)))
+        return cast("tuple[float, float, float]", rgb)  # melanin_color gives (3,) RGB
     return t.vector("color", default, 3, lo=0.0, hi=1.0)
 
 
-def _read_render(r, center):
+def _read_render(r: Table, center: tuple[float, float, float]) -> RenderSettings:
     location = r.vector("camera_location", (0.0, 0.3, 4.6), 3)
     look_at = r.vector("camera_look_at", center, 3)
     if np.allclose(location, look_at):
@@ -390,14 +400,14 @@ def _read_render(r, center):
     return settings
 
 
-def _read_head(r):
+def _read_head(r: Table) -> Path | str | None:
     """``head``: "default", "none", or a mesh file beside the hairstyle file."""
     value = r.file("head", "default", owner="hairstyle", noun="mesh file", suffixes=HEAD_FORMATS,
                    special=("default", "none"))
     return None if value == "none" else value
 
 
-def _read_patch(t, index, resolution, look):
+def _read_patch(t: Table, index: int, resolution: Sequence[int], look: StrandLook) -> Patch:
     name = t.string("name", f"patch{index}", NAME_PATTERN,
                     "use a letter then up to 31 letters, digits or underscores")
     hairs = t.number("hairs", 1000, lo=1, hi=MAX_HAIRS, integer=True)
@@ -422,7 +432,7 @@ def _read_patch(t, index, resolution, look):
                  tip_color=None if tip_color == color else tip_color, hug=hug, free_hairs=free_hairs)
 
 
-def _read_comb(c):
+def _read_comb(c: Table) -> Comb:
     c.used.update({"teeth", "path", "paths", "s_range"})  # list them all as known keys
     z0 = c.number("z0", lo=0.0, hi=1.0, lo_open=True)
     z1 = c.number("z1", lo=0.0, hi=1.0, lo_open=True)
@@ -457,7 +467,7 @@ def _read_comb(c):
         s_range = c.vector("s_range", (0.0, 1.0), 2, lo=0.0, hi=1.0)
         if s_range[0] >= s_range[1]:
             c.fail("s_range", f"must be [a, b] with a < b, got {list(s_range)}.")
-        paths = repeated_paths(knots, offsets, teeth, s_range)
+        paths = list(repeated_paths(knots, offsets, teeth, s_range))
 
     span = (max(p.knots[0] for p in paths), min(p.knots[-1] for p in paths))
     if span[0] >= span[1]:
@@ -482,10 +492,10 @@ def _read_comb(c):
                         f"each path by up to {shift:.4g}, so they need {need:.4g}. Use fewer or "
                         "narrower teeth, or less variation.")
     c.done()
-    return Comb(paths, z0, z1, depth, t_range, variation)
+    return Comb(tuple(paths), z0, z1, depth, t_range, variation)
 
 
-def _tooth_path(table, name, pts):
+def _tooth_path(table: Table, name: str | int, pts: NDArray[np.float64]) -> Curve:
     """A tooth path ``s = C(t)`` through ``[s, t]`` control points."""
     if np.any(np.diff(pts[:, 1]) <= 0.0):
         table.fail(name, "the t values of a tooth path must increase strictly from point to point "
