@@ -314,12 +314,19 @@ class Table:
                             f"{noun} itself beside the {owner} file.")
         return real
 
+    # A vector of 2 or 3 numbers is typed as the pair or triple it is (a range, a point, a colour).
     @overload
-    def vector(self, name: str, default: Iterable[int], size: int, *, lo: float | None = None,
-               hi: float | None = None, integer: Literal[True]) -> tuple[int, ...]: ...
+    def vector(self, name: str, default: Iterable[int], size: Literal[3], *, lo: float | None = None,
+               hi: float | None = None, integer: Literal[True]) -> tuple[int, int, int]: ...
+    @overload
+    def vector(self, name: str, default: Iterable[float], size: Literal[2], *, lo: float | None = None,
+               hi: float | None = None, integer: Literal[False] = False) -> tuple[float, float]: ...
+    @overload
+    def vector(self, name: str, default: Iterable[float], size: Literal[3], *, lo: float | None = None,
+               hi: float | None = None, integer: Literal[False] = False) -> tuple[float, float, float]: ...
     @overload
     def vector(self, name: str, default: Iterable[float], size: int, *, lo: float | None = None,
-               hi: float | None = None, integer: Literal[False] = False) -> tuple[float, ...]: ...
+               hi: float | None = None, integer: bool = False) -> tuple[float, ...]: ...
 
     def vector(self, name: str, default: Iterable[float], size: int, *, lo: float | None = None,
                hi: float | None = None, integer: bool = False) -> tuple[float, ...]:
