@@ -24,9 +24,11 @@ scatters among many fibres.
 """
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.util.constants import TINY_LENGTH
 from tsvpov.util.progress import counter
@@ -44,8 +46,8 @@ BAKED = ("kajiya-kay", "fibre")
 class Light:
     """A point light: ``position`` (3,) world units, ``color`` (3,) linear RGB."""
 
-    position: tuple
-    color: tuple
+    position: tuple[float, float, float]
+    color: tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -71,12 +73,14 @@ class StrandColors:
         finish); False when POV-Ray's lights and finish are to light it.
     """
 
-    rgb: np.ndarray
+    rgb: NDArray[np.float64]
     baked: bool
 
 
-def shade(points, base, shadow, mode, *, eye, lights, constants, fibre_constants=None, visible=None,
-          progress=None):
+def shade(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, mode: str, *, eye: ArrayLike,
+          lights: Sequence[Light], constants: ShadingConstants, fibre_constants: "FibreConstants | None" = None,
+          visible: NDArray[np.float64] | None = None,
+          progress: Callable[[int, int], object] | None = None) -> StrandColors:
     """The shading stage: colours per strand sample in one of :data:`SHADING_MODES`.
 
     Parameters are those of :func:`kajiya_kay` and :func:`fibre`; ``visible`` (n, K,
@@ -101,14 +105,16 @@ def shade(points, base, shadow, mode, *, eye, lights, constants, fibre_constants
     return StrandColors(np.clip(rgb, 0.0, 1.0), baked=mode in BAKED)
 
 
-def tangents(points):
+def tangents(points: NDArray[np.floating]) -> NDArray[np.floating]:
     """Unit tangents along strands : (n, K, 3) → (n, K, 3), central differences inside."""
     d = np.gradient(points, axis=1) if points.shape[1] > 1 else np.zeros_like(points)
     length = np.linalg.norm(d, axis=-1, keepdims=True)
     return np.divide(d, length, out=np.zeros_like(d), where=length > 0)
 
 
-def kajiya_kay(points, base, shadow, *, eye, lights, constants, visible=None, progress=None):
+def kajiya_kay(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, *, eye: ArrayLike, lights: Sequence[Light],
+               constants: ShadingConstants, visible: NDArray[np.float64] | None = None,
+               progress: Callable[[int, int], object] | None = None) -> NDArray[np.float64]:
     """Shaded colour of every strand sample, in blocks of strands shaded side by side (each
     sample's colour depends only on its own strand: the blocks give the same bytes as one).
 
@@ -225,21 +231,23 @@ def _colour_scale(beta_n):
     return 5.969 - 0.215 * b + 2.532 * b ** 2 - 10.73 * b ** 3 + 5.574 * b ** 4 + 0.245 * b ** 5
 
 
-def absorption(color, beta_n=FibreConstants.azimuthal):
+def absorption(color: ArrayLike, beta_n: float = FibreConstants.azimuthal) -> NDArray[np.float64]:
     """The absorption ``σa`` (per fibre radius) that gives a fibre of colour ``color``
     (linear RGB, ``(…, 3)``) : (…, 3) float64, ≥ 0."""
     c = np.clip(np.asarray(color, dtype=np.float64), 1e-4, 1.0)
     return (np.log(c) / _colour_scale(beta_n)) ** 2
 
 
-def melanin_color(eumelanin, pheomelanin=0.0, beta_n=FibreConstants.azimuthal):
+def melanin_color(eumelanin: float, pheomelanin: float = 0.0,
+                  beta_n: float = FibreConstants.azimuthal) -> NDArray[np.float64]:
     """The colour of hair of these melanin concentrations: one number from blonde (about
     0.3) through brown (1.3) to black (8) : (3,) linear RGB."""
     sigma = eumelanin * EUMELANIN + pheomelanin * PHEOMELANIN
     return np.exp(-np.sqrt(sigma) * _colour_scale(beta_n))
 
 
-def fibre_lobes(t, wi, wo, sigma_a, constants):
+def fibre_lobes(t: NDArray[np.floating], wi: NDArray[np.floating], wo: NDArray[np.floating], sigma_a: ArrayLike,
+                constants: FibreConstants) -> tuple[NDArray[np.floating], NDArray[np.floating], NDArray[np.floating]]:
     """The three single-scattering lobes of a fibre, Marschner-style : R, TT, TRT, each
     ``(…, 3)``.
 
@@ -287,7 +295,9 @@ def fibre_lobes(t, wi, wo, sigma_a, constants):
     return r, tt, trt
 
 
-def fibre(points, base, shadow, *, eye, lights, constants, visible=None, progress=None):
+def fibre(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, *, eye: ArrayLike, lights: Sequence[Light],
+          constants: FibreConstants, visible: NDArray[np.float64] | None = None,
+          progress: Callable[[int, int], object] | None = None) -> NDArray[np.float64]:
     """Shaded colour of every strand sample under the fibre model : (n, K, 3), not clipped.
 
     ``base · (ambient · shadow + Σ V_l · diffuse · cos θi · light_l)

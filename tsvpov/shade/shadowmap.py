@@ -26,9 +26,13 @@ The cost is linear in the segments: four weighted ``bincount`` per light and a g
 eight map values per sample, plus ``HEAD_MAP_SIZE²`` rays at the head.
 """
 
-import numpy as np
+from collections.abc import Callable, Sequence
 
-from tsvpov.geometry.head import ray_mesh
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from tsvpov.geometry.head import Mesh, ray_mesh
+from tsvpov.shade.shading import Light
 from tsvpov.util.progress import counter
 from tsvpov.util.threads import in_parallel
 
@@ -51,8 +55,10 @@ MARGIN = 0.02
 MAX_PIECES = 8
 
 
-def transmittance(points, radius, lights, *, opacity, head=None,
-                  size=SHADOW_MAP_SIZE, slices=SHADOW_SLICES, head_size=HEAD_MAP_SIZE, progress=None):
+def transmittance(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *, opacity: float,
+                  head: Mesh | None = None, size: int = SHADOW_MAP_SIZE, slices: int = SHADOW_SLICES,
+                  head_size: int = HEAD_MAP_SIZE,
+                  progress: Callable[[int, int], object] | None = None) -> NDArray[np.float64]:
     """The fraction of each light that reaches each strand sample : (n, K, lights) float64.
 
     Parameters
