@@ -12,6 +12,8 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable, Mapping
+from typing import ParamSpec, TypeVar
 
 import click
 
@@ -19,6 +21,9 @@ from tsvpov import __version__
 from tsvpov.render.pov.povray import find_povray
 from tsvpov.util.errors import TsvpovError, shown
 from tsvpov.util.files import describe_os_error
+
+P = ParamSpec("P")
+T = TypeVar("T")
 
 
 class _Failure(click.ClickException):
@@ -45,12 +50,12 @@ def _on_sigterm(number, frame):
     raise Terminated()
 
 
-def reports_errors(command):
+def reports_errors(command: Callable[P, T]) -> Callable[P, T]:
     """Turn tsvpov's errors into clean messages; other exceptions are bugs. Ctrl-C and
     SIGTERM end the run with one line and the shell's status for them, 130 and 143."""
 
     @functools.wraps(command)
-    def wrapper(*args, **kwargs):
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> T:
         ctx = click.get_current_context()
         try:
             return command(*args, **kwargs)
@@ -86,13 +91,13 @@ def reports_errors(command):
     return wrapper
 
 
-def rays(times: dict) -> str:
+def rays(times: Mapping[str, float | None]) -> str:
     """", N camera rays per pixel" of a render's ``times``, or "" when POV-Ray did not say."""
     counted = times.get("rays_per_pixel")
     return "" if counted is None else f", {counted:.1f} camera rays per pixel"
 
 
-def progress_printer(quiet: bool):
+def progress_printer(quiet: bool) -> Callable[[str], None] | None:
     """A progress callback that prints each message with the seconds since the start, on
     standard error; None with ``quiet``."""
     if quiet:

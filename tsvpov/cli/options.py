@@ -8,8 +8,10 @@ options' defaults.
 """
 
 import functools
+from collections.abc import Callable, Collection
 from dataclasses import fields
 from pathlib import Path
+from typing import Any, TypeVar
 
 import click
 
@@ -26,6 +28,9 @@ from tsvpov.style.hairstyle import Hairstyle, load
 from tsvpov.util.budget import Limits, check_hairstyle
 from tsvpov.util.constants import MAX_HAIRS, MAX_SEED
 from tsvpov.util.errors import shown
+
+#: A click command function, as the decorators here take and give it back.
+F = TypeVar("F", bound=Callable[..., Any])
 
 DEFAULTS = RenderOptions()
 _FIELDS = frozenset(f.name for f in fields(RenderOptions))
@@ -72,7 +77,8 @@ def _scheduler(ctx, param, value):
         raise click.BadParameter(str(e)) from None
 
 
-def suffix(allowed, help_text=None):
+def suffix(allowed: Collection[str],
+           help_text: str | None = None) -> Callable[[click.Context, click.Parameter, Path | None], Path | None]:
     """A click callback: the path's extension must be one of ``allowed``."""
 
     def check(ctx, param, value):
@@ -129,7 +135,7 @@ def _apply(command, options):
     return command
 
 
-def overrides(command):
+def overrides(command: F) -> F:
     """``--seed`` and ``--hairs``: a hairstyle's own values, overridden."""
     return _apply(command, [
         click.option("--seed", type=click.IntRange(0, MAX_SEED), help="Override the file's seed (an integer >= 0)."),
@@ -148,7 +154,7 @@ def _size():
                          help="Image height in pixels.")]
 
 
-def scene_size(command):
+def scene_size(command: F) -> F:
     """``trace``'s ``--width`` and ``--height``: by default the scene folder's own size."""
     return _apply(command, [
         click.option("--width", "scene_width", type=_Pixels(),
@@ -226,7 +232,7 @@ def _povray(*, threads):
 GROUPS = {"size": _size, "quality": _quality, "look": _look, "povray": _povray}
 
 
-def render_options(**groups):
+def render_options(**groups: bool | dict[str, bool]) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
     """Put the option ``groups`` on a command and give it their values as one
     :class:`RenderOptions`, ``options``.
 

@@ -8,9 +8,12 @@ Plate 4: 7000 hairs combed with 40, 20 and 12 teeth (rows, top to bottom), two v
 ``tsvpov plates`` (:func:`plates_command`, at the end) draws them.
 """
 
+import os
 import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import click
 import numpy as np
@@ -21,11 +24,13 @@ from tsvpov.cli.app import main, progress_printer, reports_errors
 from tsvpov.cli.options import quiet_option
 from tsvpov.geometry.head import head_mesh, Mesh, vertex_normals
 from tsvpov.model.build import build, build_from_particles, Combed
+from tsvpov.model.comb import Comb
+from tsvpov.model.shell import Shell
 from tsvpov.render.options import RenderOptions
 from tsvpov.render.pov.scene import Overlay
 from tsvpov.render.pov.template import resolve_template
 from tsvpov.render.still import render_groom
-from tsvpov.style.hairstyle import load
+from tsvpov.style.hairstyle import Hairstyle, load
 from tsvpov.util.errors import TsvpovError
 from tsvpov.util.extras import require
 from tsvpov.util.files import atomic_path
@@ -38,14 +43,14 @@ LABEL_HEIGHT = 22
 TEMPLATE = "default"
 
 
-def scaled(style, scale):
+def scaled(style: Hairstyle, scale: float) -> Hairstyle:
     """``style`` with its hair count scaled (for small test renders)."""
     if scale == 1.0:
         return style
     return style.with_overrides(hairs=max(len(style.patches), int(round(style.hairs * scale))))
 
 
-def surface_mesh(shell, n=48):
+def surface_mesh(shell: Shell, n: int = 48) -> Mesh:
     """The reference surface ``S(s, t)`` as a triangle mesh of ``n × n`` quads."""
     g = np.linspace(0.0, 1.0, n + 1)
     s, t = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
@@ -56,7 +61,7 @@ def surface_mesh(shell, n=48):
     return Mesh(vertices, vertex_normals(vertices, faces), faces)
 
 
-def tooth_curves(shell, comb, samples=64):
+def tooth_curves(shell: Shell, comb: Comb, samples: int = 64) -> np.ndarray:
     """World-space tooth paths, a little above the outer surface : (teeth, samples, 3)."""
     t = np.linspace(comb.t_range[0], comb.t_range[1], samples)
     s = np.stack([p(t)[:, 0] for p in comb.paths])
@@ -82,7 +87,9 @@ def _steps(progress, plate, count):
     return step
 
 
-def plate1(out, options, *, scale=1.0, only=None, progress=None):
+def plate1(out: str | os.PathLike[str], options: RenderOptions, *, scale: float = 1.0,
+           only: Iterable[int] | None = None,
+           progress: Callable[[str], object] | None = None) -> list[tuple[str, Path]]:
     style = scaled(load(SCENES / "plate1.toml"), scale)
     colored = replace(style, patches=tuple(replace(p, color=PATCH_COLORS[i % len(PATCH_COLORS)])
                                            for i, p in enumerate(style.patches)))
@@ -93,7 +100,9 @@ def plate1(out, options, *, scale=1.0, only=None, progress=None):
             for key, label, s in chosen]
 
 
-def plate2(out, options, *, scale=1.0, only=None, progress=None):
+def plate2(out: str | os.PathLike[str], options: RenderOptions, *, scale: float = 1.0,
+           only: Iterable[int] | None = None,
+           progress: Callable[[str], object] | None = None) -> list[tuple[str, Path]]:
     style = scaled(load(SCENES / "plate2.toml"), scale)
     patch = style.patches[0]
     if progress:
@@ -120,7 +129,9 @@ def plate2(out, options, *, scale=1.0, only=None, progress=None):
             for key, label, make, overlay in chosen]
 
 
-def plate3(out, options, *, scale=1.0, only=None, frames=6, jobs=1, progress=None):
+def plate3(out: str | os.PathLike[str], options: RenderOptions, *, scale: float = 1.0,
+           only: Iterable[int] | None = None, frames: int = 6, jobs: int = 1,
+           progress: Callable[[str], object] | None = None) -> list[tuple[str, Path]]:
     """Frames of the morph, rendered by the animation machinery into ``out`` itself (with
     its manifest, so that re-running renders only what changed)."""
 
@@ -145,7 +156,9 @@ def plate3(out, options, *, scale=1.0, only=None, frames=6, jobs=1, progress=Non
     return [(f"frame {n}", Path(out) / FRAME_NAME.format(n)) for n in numbers]
 
 
-def plate4(out, options, *, scale=1.0, only=None, progress=None):
+def plate4(out: str | os.PathLike[str], options: RenderOptions, *, scale: float = 1.0,
+           only: Iterable[int] | None = None,
+           progress: Callable[[str], object] | None = None) -> list[tuple[str, Path]]:
     rows = [(teeth, variant, shape) for teeth in (40, 20, 12) for variant, shape in (("a", "gentle stroke"),
                                                                                       ("b", "S stroke"))]
     chosen = [rows[i] for i in _chosen(len(rows), only)]
@@ -177,7 +190,8 @@ def _panel(out, key, label, style, make, options, *, overlay=None, step=None, pr
     return label, path
 
 
-def contact_sheet(panels, columns, output, *, title):
+def contact_sheet(panels: Sequence[tuple[str, str | os.PathLike[str]]], columns: int,
+                  output: str | os.PathLike[str], *, title: str) -> None:
     """Paste panels on a grid, each labelled underneath, with a title on top."""
     oiio = require("OpenImageIO")
 
@@ -197,7 +211,8 @@ def contact_sheet(panels, columns, output, *, title):
             raise TsvpovError(f"{output}: cannot write the contact sheet ({sheet.geterror()}).")
 
 
-def plates(out, which=(1, 2, 3, 4), *, size=512, scale=1.0, jobs=1, progress=None):
+def plates(out: str | os.PathLike[str], which: Sequence[int] = (1, 2, 3, 4), *, size: int = 512, scale: float = 1.0,
+           jobs: int = 1, progress: Callable[[str], object] | None = None) -> dict[int, list[tuple[str, Path]]]:
     """Render the plates into ``out``: ``plateN.png`` contact sheets, panels in ``plateN/``.
 
     ``progress`` is told each plate, each panel before it is made, and the panel's render's
@@ -211,7 +226,7 @@ def plates(out, which=(1, 2, 3, 4), *, size=512, scale=1.0, jobs=1, progress=Non
         make, columns = PLATES[n]
         if progress:
             progress(f"Plate {n} ({k + 1} of {len(which)} plates)")
-        kwargs = {"jobs": jobs} if n == 3 else {}
+        kwargs: dict[str, Any] = {"jobs": jobs} if n == 3 else {}  # Plate 3 alone takes jobs
         panels = make(out / f"plate{n}", options, scale=scale, progress=progress, **kwargs)
         contact_sheet(panels, columns, out / f"plate{n}.png", title=f"Plate {n}")
         made[n] = panels

@@ -1,16 +1,20 @@
 """What the commands tell the user about a hairstyle besides its errors: warnings of
 inward normals and of hair inside the head, and the summary of a build."""
 
+from collections.abc import Iterable
+
 import click
 
-from tsvpov.geometry.head import head_mesh
+from tsvpov.geometry.head import Mesh, head_mesh
+from tsvpov.model.build import Groom
 from tsvpov.model.metrics import INSIDE_WARNING, inside_head, patch_summaries, quick_inside_head
 from tsvpov.model.shell import outward_fraction
+from tsvpov.style.hairstyle import Hairstyle, Patch
 from tsvpov.util.errors import shown
 from tsvpov.util.extras import MissingExtra
 
 
-def orientation_warning(patch, outward, source=None):
+def orientation_warning(patch: Patch, outward: float, source: str | None = None) -> str:
     """The warning of a patch whose normals mostly point towards the head centre, or "";
     led by ``source`` (a key hairstyle of an animation) when given."""
     if outward >= 0.5:
@@ -23,7 +27,7 @@ def orientation_warning(patch, outward, source=None):
             f"grows inward; {fix}, or fix 'center' if it is not the head's centre.\n")
 
 
-def warn_orientation(style):
+def warn_orientation(style: Hairstyle) -> None:
     """The inward-normal warnings of ``check``, on standard error, before a render."""
     for p in style.patches:
         warning = orientation_warning(p, outward_fraction(p.shell, style.center), style.source)
@@ -31,7 +35,7 @@ def warn_orientation(style):
             click.echo(warning.rstrip(), err=True)
 
 
-def head_or_none(style):
+def head_or_none(style: Hairstyle) -> Mesh | None:
     """The hairstyle's head mesh, or None when it has none or trimesh is not installed."""
     try:
         return head_mesh(style.render.head, source=style.source)
@@ -39,7 +43,7 @@ def head_or_none(style):
         return None
 
 
-def warn_inside(style, fractions=None):
+def warn_inside(style: Hairstyle, fractions: Iterable[float] | None = None) -> None:
     """Warn, on standard error, of patches with strand samples inside the head."""
     if fractions is None:
         mesh = head_or_none(style)
@@ -53,7 +57,7 @@ def warn_inside(style, fractions=None):
                        "(hug = 0.05), or push the hair out (strands.push_out = true).", err=True)
 
 
-def report_build(style, groom):
+def report_build(style: Hairstyle, groom: Groom) -> None:
     """``build``'s summary of what it built, per patch, on standard output."""
     L, M, N = style.resolution
     n, K, _ = groom.points.shape
