@@ -92,7 +92,7 @@ class Dynamics:
         How far in front of the head a point pushed out of it is put.
     """
 
-    gravity: tuple[float, ...] = (0.0, -9.81, 0.0)
+    gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)
     damping: float = 3.0
     stiffness: float = 100.0
     free_stiffness: float = 20.0

@@ -44,8 +44,8 @@ class PoseKey:
     hairstyle's ``center``), translation, and per-patch offsets of boundary-curve control points."""
 
     frame: int
-    rotate: tuple[float, ...]  # (3,)
-    translate: tuple[float, ...]  # (3,)
+    rotate: tuple[float, float, float]
+    translate: tuple[float, float, float]
     offsets: dict[str, dict[str, np.ndarray]]  # {patch name: {curve: (m, 3) array}}
     easing: str
 

@@ -57,8 +57,8 @@ class Overlay:
     """Geometry drawn with the hair, for figures: ``surfaces`` are (Mesh, rgb) pairs lit by
     POV-Ray; ``curves`` are ((n, K, 3) points, radius, rgb) drawn as self-lit tubes."""
 
-    surfaces: tuple[tuple[Mesh, tuple[float, ...]], ...] = ()
-    curves: tuple[tuple[np.ndarray, float, tuple[float, ...]], ...] = ()
+    surfaces: tuple[tuple[Mesh, tuple[float, float, float]], ...] = ()
+    curves: tuple[tuple[np.ndarray, float, tuple[float, float, float]], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -84,8 +84,8 @@ class Setup:
 
     camera: Camera
     lights: tuple[Light, ...]
-    background: tuple[float, ...]
-    head_color: tuple[float, ...]
+    background: tuple[float, float, float]
+    head_color: tuple[float, float, float]
 
 
 def camera_vectors(camera: Camera, view: View) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
