@@ -6,11 +6,11 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast bench plates setup system clean
+.PHONY: demo test test-fast typecheck bench plates setup system clean
 
 setup: system $(STAMP)
 
-# POV-Ray renders; bubblewrap confines it to each render's folder (see the README).
+# POV-Ray renders; bubblewrap confines it to each render's folder (see docs/security.md).
 # Debian's packages, installed when missing: as root directly, otherwise through sudo.
 system:
 	@missing=""; \
@@ -38,12 +38,17 @@ demo: setup
 	$(BIN)/tsvpov render scenes/long.toml -o out/long.png
 	@echo "open out/long.png"
 
-test: setup
+test: setup typecheck
 	$(BIN)/python -m pytest
 
-# Everything but the tests that run POV-Ray: for iterating on the model and the files.
+# The type hints of the package, checked (configured in pyproject.toml).
+typecheck: setup
+	$(BIN)/python -m mypy
+
+# Everything but the tests that run POV-Ray or take long: for iterating on the model and
+# the files.
 test-fast: setup
-	$(BIN)/python -m pytest -m "not povray"
+	$(BIN)/python -m pytest -m "not povray and not slow"
 
 plates: setup
 	$(BIN)/tsvpov plates -o out/plates --jobs 2
@@ -58,4 +63,4 @@ bench: setup
 	$(BIN)/python bench/bench_dynamics.py
 
 clean:
-	rm -rf $(VENV) out tests/output .pytest_cache .hypothesis
+	rm -rf $(VENV) out tests/output .pytest_cache .hypothesis .mypy_cache

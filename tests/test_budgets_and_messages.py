@@ -36,6 +36,7 @@ def animation(tmp_path, style_text, body):
 
 # --- budgets that miss work -------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_control_points_are_counted_before_any_curve_is_fitted(run, write_style, monkeypatch):
     import tsvpov.geometry.coons
 
@@ -114,6 +115,7 @@ def test_check_of_an_animation_reports_its_budgets_and_inward_normals(run, tmp_p
 
 # --- messages of check, stats and build -----------------------------------------------------
 
+@pytest.mark.slow
 def test_check_says_valid_only_after_the_head_mesh_is_read(run, tmp_path):
     (tmp_path / "h.obj").write_bytes(b"v 0 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 99\n")
     style = tmp_path / "style.toml"

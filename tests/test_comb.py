@@ -67,6 +67,7 @@ def comb_from(p):
                      ((0.0, 0.0), (p["wave"], 0.5), (0.0, 1.0)), (p["t0"], 1.0), variation=0.05 * spacing)
 
 
+@pytest.mark.slow
 @given(comb_params)
 @settings(max_examples=30, deadline=None)
 def test_pass_keeps_particles_in_the_cube_and_never_changes_t(p):
@@ -77,6 +78,7 @@ def test_pass_keeps_particles_in_the_cube_and_never_changes_t(p):
     np.testing.assert_array_equal(out.stu[..., 1], stu[..., 1])
 
 
+@pytest.mark.slow
 @given(comb_params)
 @settings(max_examples=30, deadline=None)
 def test_only_particles_under_a_tooth_and_in_the_stroke_are_picked(p):
@@ -94,6 +96,7 @@ def test_only_particles_under_a_tooth_and_in_the_stroke_are_picked(p):
     np.testing.assert_array_equal(out.stu[untouched], stu[untouched])
 
 
+@pytest.mark.slow
 def test_teeth_spaced_as_in_section_6_do_not_interfere():
     # Each first pick lands inside its own tooth's zone, on the side it started on, and
     # the tooth that moved it is the nearest one.
@@ -125,6 +128,7 @@ def test_density_dips_at_the_tooth_centre():
     assert centre < 0.5 * shoulder
 
 
+@pytest.mark.slow
 @given(st.integers(0, 2**32 - 1), st.floats(-0.03, 0.03), st.floats(0.0, 0.4))
 @settings(max_examples=25, deadline=None)
 def test_swept_strand_keeps_a_constant_signed_offset_from_the_comb_path(seed, wave, t0):
@@ -183,6 +187,7 @@ def test_vertical_motion_lifts_only_into_an_empty_cell():
     assert motion.u.ravel().tolist() == pytest.approx([0.35, 0.6]) and motion.lifted.ravel().tolist() == [True, False]
 
 
+@pytest.mark.slow
 def test_plate2_passes_keep_every_layer_and_lift_only_into_empty_cells():
     # Acceptance of §3.4 (docs/paper-notes.md, note 6): six passes of Plate 2's comb keep
     # every u-layer's count within 2%; below the top layer nothing is lifted while the cell

@@ -153,6 +153,7 @@ def test_recipes_found():
     pytest.param(i, lines, id=_slug(title), marks=[pytest.mark.povray] if _needs_povray(lines) else [])
     for i, (title, lines) in enumerate(RECIPES) if not all(line.startswith(NOT_RUN) for line in lines)
 ])
+@pytest.mark.slow
 def test_recipe_runs(index, lines, workspace):
     for line in lines:
         _run_line(line, workspace, cheap=index > 0)
@@ -267,6 +268,7 @@ def _toml_blocks(path):
     return [block for lang, block in _FENCE.findall(path.read_text()) if lang == "toml"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", [README, DOCS / "hairstyle.md", DOCS / "animation.md"], ids=lambda p: p.name)
 def test_examples_check(path, workspace):
     for i, block in enumerate(_toml_blocks(path)):

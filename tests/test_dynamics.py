@@ -18,6 +18,7 @@ def sheet(out=(0.0, 0.0, 1.0), points=5, root_y=1.0):
     return {"u1": u1, "u2": u1 + out, "v1": v1, "v2": v2}
 
 
+@pytest.mark.slow
 def test_a_released_patch_falls_and_comes_to_rest_hanging():
     rest = sheet()
     sim = Simulation(Dynamics(stiffness=0.0, damping=2.0), [rest], fps=24, meters_per_unit=1.0)
@@ -41,6 +42,7 @@ def posed(curves, pose):
     return {c: pose.points(p) for c, p in curves.items()}
 
 
+@pytest.mark.slow
 def test_during_a_turn_the_tips_lag_the_roots_then_overshoot_and_settle():
     rest = sheet(out=(0.0, -1.0, 0.4), root_y=1.2)
     dyn = Dynamics(gravity=(0.0, 0.0, 0.0), stiffness=60.0, damping=3.0)
@@ -75,6 +77,7 @@ def test_during_a_turn_the_tips_lag_the_roots_then_overshoot_and_settle():
     assert np.all(np.diff(peaks) < 0)
 
 
+@pytest.mark.slow
 def test_no_control_point_ends_inside_the_head_and_runs_are_byte_identical():
     head = default_head()
     # a patch over the crown that gravity pulls into the skull
@@ -137,6 +140,7 @@ def test_neighbouring_patches_stay_joined_and_a_style_at_rest_stays_put():
     assert np.all(now < styled - 3.0)
 
 
+@pytest.mark.slow
 def test_the_swing_scene_lags_overshoots_and_settles(scenes):
     from tsvpov.anim.interpolate import Interpolator
     from tsvpov.anim.keys import load_animation
@@ -173,6 +177,7 @@ def test_the_swing_scene_lags_overshoots_and_settles(scenes):
     assert np.all((0.5 < falls) & (falls < 2.0)), falls
 
 
+@pytest.mark.slow
 def test_checkpoints_resume_the_simulation_and_are_the_same_bytes(scenes, tmp_path, monkeypatch):
     from tsvpov.anim.interpolate import CHECKPOINT_NAME, Interpolator, UntrustedCheckpoint
     from tsvpov.anim.keys import load_animation
@@ -232,6 +237,7 @@ def test_bad_dynamics_tables_are_refused(tmp_path, scenes):
             raise AssertionError(f"{table} was accepted")
 
 
+@pytest.mark.slow
 def test_the_swing_scenes_strands_stay_out_of_the_head(scenes):
     from tsvpov.anim.interpolate import Interpolator
     from tsvpov.anim.keys import load_animation
@@ -247,6 +253,7 @@ def test_the_swing_scenes_strands_stay_out_of_the_head(scenes):
         assert not inside(posed, groom.points).any(), number
 
 
+@pytest.mark.slow
 def test_free_hairs_are_extra_uncombed_strands_without_the_tsv_shadow(free_swing, scenes):
     from tsvpov.anim.keys import load_animation
     from tsvpov.model.build import build
@@ -266,6 +273,7 @@ def test_free_hairs_are_extra_uncombed_strands_without_the_tsv_shadow(free_swing
     assert not inside(default_head(), groom.points).any()
 
 
+@pytest.mark.slow
 def test_free_hairs_swing_further_than_the_tsv_hair_and_stay_out_of_the_head(tmp_path, free_swing):
     from tsvpov.anim.interpolate import Interpolator
     from tsvpov.anim.keys import load_animation
@@ -310,6 +318,7 @@ def test_the_dynamics_budget_counts_the_free_hairs(scenes, free_swing):
         raise AssertionError("the free hairs' work was not counted")
 
 
+@pytest.mark.slow
 def test_free_hairs_settle_after_the_head_stops(free_swing):
     from tsvpov.anim.interpolate import Interpolator
     from tsvpov.anim.keys import load_animation

@@ -74,6 +74,7 @@ def test_hair_reader_handles_a_segments_array(tmp_path):
         hair.read_hair(tmp_path / "y.hair")
 
 
+@pytest.mark.slow
 def test_obj_has_one_line_per_segment_in_a_group_per_patch(scene, tmp_path):
     groom = build(scene("plate1", 400))
     path = tmp_path / "hair.obj"
@@ -111,6 +112,7 @@ print("tsvpov-count", sum(len(m.vertices) for m in meshes), sum(len(m.edges) for
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("blender") is None, reason="Blender is not installed (apt-get install blender)")
 def test_blender_imports_every_segment_of_every_strand(small_groom, tmp_path):
     # Blender's own OBJ importer (Debian's 3.4 kept 1 edge a strand of the one-`l` form)

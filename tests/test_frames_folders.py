@@ -215,6 +215,7 @@ def test_a_malformed_scheduler_is_bad_input(run, animation_files, tmp_path, addr
     assert check_scheduler("tls://render-01.example:8786") == "tls://render-01.example:8786"
 
 
+@pytest.mark.slow
 def test_the_local_cluster_takes_no_client_without_its_certificate():
     """`--scheduler local` listens on TLS and asks every client for the certificate made for
     this run: a local user who reaches the port gets a refused handshake, not a worker."""
@@ -270,6 +271,7 @@ def test_overwrite_replaces_a_manifest_that_is_not_one(run, rendered):
     assert sorted(json.loads((out / "manifest.json").read_text())["frames"]) == ["1", "2", "3", "4"]
 
 
+@pytest.mark.slow
 def test_two_local_clusters_run_side_by_side():
     """Two runs with `--scheduler local` at once (two `make test`s, two users): no port is
     fixed, so neither warns that 8787 is taken (warnings are errors here)."""

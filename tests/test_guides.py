@@ -78,6 +78,7 @@ def test_hug_in_a_hairstyle_keeps_strands_out_of_the_head(head):
     np.testing.assert_array_equal(hugging.stu, plain.stu)
 
 
+@pytest.mark.slow
 def test_row_cubics_give_the_surfaces_own_points_and_derivatives(head, sunk):
     from tsvpov.model.shell import ROW_TABLE_MIN, RowCubics
 

@@ -179,6 +179,7 @@ def test_assemble_puts_lines_of_every_layout_in_key_order():
     assert got.decode().split() == ["a", "2.25", "bb-03.0;a", "1.50"]
 
 
+@pytest.mark.slow
 def test_hair_behind_the_head_is_left_out_and_hair_it_may_shadow_on_the_seen_head_stays():
     from tsvpov.geometry.head import Mesh
     from tsvpov.render.pov.scene import View, camera_vectors

@@ -92,6 +92,7 @@ def _patches(count, hairs):
      .replace("teeth = 5", "teeth = 10000").replace("z0 = 0.08", "z0 = 0.00004").replace("z1 = 0.16", "z1 = 0.00004")
      .replace("variation = 0.005", "variation = 0.0"), "patch[0].comb[0].teeth", "tooth tests"),
 ])
+@pytest.mark.slow
 def test_check_refuses_what_would_take_hours_or_gigabytes(run, write_style, text, key, words):
     path = write_style(text)
     assert path.stat().st_size < 200_000
@@ -200,6 +201,7 @@ def test_trace_renders_a_scene_folder_like_render_and_confined(run, tmp_path):
     assert result.exit_code == 1 and "hunter2" not in result.output and not (tmp_path / "nosy.png").exists()
 
 
+@pytest.mark.slow
 def test_scene_says_trace_is_the_way_and_labels_povray_unsafe(run, tmp_path):
     result = run("scene", SCENES / "plate2.toml", "-o", tmp_path / "scene", "--hairs", "10")
     assert result.exit_code == 0
@@ -524,6 +526,7 @@ def test_a_template_cannot_plant_a_povray_ini(run, tmp_path):
 
 # --- the fuzz test ------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_fuzzed_hairstyles_and_animations_exit_0_or_2_and_leave_nothing(tmp_path):
     """1,200 generated files (seeded): every run ends in 0 or 2, with no traceback, no
     internal error, no numpy warning (pytest makes warnings errors, which would show as an

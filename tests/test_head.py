@@ -96,6 +96,7 @@ def test_inside_agrees_with_the_default_heads_skull():
         [True, True, False]
 
 
+@pytest.mark.slow
 def test_inside_takes_the_sides_grid_only_where_it_is_certain():
     from tsvpov.geometry.head import Mesh, Sides, _winding_inside, inside, vertex_normals
 
@@ -147,6 +148,7 @@ def full_count(mesh, points):
     return np.concatenate(out)
 
 
+@pytest.mark.slow
 def test_an_open_mesh_over_the_points_is_counted_as_a_full_count_would():
     from tsvpov.geometry.head import Mesh, inside, vertex_normals
 

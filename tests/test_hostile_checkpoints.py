@@ -146,6 +146,7 @@ def test_a_corrupt_deflate_stream_is_refused(run, scene):
     refused(animate(run, scene), str(path), "compressed")
 
 
+@pytest.mark.slow
 def test_a_zip_bomb_is_refused_without_inflating_it(run, scene):
     # 200 MB of zeros in 0.2 MB as the digest, the first member the old reader inflated
     path = checkpoint(scene)
@@ -358,6 +359,7 @@ def test_a_checkpoint_of_another_animation_is_passed_over(scene, monkeypatch, ot
 
 # --- the fuzz test -------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_fuzzed_checkpoints_resume_as_the_genuine_one_or_are_refused(genuine, tmp_path):
     """400 generated damages (seeded) to a genuine checkpoint: bits flipped, bytes
     overwritten, inserted or cut off. Each is either harmless (a byte zipfile ignores: the

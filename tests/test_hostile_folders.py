@@ -163,6 +163,7 @@ HOSTILE_SCENES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", HOSTILE_SCENES)
 def test_a_hostile_scene_folder_is_refused_before_povray_sees_it(run, scene_folder, fifo, tmp_path, case):
     change, words = HOSTILE_SCENES[case]

@@ -35,6 +35,7 @@ def plate2():
     return metrics_of("plate2")
 
 
+@pytest.mark.slow
 def test_combing_thins_the_hair_at_tooth_centres(plate2):
     # Figure 5, on Plate 2: at each tooth's path, the outer hair is thinner after combing.
     (m,), g = plate2
@@ -55,6 +56,7 @@ def _stratified(style):
     return replace(style, look=replace(style.look, initial="stratified"))
 
 
+@pytest.mark.slow
 def test_combed_hair_lies_on_top_and_clumps(plate2):
     (m,), _ = plate2
     assert m.u_moved > m.u_unmoved + 0.2
@@ -66,6 +68,7 @@ def test_combed_hair_lies_on_top_and_clumps(plate2):
     assert s.clumpiness > 3 * s.clumpiness_initial
 
 
+@pytest.mark.slow
 def test_uncombed_hair_has_no_partings(plate2):
     # Stratified hair has none at all; uniform hair has chance gaps, far fewer than combing makes.
     g = build(_stratified(load(SCENES / "plate2.toml")))
@@ -76,6 +79,7 @@ def test_uncombed_hair_has_no_partings(plate2):
     assert uniform.partings < combed.partings / 5 and uniform.moved == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", ["a", "b"])
 def test_more_teeth_give_more_narrower_partings(variant):
     # Plate 4: 12, 20 and 40 teeth, tooth width scaled to the spacing.
@@ -86,6 +90,7 @@ def test_more_teeth_give_more_narrower_partings(variant):
     assert widths[0] > widths[1] > widths[2]
 
 
+@pytest.mark.slow
 def test_stats_command_reads_hairstyles_and_npz(run, tmp_path):
     text = run("stats", SCENES / "plate2.toml")
     assert text.exit_code == 0 and "partings" in text.output and "clumpiness" in text.output

@@ -43,6 +43,7 @@ def test_the_bare_python_really_lacks_the_extras(bare_python, tmp_path):
     assert bare_python("-c", "import numpy, click", cwd=tmp_path).returncode == 0
 
 
+@pytest.mark.slow
 def test_build_needs_only_numpy_and_click(bare_python, tmp_path):
     out = bare_python("-c", "import tsvpov.model.build, sys; print(sorted(m for m in sys.modules if m in "
                       "('OpenImageIO', 'trimesh', 'imageio_ffmpeg', 'distributed', 'click')))", cwd=tmp_path)
@@ -61,6 +62,7 @@ def test_build_needs_only_numpy_and_click(bare_python, tmp_path):
     (["render", str(SCENES / "plate2.toml"), "-o", "x.png"], "render"),
     (["animate", str(SCENES / "plate3.toml"), "-o", "frames"], "render"),
 ])
+@pytest.mark.slow
 def test_commands_that_need_an_extra_say_which(bare_python, tmp_path, command, extra):
     result = bare_python("-m", "tsvpov", *command, cwd=tmp_path)
     assert result.returncode == 1, result.stderr
@@ -145,6 +147,7 @@ def test_every_module_lives_in_a_stage():
         assert doc and len(doc) > 80, f"{stage}/__init__.py says what the stage does and hands on"
 
 
+@pytest.mark.slow
 def test_each_stage_imports_only_itself_and_the_stages_before_it():
     for path in _modules():
         own = "cli" if path.name == "__main__.py" else _stage(_module_name(path))

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from tsvpov.model.particles import initial_strands, particle_t
@@ -25,6 +26,7 @@ def test_one_particle_per_strand_in_each_t_layer():
     np.testing.assert_array_equal(per_layer, 500)
 
 
+@pytest.mark.slow
 @given(st.integers(0, 2**32 - 1))
 @settings(max_examples=8, deadline=None)
 def test_stratified_roots_are_evenly_spread_over_s_and_u(seed):

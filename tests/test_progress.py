@@ -70,6 +70,7 @@ def small():
     return style, build(style, head=head), head
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["kajiya-kay", "fibre"])
 def test_shading_and_shadow_maps_report_their_share_done(small, every_step, monkeypatch, mode):
     style, groom, head = small
@@ -94,6 +95,7 @@ def _digest(colors):
     return hashlib.sha256(np.ascontiguousarray(colors.rgb).tobytes()).hexdigest()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode, shadow", [("kajiya-kay", "tsv"), ("kajiya-kay", "lights"), ("fibre", "lights")])
 def test_shading_in_blocks_gives_the_same_bytes_as_in_one(small, monkeypatch, mode, shadow):
     style, groom, head = small
@@ -164,6 +166,7 @@ def test_token_count_is_povray_s():
     assert len(tokens) == 12 + 11 + 1
 
 
+@pytest.mark.slow
 def test_estimated_tokens_of_a_written_scene_is_close_to_its_count(small, tmp_path):
     from tsvpov.render.still import write_scene_folder
     from tsvpov.render.pov.template import resolve_template

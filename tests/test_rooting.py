@@ -28,6 +28,7 @@ def test_rays_find_the_nearest_surface_either_way(head):
     assert d[2] == np.inf
 
 
+@pytest.mark.slow
 def test_bundled_scenes_root_on_the_scalp_with_no_hair_inside_the_head(head):
     for path in sorted(SCENES.glob("*.toml")):
         if kind_of(path) != "hairstyle":

@@ -47,6 +47,7 @@ def test_each_sheet_of_hair_in_front_dims_the_light_by_its_crossings():
     assert np.all(transmittance(points, radius, [light], opacity=0.0) == 1.0)
 
 
+@pytest.mark.slow
 def test_the_head_shadows_what_it_hides_from_the_light():
     head = default_head()
     # samples in a ring around the head at its equator, the light far off along +z
@@ -67,6 +68,7 @@ def long_hair():
     return style, build(style, head=head), head
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["kajiya-kay", "fibre"])
 def test_light_moved_behind_the_head_lights_the_hair_that_faces_it(long_hair, model):
     # One light, first behind the camera (in front of the face), then behind the head: the
@@ -89,6 +91,7 @@ def test_light_moved_behind_the_head_lights_the_hair_that_faces_it(long_hair, mo
     assert lum[back].mean() > 0.5 * lum[front].mean()
 
 
+@pytest.mark.slow
 def test_light_shadow_is_seeded_and_costs_nothing_in_the_paper_mode(long_hair):
     style, groom, head = long_hair
     settings = replace(style.render, shadow="lights")

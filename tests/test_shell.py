@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from tsvpov.model.shell import Grid, Shell, outward_fraction
 
@@ -54,6 +55,7 @@ def test_outward_fraction_tells_the_orientation(flat_shell):
     assert outward_fraction(Shell(flat_shell.surface, 0.1, flip=True), below) == 0.0
 
 
+@pytest.mark.slow
 def test_the_outer_shell_does_not_step_at_knot_lines():
     # §4.1 / App. A (docs/paper-notes.md, note 8): across every knot line of the bundled
     # patches, the outer shell moves by less than 0.1% of its thickness.

@@ -18,6 +18,7 @@ def curves_of(stage):
     return [p for p in stage.Traverse() if p.IsA(UsdGeom.BasisCurves)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".usda", ".usdc"])
 def test_build_writes_the_groom_as_usd(run, scenes, tmp_path, suffix):
     out, npz = tmp_path / f"hair{suffix}", tmp_path / "hair.npz"
@@ -109,6 +110,7 @@ def test_without_usd_core_build_says_which_extra_to_install(run, small_text, wri
     assert list(tmp_path.glob("*.usd*")) == []
 
 
+@pytest.mark.slow
 def test_an_animation_is_built_into_usd_time_samples(run, scenes, tmp_path):
     from tsvpov.anim.interpolate import Interpolator
     from tsvpov.anim.keys import load_animation
@@ -143,6 +145,7 @@ def test_an_animation_is_built_into_usd_time_samples(run, scenes, tmp_path):
     assert validation_errors(out) == []
 
 
+@pytest.mark.slow
 def test_an_animations_usd_carries_the_simulated_strands_free_hairs_included(run, free_swing, tmp_path):
     from tsvpov.anim.interpolate import Interpolator
     from tsvpov.anim.keys import load_animation
