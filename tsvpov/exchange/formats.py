@@ -6,19 +6,24 @@ the target, which is renamed into place only once complete, so a failed run neve
 partial file. Writers are deterministic: the same groom gives the same bytes.
 """
 
+import os
+from collections.abc import Sequence
 from pathlib import Path
 
 from tsvpov.exchange.hair import write_hair
 from tsvpov.exchange.npz import write_npz
 from tsvpov.exchange.obj import write_obj
 from tsvpov.exchange.usd import FORMATS as USD_FORMATS, write_usd
+from tsvpov.geometry.head import Mesh
+from tsvpov.model.build import Groom
 from tsvpov.style.hairstyle import DEFAULT_HEAD_COLOR, DEFAULT_METERS_PER_UNIT
 from tsvpov.util.errors import TsvpovError
 
 FORMATS = (".npz", ".hair", ".obj") + USD_FORMATS
 
 
-def write(groom, path, *, head=None, meters_per_unit=DEFAULT_METERS_PER_UNIT, head_color=DEFAULT_HEAD_COLOR):
+def write(groom: Groom, path: str | os.PathLike[str], *, head: Mesh | None = None,
+          meters_per_unit: float = DEFAULT_METERS_PER_UNIT, head_color: Sequence[float] = DEFAULT_HEAD_COLOR) -> None:
     """Write ``groom`` in the format named by ``path``'s extension.
 
     ``head`` (a Mesh or None), its colour and ``meters_per_unit`` go into USD, which has room

@@ -1,12 +1,16 @@
 """Cem Yuksel's binary ``.hair`` format, written and read."""
 
+import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
+from numpy.typing import NDArray
 
 from tsvpov import __version__
+from tsvpov.model.build import Groom
 from tsvpov.util.constants import HAIR_MAX_SEGMENTS
 from tsvpov.util.errors import TsvpovError
 from tsvpov.util.files import atomic_output
@@ -19,6 +23,15 @@ from tsvpov.util.files import atomic_output
 
 _HAIR_HEADER = struct.Struct("<4sIIIIff3f88s")
 HAIR_SEGMENTS, HAIR_POINTS, HAIR_THICKNESS, HAIR_TRANSPARENCY, HAIR_COLOR = (1 << i for i in range(5))
+
+
+class HairDefaults(TypedDict):
+    """A ``.hair`` header's defaults, for what the file gives no array of."""
+
+    segments: int
+    thickness: float
+    transparency: float
+    color: tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -36,21 +49,22 @@ class HairFile:
     info : str
     """
 
-    segments: np.ndarray
-    points: np.ndarray
-    thickness: np.ndarray
-    transparency: np.ndarray
-    color: np.ndarray
-    defaults: dict
+    segments: NDArray[np.uint16]
+    points: NDArray[np.float32] | None
+    thickness: NDArray[np.float32] | None
+    transparency: NDArray[np.float32] | None
+    color: NDArray[np.float32] | None
+    defaults: HairDefaults
     info: str
 
-    def strands(self):
+    def strands(self) -> list[NDArray[np.float32]]:
         """Points split per strand: a list of (segments + 1, 3) arrays."""
         ends = np.cumsum(self.segments.astype(np.int64) + 1)
-        return np.split(self.points, ends[:-1])
+        # points is None only in a file without them (no HAIR_POINTS flag), which has no strands to split
+        return np.split(self.points, ends[:-1])  # type: ignore[arg-type]
 
 
-def write_hair(groom, path):
+def write_hair(groom: Groom, path: str | os.PathLike[str]) -> None:
     """Cem Yuksel's binary HAIR format.
 
     Thickness is the strand diameter (twice the radius); the colour is the base colour
@@ -76,7 +90,7 @@ def write_hair(groom, path):
             f.write(np.ascontiguousarray(array, dtype="<f4").tobytes())
 
 
-def read_hair(path):
+def read_hair(path: str | os.PathLike[str]) -> HairFile:
     """Read a ``.hair`` file written by tsvpov or any other tool."""
     data = Path(path).read_bytes()
     if len(data) < _HAIR_HEADER.size or data[:4] != b"HAIR":
@@ -100,6 +114,6 @@ def read_hair(path):
     color = take("<f4", 3 * n_points).reshape(-1, 3) if flags & HAIR_COLOR else None
     if int(segments.astype(np.int64).sum()) + n != n_points:
         raise TsvpovError(f"{path}: segment counts do not add up to the {n_points} points.")
-    defaults = dict(segments=d_seg, thickness=d_thick, transparency=d_transp, color=(r, g, b))
+    defaults: HairDefaults = dict(segments=d_seg, thickness=d_thick, transparency=d_transp, color=(r, g, b))
     return HairFile(segments, points, thickness, transparency, color, defaults,
                     info.rstrip(b"\0").decode("utf-8", "replace"))

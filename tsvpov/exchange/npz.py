@@ -1,7 +1,9 @@
 """The ``.npz`` of a built groom: every array of :class:`~tsvpov.model.build.Groom`, by name."""
 
+import os
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -17,8 +19,11 @@ NPZ_ARRAYS = ("stu_initial", "stu", "patch", "points", "shadow", "resolution", "
 NPZ_OPTIONAL = ("length", "tip_color", "tip_blend", "free")
 
 
-def npz_arrays(groom):
+def npz_arrays(groom: Groom) -> dict[str, np.ndarray]:
     """The arrays of the ``.npz`` output, by name (documented in docs/outputs.md)."""
+    # Groom.__post_init__ has filled in the arrays that may be given as None
+    assert groom.length is not None and groom.tip_color is not None
+    assert groom.tip_blend is not None and groom.free is not None
     return {
         "stu_initial": groom.stu_initial,
         "stu": groom.stu,
@@ -39,12 +44,14 @@ def npz_arrays(groom):
     }
 
 
-def read_npz(path):
+def read_npz(path: str | os.PathLike[str]) -> Groom:
     """A ``.npz`` written by :func:`write_npz`, back as a :class:`~tsvpov.model.build.Groom`."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as d:
-            arrays = {name: d[name] for name in NPZ_ARRAYS if name not in NPZ_OPTIONAL or name in d.files}
+            # Groom's fields by name: arrays, and then a tuple and an int
+            arrays: dict[str, Any] = {name: d[name] for name in NPZ_ARRAYS
+                                      if name not in NPZ_OPTIONAL or name in d.files}
     except FileNotFoundError:
         raise TsvpovError(f"{path}: no such file.") from None
     except (OSError, KeyError, ValueError, zipfile.BadZipFile) as e:
@@ -55,7 +62,7 @@ def read_npz(path):
     return Groom(**arrays)
 
 
-def write_npz(groom, path):
+def write_npz(groom: Groom, path: str | os.PathLike[str]) -> None:
     """A NumPy ``.npz`` archive, readable by ``numpy.load``.
 
     Written by hand rather than with ``numpy.savez``, which stamps each member with the

@@ -1,12 +1,15 @@
 """Wavefront ``.obj`` polylines of a built groom."""
 
+import os
+
 import numpy as np
 
 from tsvpov import __version__
+from tsvpov.model.build import Groom
 from tsvpov.util.files import atomic_output
 
 
-def write_obj(groom, path):
+def write_obj(groom: Groom, path: str | os.PathLike[str]) -> None:
     """Wavefront OBJ lines: ``v`` per sample, and one two-point ``l`` per segment, root to tip.
 
     Segments, not one ``l`` through all of a strand's samples: Blender's importer (3.4, the

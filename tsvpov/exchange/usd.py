@@ -38,16 +38,25 @@ temporary file beside the target and renamed into place.
 """
 
 import contextlib
+import os
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, Self
 
 import numpy as np
+from numpy.typing import NDArray
 
 from tsvpov.anim.interpolate import Interpolator
-from tsvpov.geometry.head import head_mesh
-from tsvpov.model.build import build_from_particles
+from tsvpov.geometry.head import head_mesh, Mesh
+from tsvpov.model.build import build_from_particles, Groom
 from tsvpov.style.hairstyle import DEFAULT_HEAD_COLOR, DEFAULT_METERS_PER_UNIT
 from tsvpov.util.errors import shown
 from tsvpov.util.extras import require
 from tsvpov.util.files import atomic_path, OutputError
+
+if TYPE_CHECKING:
+    from tsvpov.anim.keys import Animation
 
 #: The suffixes written as USD; ``.usd`` is binary (USD's own default).
 FORMATS = (".usda", ".usdc", ".usd")
@@ -64,13 +73,16 @@ def _pxr():
     return Gf, Sdf, Usd, UsdGeom, Vt
 
 
-def write_usd(groom, path, *, head=None, meters_per_unit=DEFAULT_METERS_PER_UNIT, head_color=DEFAULT_HEAD_COLOR):
+def write_usd(groom: Groom, path: str | os.PathLike[str], *, head: Mesh | None = None,
+              meters_per_unit: float = DEFAULT_METERS_PER_UNIT,
+              head_color: Sequence[float] = DEFAULT_HEAD_COLOR) -> None:
     """Write ``groom`` (and ``head``, a Mesh or None, in ``head_color``) as a USD stage at ``path``."""
     with UsdAnimation(path, groom, head=head, meters_per_unit=meters_per_unit, head_color=head_color) as out:
         out.add(groom, head=head)
 
 
-def write_animation(animation, path, frames=None, *, progress=None):
+def write_animation(animation: "Animation", path: str | os.PathLike[str], frames: Iterable[int] | None = None, *,
+                    progress: Callable[[int, int], object] | None = None) -> None:
     """Build the frames of an :class:`~tsvpov.anim.keys.Animation` (all, or the numbers in
     ``frames``, in order) and write them as one USD stage at ``path``, a time sample a frame.
 
@@ -107,11 +119,12 @@ class UsdAnimation:
     ``head_color``: the head's ``displayColor`` (the hairstyle's ``render.head_color``).
     """
 
-    def __init__(self, path, groom, *, head=None, meters_per_unit=DEFAULT_METERS_PER_UNIT,
-                 head_color=DEFAULT_HEAD_COLOR, frames=None):
+    def __init__(self, path: str | os.PathLike[str], groom: Groom, *, head: Mesh | None = None,
+                 meters_per_unit: float = DEFAULT_METERS_PER_UNIT, head_color: Sequence[float] = DEFAULT_HEAD_COLOR,
+                 frames: tuple[int, int, float] | None = None) -> None:
         self.path, self.frames = path, frames
         self._atomic = atomic_path(path)
-        self._tmp = None
+        self._tmp: Path | None = None
         self._groom_shape = (groom.points.shape, tuple(groom.patch_names), groom.stu.shape)
         Gf, Sdf, Usd, UsdGeom, Vt = self._pxr = _pxr()
         self.stage = Usd.Stage.CreateInMemory()
@@ -129,7 +142,8 @@ class UsdAnimation:
             stage.SetTimeCodesPerSecond(fps)
             stage.SetFramesPerSecond(fps)
         K, M = groom.points.shape[1], groom.stu.shape[1]
-        self._curves = []
+        self._curves: list[tuple[Any, NDArray[np.intp]]] = []  # (UsdGeom.BasisCurves, its strands)
+        assert groom.length is not None and groom.free is not None  # Groom.__post_init__ has filled them in
         for p, name in enumerate(groom.patch_names):
             rows = np.flatnonzero(groom.patch == p)
             curves = UsdGeom.BasisCurves.Define(stage, f"{HAIR}/{name}")
@@ -151,7 +165,7 @@ class UsdAnimation:
             api.CreatePrimvar("tsv:free", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform).Set(
                 Vt.IntArray.FromNumpy(groom.free[rows].astype(np.int32)))
             self._curves.append((curves, rows))
-        self._head = None
+        self._head: Any = None  # the UsdGeom.Mesh, if there is a head
         if head is not None:
             mesh = UsdGeom.Mesh.Define(stage, HEAD)
             mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(head.faces), 3, dtype=np.int32)))
@@ -165,11 +179,12 @@ class UsdAnimation:
                 Vt.Vec3fArray([Gf.Vec3f(*map(float, head_color))]))
             self._head = mesh
 
-    def __enter__(self):
+    def __enter__(self) -> Self:
         self._tmp = self._atomic.__enter__()
         return self
 
-    def __exit__(self, kind, value, tb):
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 tb: TracebackType | None) -> bool | None:
         if kind is None:
             try:
                 if not self.stage.GetRootLayer().Export(str(self._tmp)):
@@ -184,7 +199,7 @@ class UsdAnimation:
                 raise e from None
         return self._atomic.__exit__(kind, value, tb)
 
-    def add(self, groom, *, head=None, frame=None):
+    def add(self, groom: Groom, *, head: Mesh | None = None, frame: int | None = None) -> None:
         """Write one groom (and the head, posed): at ``frame`` for an animation."""
         Gf, Sdf, Usd, UsdGeom, Vt = self._pxr
         if (groom.points.shape, tuple(groom.patch_names), groom.stu.shape) != self._groom_shape:
