@@ -437,7 +437,7 @@ def test_an_unwritable_output_is_found_before_any_work_and_named(run, write_styl
 def test_the_docs_say_the_hand_command_scene_prints_and_blenders_axes():
     from tsvpov.render.pov.povray import hand_command
 
-    docs = Path(__file__).parent.parent / "docs"
+    docs = Path(__file__).parents[2] / "docs"
     cli = (docs / "cli.md").read_text()
     printed = shlex.join(hand_command("DIR/scene.pov", width=512, height=512))
     section = cli[cli.index("`scene` also prints the raw POV-Ray command"):]

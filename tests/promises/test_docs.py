@@ -27,7 +27,7 @@ from click.testing import CliRunner
 
 from tsvpov.cli import main
 
-ROOT = Path(__file__).parent.parent
+ROOT = Path(__file__).parents[2]
 README = ROOT / "README.md"
 DOCS = ROOT / "docs"
 SCENES = ROOT / "scenes"

@@ -12,7 +12,7 @@ import pytest
 
 from conftest import SCENES
 
-PACKAGE = Path(__file__).parent.parent / "tsvpov"
+PACKAGE = Path(__file__).parents[2] / "tsvpov"
 
 
 @pytest.fixture(scope="module")
@@ -249,6 +249,13 @@ def test_public_functions_say_their_types():
                 untyped.append(f"{path.relative_to(PACKAGE.parent)}: {name}"
                                + (f" ({', '.join(missing)})" if missing else "") + (" → ?" if node.returns is None else ""))
     assert not untyped, f"{len(untyped)} public functions without types:\n" + "\n".join(untyped)
+
+
+def test_the_tests_mirror_the_package():
+    tests = PACKAGE.parent / "tests"
+    folders = {p.name for p in tests.iterdir() if p.is_dir() and p.name not in ("references", "output", "__pycache__")}
+    assert folders == set(STAGES) | {"promises"}
+    assert [p.name for p in tests.glob("test_*.py")] == []  # every test in the folder of what it tests
 
 
 def test_the_package_ships_its_types():
