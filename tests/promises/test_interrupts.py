@@ -3,6 +3,7 @@ the command or of its whole process group, by Ctrl-C and by SIGTERM. Afterwards:
 shell's exit status, one line and no traceback, nothing half-written, no temporary
 folder and no process of the run left, and a re-run that finishes the job."""
 
+import contextlib
 import json
 import os
 import select
@@ -166,3 +167,26 @@ def test_a_killed_render_leaves_nothing_after_the_next_run(tmp_path, tmpdir_of_r
     assert again.returncode == 0 and (tmp_path / "out.png").is_file()
     assert_nothing_left(group, tmpdir_of_run, tmp_path)
     assert_nothing_left(group2, tmpdir_of_run, tmp_path)
+
+
+def test_what_a_run_starts_dies_with_it_even_by_kill_9(tmp_path):
+    """The guard POV-Ray's sandbox starts under: a program that asks for nothing itself
+    (``sleep``, here) is killed by the kernel when the process that started it is."""
+    script = ("import functools, os, subprocess, sys\n"
+              "from tsvpov.util.interrupts import die_with_parent\n"
+              "child = subprocess.Popen(['sleep', '600'], process_group=0,\n"
+              "                         preexec_fn=functools.partial(die_with_parent, os.getpid()))\n"
+              "print(child.pid, flush=True)\n"
+              "sys.stdin.read()\n")
+    with subprocess.Popen([sys.executable, "-c", script], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                          start_new_session=True) as parent:
+        sleeper = int(parent.stdout.readline())
+        fd = os.pidfd_open(sleeper)
+        try:
+            os.kill(parent.pid, signal.SIGKILL)
+            parent.wait()
+            assert select.select([fd], [], [], 120)[0], "the sleep outlived the process that started it"
+        finally:
+            os.close(fd)
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(sleeper, signal.SIGKILL)

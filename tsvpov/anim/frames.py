@@ -28,7 +28,6 @@
 
 import concurrent.futures as cf
 import contextlib
-import ctypes
 import errno
 import fcntl
 import hashlib
@@ -67,7 +66,6 @@ from tsvpov.util.files import (atomic_output, describe_os_error, OutputError, re
 
 MANIFEST = "manifest.json"
 LOCK = ".lock"
-PR_SET_PDEATHSIG = 1  # linux/prctl.h
 FRAME_NAME = "frame_{:04d}.png"
 FRAME_PATTERN = re.compile(r"frame_(\d{4,})\.png")
 #: A manifest larger than this was not written by tsvpov (100,000 frames take about 20 MB).
@@ -489,10 +487,7 @@ def _worker(parent, channel=None):
     """A pool worker's first act: die when the run that started it dies (even by
     ``kill -9``, which leaves no chance to shut the pool down), take Ctrl-C or SIGTERM as
     an order to stop quietly (:func:`_stop`), and keep ``channel`` for its progress."""
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() != parent:  # it died before the line above
-        os._exit(1)
+    interrupts.die_with_parent(parent)
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
     global _CHANNEL

@@ -28,10 +28,19 @@ one dictionary look-up. The points:
 """
 
 import contextlib
+import ctypes
 import os
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+
+#: linux/prctl.h: the signal a process gets when the thread that started it ends.
+PR_SET_PDEATHSIG = 1
+_prctl: Callable[..., int] | None
+try:  # looked up once here: a child between fork and exec must not load libraries
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux: nothing kills orphans
+    _prctl = None
 
 ENV = "TSVPOV_CRASH_AT"
 _passed: dict[str, int] = {}
@@ -92,3 +101,20 @@ def point(name: str) -> None:
         os.killpg(0, number)
     else:
         os.kill(os.getpid(), number)
+
+
+def die_with_parent(parent: int) -> None:
+    """Have the kernel kill this process (SIGKILL) when the one that started it, ``parent``,
+    dies, even by ``kill -9``, which leaves it no chance to clean up; exit at once if it has
+    died already, before this could be asked.
+
+    Called first thing in a pool worker, and between fork and exec of POV-Ray's sandbox, so
+    that bubblewrap never outlives the run that started it. (Bubblewrap's own
+    ``--die-with-parent`` asks the same a moment later, after its start, and a parent
+    that dies in that moment leaves it running.) The request survives ``exec`` of
+    programs that are not set-user-ID; it is made after any change of user.
+    """
+    if _prctl is not None:
+        _prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:
+        os._exit(1)

@@ -406,11 +406,13 @@ def _run(cmd, *, env, timeout, progress, image_limit, tokens=None, **user):
     # here and the sandbox's init), and the second, if the first is killed as it starts it,
     # may not yet have asked to die with it.
     # Ctrl-C or SIGTERM held back while it starts: arriving inside Popen, it left a
-    # bubblewrap started that no one then killed.
+    # bubblewrap started that no one then killed. And it dies with this process however that
+    # ends: a pool worker killed as bubblewrap started left one, and its POV-Ray, spinning.
     try:
         with interrupts.deferred():
             proc = subprocess.Popen(cmd, cwd="/", env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, process_group=0, **user)
+                                    stderr=subprocess.PIPE, process_group=0,
+                                    preexec_fn=functools.partial(interrupts.die_with_parent, os.getpid()), **user)
     except BaseException:
         if "proc" in locals():
             _kill(proc)
