@@ -208,7 +208,7 @@ def test_checkpoints_resume_the_simulation_and_are_the_same_bytes(scenes, tmp_pa
     Interpolator(other, checkpoints=first).simulated(5)
     assert len(steps) == 4
     # a damaged checkpoint is not one tsvpov wrote: refused, not passed over
-    # (tests/test_hostile_checkpoints.py has the rest)
+    # (tests/promises/test_hostile_checkpoints.py has the rest)
     (first / "dynamics" / CHECKPOINT_NAME.format(22).split("/")[1]).write_bytes(b"not a zip")
     with pytest.raises(UntrustedCheckpoint, match="state_0022.npz: the dynamics checkpoint is not one tsvpov"):
         Interpolator(anim, checkpoints=first).simulated(22)
