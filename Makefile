@@ -61,6 +61,7 @@ bench: setup
 	$(BIN)/python bench/bench_scale.py
 	$(BIN)/python bench/bench_animation.py
 	$(BIN)/python bench/bench_dynamics.py
+	$(BIN)/python bench/bench_fibre_energy.py
 
 clean:
 	rm -rf $(VENV) out tests/output .pytest_cache .hypothesis .mypy_cache
