@@ -118,3 +118,13 @@ def test_density_per_cell_averages_the_sub_columns(plate2):
     assert len(per_cell) == len(m.density) and all(len(row) == 20 for row in per_cell)
     for fine, coarse in zip(m.density, per_cell):
         np.testing.assert_allclose(coarse, np.asarray(fine).reshape(20, -1).mean(axis=1))
+
+
+def test_stats_says_when_the_root_distance_cannot_be_measured(run, write_style, small_text):
+    # the small test patch's normal lines miss the head: no distance, said in words, and
+    # JSON that every reader takes (no Infinity)
+    path = write_style(small_text)
+    text = run("stats", path)
+    assert text.exit_code == 0 and "root to scalp     not measured" in text.output and "inf" not in text.output
+    metrics = json.loads(run("stats", path, "--json").output, parse_constant=lambda c: pytest.fail(c))
+    assert [m["root_to_scalp"] for m in metrics] == [None]

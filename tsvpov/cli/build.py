@@ -3,6 +3,7 @@ animation, without building it) and ``stats`` (groom metrics)."""
 
 import contextlib
 import json
+import math
 import sys
 import time
 from dataclasses import replace
@@ -217,7 +218,8 @@ def stats(source, as_json, seed, hairs):
         click.echo(f"  tip spread        {m.tip_spread:.3f} of the length (0: a blunt cut)")
         if m.inside_head is not None:
             click.echo(f"  inside the head   {m.inside_head:.2%} of strand samples")
-            click.echo(f"  root to scalp     {m.root_to_scalp:.4f} at most")
+            click.echo(f"  root to scalp     {m.root_to_scalp:.4f} at most" if math.isfinite(m.root_to_scalp)
+                       else "  root to scalp     not measured: the shell's normal lines miss the head")
         # two rows, not "0.102>0.102" pairs, which read as comparisons
         click.echo("  u-layers before   " + " ".join(f"{a:.3f}" for a in m.layers_initial)
                    + " (share of particles in each depth layer, innermost first)")

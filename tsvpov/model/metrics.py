@@ -77,7 +77,12 @@ class PatchMetrics:
     root_to_scalp: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The metrics by name, for JSON: a distance not measured (inf, the shell's normals
+        missing the head) is None, as JSON has no infinity."""
+        out = asdict(self)
+        if out["root_to_scalp"] is not None and not np.isfinite(out["root_to_scalp"]):
+            out["root_to_scalp"] = None
+        return out
 
     def density_per_cell(self) -> tuple[tuple[float, ...], ...]:
         """The density profile with one value per grid column of s (the mean of its
