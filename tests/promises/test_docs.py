@@ -45,11 +45,6 @@ NOT_RUN = ("make", ".venv/bin/")  # the recipe for running the tests
 _FENCE = re.compile(r"^```(\w*)\n(.*?)^```$", re.M | re.S)
 
 
-def _main():
-    """The click group ``tsvpov``."""
-    return main
-
-
 def _sections(text, level):
     """``{title: body}`` of the headings of ``level`` (2 for ``##``), outside fences."""
     bare = _FENCE.sub(lambda m: re.sub(r"[^\n]", " ", m.group(0)), text)  # same offsets
@@ -123,7 +118,7 @@ def workspace(tmp_path, monkeypatch):
 def _run_line(line, cwd, cheap):
     if line.startswith("tsvpov "):
         args = shlex.split(line, comments=True)[1:]
-        result = CliRunner().invoke(_main(), args + _overrides(args, cwd, cheap))
+        result = CliRunner().invoke(main, args + _overrides(args, cwd, cheap))
         detail = result.output + (repr(result.exception) if result.exception else "")
         assert result.exit_code == 0, f"{line}\nexit {result.exit_code}\n{detail}"
         for out in _outputs(args):
@@ -188,7 +183,6 @@ def _option_names(command):
 
 @pytest.mark.parametrize("path", _doc_files(), ids=lambda p: p.name)
 def test_shown_commands_exist(path):
-    main = _main()
     shown = _shown_commands(path.read_text())
     for line in shown:
         words = [w for w in re.split(r"[\s\[\]|/]+", line) if w][1:]
@@ -212,7 +206,6 @@ OTHER_OPTIONS = {"--tls-ca-file", "--tls-cert", "--tls-key"}
 @pytest.mark.parametrize("path", [p for p in _doc_files() if p.name != "paper-notes.md"], ids=lambda p: p.name)
 def test_mentioned_options_exist(path):
     """Every ``--option`` the page names anywhere is an option of some command."""
-    main = _main()
     known = _option_names(main) | {"--help"} | OTHER_OPTIONS
     for command in main.commands.values():
         known |= _option_names(command)
@@ -274,5 +267,5 @@ def test_examples_check(path, workspace):
     for i, block in enumerate(_toml_blocks(path)):
         example = workspace / "scenes" / f"example{i}.toml"
         example.write_text(block)
-        result = CliRunner().invoke(_main(), ["check", str(example)])
+        result = CliRunner().invoke(main, ["check", str(example)])
         assert result.exit_code == 0, f"{path.name}, example {i}:\n{result.output}"

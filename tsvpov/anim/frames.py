@@ -1,4 +1,4 @@
-"""Sequences: many frames of an animation, rendered in parallel, resumable, nothing lost.
+"""Many frames of an animation, rendered in parallel, resumable, nothing lost.
 
 * Each frame renders in a temporary folder of its own; the image travels back to the
   client as bytes (no shared file system needed) and is renamed into place whole.
@@ -475,8 +475,6 @@ def _temporary_security():
 
 #: Seconds between looks at the workers' progress.
 REPORT_EVERY = 0.5
-
-
 
 
 #: The local pool worker's queue for POV-Ray's progress (set as it starts), or None.

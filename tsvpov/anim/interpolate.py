@@ -195,7 +195,7 @@ class Interpolator:
             shadow_th=_mix(a.shadow_th, b.shadow_th, w), shadow_noise=_mix(a.shadow_noise, b.shadow_noise, w),
             look=replace(a.look, root_radius=_mix(a.look.root_radius, b.look.root_radius, w),
                          tip_radius=_mix(a.look.tip_radius, b.look.tip_radius, w),
-                         color=_mixv(a.look.color, b.look.color, w),
+                         color=tuple(_mixv(a.look.color, b.look.color, w)),
                          tip_start=_mix(a.look.tip_start, b.look.tip_start, w)),
             render=_render(a.render, b.render, w),
         )

@@ -205,7 +205,6 @@ def comb_all(hairstyle: "Hairstyle", *, progress: Callable[[str], object] | None
                        range(len(hairstyle.patches)))
 
 
-
 def build(hairstyle: "Hairstyle", *, head: Mesh | None = None,
           progress: Callable[[str], object] | None = None) -> Groom:
     """Build every patch of a hairstyle: comb it (§3), then rebuild the strands (§4.1–4.2).

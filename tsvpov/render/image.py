@@ -32,7 +32,6 @@ def require_images() -> Any:  # the OpenImageIO module, which ships no types
     return require("OpenImageIO")
 
 
-
 def read_linear(path: str | os.PathLike[str]) -> np.ndarray:
     """A linear image file as float32 pixels : (h, w, c)."""
     oiio = require_images()
