@@ -362,3 +362,14 @@ def test_leaving_out_the_hair_the_head_hides_changes_nothing_the_camera_sees(tmp
                    flag, "-q").exit_code == 0
         sizes.append(sum(l.startswith("sphere_sweep") for l in (folder / "tsv_hair.inc").read_text().splitlines()))
     assert sizes[0] < 0.95 * sizes[1]
+
+
+def test_trace_progress_never_goes_back_when_povray_s_threads_report_out_of_order(monkeypatch):
+    from tsvpov.render.pov import povray
+
+    monkeypatch.setattr(povray, "_REPORT_EVERY", 0.0)
+    said, told = None, []
+    for line in (b"Rendered 6554 of 65536 pixels (10%)\r", b"Rendered 5900 of 65536 pixels (9%)\r",
+                 b"Rendered 13108 of 65536 pixels (20%)\r"):
+        said, _ = povray._tell(told.append, [line], said, 0.0)
+    assert told == ["POV-Ray tracing: 10% of 65,536 pixels", "POV-Ray tracing: 20% of 65,536 pixels"]

@@ -477,7 +477,12 @@ def _tell(progress, chunks, said, last, tokens=None):
     parsed = list(_PARSING.finditer(tail))
     if traced:
         done, total = (int(g) for g in traced[-1].groups())
-        message = f"POV-Ray tracing: {100 * done // max(total, 1)}% of {total:,} pixels"
+        share = 100 * done // max(total, 1)
+        if said is not None and said.startswith("POV-Ray tracing: "):
+            # POV-Ray's threads report as each finishes a block, not always in order: the
+            # share told never goes back
+            share = max(share, int(said.split(": ")[1].split("%")[0]))
+        message = f"POV-Ray tracing: {share}% of {total:,} pixels"
     elif parsed:
         message = parse_message(int(parsed[-1].group(1)) * 1000, tokens)
     else:
