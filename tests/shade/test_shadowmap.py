@@ -10,7 +10,7 @@ from tsvpov.model.build import build
 from tsvpov.style.hairstyle import load
 from tsvpov.geometry.head import default_head
 from tsvpov.render.still import shade_groom
-from tsvpov.shade.shading import Light
+from tsvpov.shade.lights import Light
 from tsvpov.shade.shadowmap import transmittance
 
 WHITE = (1.0, 1.0, 1.0)

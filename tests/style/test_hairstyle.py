@@ -168,7 +168,7 @@ def test_the_documented_example_is_the_plate2_scene():
 
 
 def test_render_model_shadow_and_melanin_are_read(small_text):
-    from tsvpov.shade.shading import melanin_color
+    from tsvpov.shade.fibre import melanin_color
 
     text = small_text.replace("samples_per_segment = 3", "samples_per_segment = 3\nmelanin = 1.3")
     style = loads(text + '\n[render]\nmodel = "fibre"\nshadow = "lights"\nhair_opacity = 0.1\n'

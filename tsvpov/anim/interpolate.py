@@ -35,7 +35,7 @@ from tsvpov.geometry.pose import Pose
 from tsvpov.model.build import comb_patch, Combed, free_particles, rest_free_strands
 from tsvpov.model.hug import patch_shell
 from tsvpov.model.shell import Shell
-from tsvpov.shade.shading import Light
+from tsvpov.shade.lights import Light
 from tsvpov.style.hairstyle import Camera, Hairstyle
 from tsvpov.util.arrays import ArchiveError, stored_arrays, write_arrays
 from tsvpov.util.constants import CHECKPOINT_MIN_LIMIT, CHECKPOINT_OVERHEAD, CHECKPOINT_SIZE_FACTOR

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.geometry.head import Mesh, ray_mesh
-from tsvpov.shade.shading import Light
+from tsvpov.shade.lights import Light
 from tsvpov.util.progress import counter
 from tsvpov.util.threads import in_parallel
 

@@ -21,7 +21,9 @@ from tsvpov.model.comb import Comb, repeated_paths, tooth_gaps
 from tsvpov.model.particles import INITIAL_FORMS
 from tsvpov.model.shell import Shell
 from tsvpov.model.variation import Variation
-from tsvpov.shade.shading import FibreConstants, Light, melanin_color, SHADING_MODES, ShadingConstants
+from tsvpov.shade.fibre import FibreConstants, melanin_color
+from tsvpov.shade.lights import Light
+from tsvpov.shade.shading import SHADING_MODES, ShadingConstants
 from tsvpov.shade.shadowmap import SHADOW_MODES
 from tsvpov.util import tomlfile
 from tsvpov.util.budget import check, control_point_cost, Limits

@@ -43,7 +43,8 @@ from tsvpov.render.pov.visibility import visible_samples
 
 if TYPE_CHECKING:  # the scene writer takes what the model, shading and hairstyle hand on
     from tsvpov.model.build import Groom
-    from tsvpov.shade.shading import Light, StrandColors
+    from tsvpov.shade.lights import Light
+    from tsvpov.shade.shading import StrandColors
     from tsvpov.style.hairstyle import Camera
 
 SETUP, HEAD, HAIR, SCENE = "tsv_setup.inc", "tsv_head.inc", "tsv_hair.inc", "scene.pov"

@@ -29,7 +29,7 @@ from tsvpov.util.threads import in_parallel
 
 if TYPE_CHECKING:
     from tsvpov.render.pov.scene import View
-    from tsvpov.shade.shading import Light
+    from tsvpov.shade.lights import Light
 
 #: Pixels a cell of the grid of head rays spans, and the most cells across the image's
 #: larger side: the rays cost the same for any groom, so small images take fewer.
