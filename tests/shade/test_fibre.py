@@ -3,15 +3,18 @@ renderer's tables agree with the quadrature that defines them; the lobes lie whe
 puts them."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from tsvpov.shade.fibre import (EUMELANIN, FibreConstants, absorption, fibre, fresnel, lobes, longitudinal,
-                                melanin_color, scattering)
+from tsvpov.shade.fibre import (EUMELANIN, FibreConstants, absorption, fibre, forward_loss, fresnel, lobes,
+                                longitudinal, melanin_color, scattering, strand_variation)
 from tsvpov.shade.lights import Light
+from tsvpov.shade.shadowmap import LightPaths
 
 F = FibreConstants()
+FLAT = replace(F, shift_spread=0.0, roughness_spread=0.0, strength_spread=0.0)  # every strand alike
 T = np.array([0.0, 1.0, 0.0])  # the fibre along +y, root to tip; its normal plane is x-z
 WHITE = (1.0, 1.0, 1.0)
 BROWN = absorption([0.28, 0.17, 0.075])  # scenes/long.toml's colour
@@ -143,22 +146,52 @@ def strand():
     return np.stack([np.zeros(5), y, np.zeros(5)], axis=-1)[None]
 
 
+def open_air(samples=5, lights=1, crossings=0.0, head=1.0):
+    """Light paths with ``crossings`` hairs and ``head`` of the light on the way."""
+    shape = (1, samples, lights)
+    return LightPaths(np.full(shape, crossings, dtype=np.float32), np.full(shape, head, dtype=np.float32))
+
+
 def test_fibre_shading_is_the_lobes_times_pi_and_the_light():
     base = np.array([[0.28, 0.17, 0.075]])
     light, eye = (1e6, 0.0, 0.0), (0.0, 0.0, 1e6)  # across the fibre, the eye at 90° about it
     got = fibre(strand(), base, np.ones((1, 5)), eye=eye, lights=[Light(light, (0.5, 0.5, 0.5))],
-                constants=FibreConstants(ambient=0.0, diffuse=0.0), visible=np.ones((1, 5, 1)))
+                constants=replace(FLAT, ambient=0.0, diffuse=0.0), paths=open_air())
     wi = np.broadcast_to(direction(0.0), (5, 3))
     wo = np.broadcast_to(direction(0.0, math.pi / 2), (5, 3))
     want = sum(lobes(np.broadcast_to(T, (5, 3)), wi, wo, np.broadcast_to(absorption(base), (5, 3)), F))
     np.testing.assert_allclose(got[0], math.pi * 0.5 * want, rtol=1e-4)
 
 
-def test_fibre_shading_is_dark_where_no_light_or_sky_reaches():
+def test_light_through_hair_is_dimmed_by_what_each_hair_stops_and_reddened():
+    base = np.array([[0.28, 0.17, 0.075]])
+    kwargs = dict(eye=(0.0, 0.0, 1e6), lights=[Light((1e6, 0.0, 0.0), WHITE)], constants=replace(FLAT, ambient=0.0))
+    clear = fibre(strand(), base, np.ones((1, 5)), paths=open_air(), **kwargs)[0, 2]
+    deep = fibre(strand(), base, np.ones((1, 5)), paths=open_air(crossings=4.0), **kwargs)[0, 2]
+    loss = forward_loss(absorption(base[0]), F)
+    assert np.all(deep < clear)
+    assert np.all(np.diff(deep / clear) < 0)  # blue lost fastest: the light inside hair is warm
+    # the light scattered once goes as each hair's loss; what scatters on among many as half of it
+    assert np.all(deep / clear >= np.exp(-4.0 * loss) - 1e-6) and np.all(deep / clear <= np.exp(-2.0 * loss))
+    hidden = fibre(strand(), base, np.ones((1, 5)), paths=open_air(head=0.0), **kwargs)
+    np.testing.assert_allclose(hidden, 0.0)  # behind the head, no ambient: black
+
+
+def test_fibre_shading_without_light_paths_is_multiplied_by_the_shadow():
     base, light = np.full((1, 3), 0.3), [Light((0.0, 0.0, 10.0), WHITE)]
     lit = fibre(strand(), base, np.ones((1, 5)), eye=(0.0, 0.0, 10.0), lights=light, constants=F)
     dim = fibre(strand(), base, np.full((1, 5), 0.5), eye=(0.0, 0.0, 10.0), lights=light, constants=F)
     np.testing.assert_allclose(dim, 0.5 * lit, rtol=1e-6)
-    dark = fibre(strand(), base, np.ones((1, 5)), eye=(0.0, 0.0, 10.0), lights=light,
-                 constants=FibreConstants(ambient=0.0), visible=np.zeros((1, 5, 1)))
-    np.testing.assert_allclose(dark, 0.0)
+
+
+def test_strands_vary_in_light_by_lock_and_by_their_own_seeded_draw():
+    rng = np.random.default_rng(0)
+    roots = rng.uniform(-1.0, 1.0, size=(4000, 3))
+    a, b = strand_variation(roots, 7, 0.1), strand_variation(roots, 7, 0.1)
+    assert np.array_equal(a, b) and not np.array_equal(a, strand_variation(roots, 8, 0.1))
+    np.testing.assert_allclose(a.std(axis=0), 1.0, atol=0.1)
+    # pairs of strands rooted a hair's breadth apart share their lock's half; far apart, nothing
+    for offset, low, high in ((0.002, 0.4, 0.6), (3.0, -0.2, 0.2)):
+        pairs = strand_variation(np.stack([roots, roots + offset], axis=1).reshape(-1, 3), 7, 0.1)
+        for c in range(3):
+            assert low < np.corrcoef(pairs[0::2, c], pairs[1::2, c])[0, 1] < high, (offset, c)

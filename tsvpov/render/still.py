@@ -16,6 +16,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from tsvpov.model.build import Groom, build, build_from_particles
 from tsvpov.util.files import POV_PATH, OutputError, UnsafePath, check_output, describe_os_error, staging_folder, temporary_folder
 from tsvpov.geometry.head import Mesh, head_mesh
@@ -26,8 +28,11 @@ from tsvpov.render.pov.template import Template
 from tsvpov.util.progress import meter
 from tsvpov.render.trace import render_written, write_render_folder
 from tsvpov.render.options import RenderOptions
+from tsvpov.shade.fibre import absorption, forward_loss
+from tsvpov.shade.lights import per_sample
 from tsvpov.shade.shading import BAKED, StrandColors, shade
-from tsvpov.shade.shadowmap import transmittance
+from tsvpov.shade.shadowmap import light_paths
+from tsvpov.shade.sky import sky_visibility
 from tsvpov.style.hairstyle import Hairstyle, RenderSettings
 
 if TYPE_CHECKING:  # the animation stage, after this one, hands its frames to render_frame
@@ -50,17 +55,39 @@ def shade_groom(groom: Groom, settings: RenderSettings, mode: str | None = None,
     """
     say = progress or (lambda message: None)
     mode = mode or settings.model
-    visible = None
+    paths = sky = None
+    base = groom.base_colors()
     if (shadow or settings.shadow) == "lights" and mode in BAKED:
         say(f"shadow maps: {len(settings.lights)} light(s), {groom.n_strands:,} strands")
-        visible = transmittance(groom.points, groom.radius, settings.lights, opacity=settings.hair_opacity, head=head,
-                                progress=meter(progress, "shadow maps"))
-        visible[groom.free] = 1.0  # free hairs: local illumination, as §5 has them
+        paths = light_paths(groom.points, groom.radius, settings.lights, head=head,
+                            hair=mode == "fibre" or settings.hair_opacity > 0.0, progress=meter(progress, "shadow maps"))
+        # what one hair crossed stops: the fibre model's own, by colour, or Kajiya-Kay's setting
+        loss = (forward_loss(absorption(per_sample(base), settings.fibre.azimuthal), settings.fibre) if mode == "fibre"
+                else np.full(1, settings.hair_opacity))
+        sky = sky_visibility(groom.points, groom.radius, loss, head=head, progress=meter(progress, "sky"))
+        # free hairs: local illumination, as §5 has them
+        paths.crossings[groom.free], paths.head[groom.free] = 0.0, 1.0
+        sky.seen[groom.free], sky.towards[groom.free] = 1.0, 0.0
     if groom.n_strands:
         say(f"shading: {mode}, {groom.n_strands:,} strands")
-    return shade(groom.points, groom.base_colors(), groom.shadow, mode, eye=settings.camera.location,
+    return shade(groom.points, base, groom.shadow, mode, eye=settings.camera.location,
                  lights=settings.lights, constants=settings.shading, fibre_constants=settings.fibre,
-                 visible=visible, progress=meter(progress, "shading"))
+                 paths=paths, sky=sky, hair_opacity=settings.hair_opacity, skin=skin_radiance(settings), seed=groom.seed,
+                 tone=settings.tone,
+                 progress=meter(progress, "shading"))
+
+
+#: The templates' diffuse reflectance of the head (``finish { diffuse 0.75 }``).
+SKIN_DIFFUSE = 0.75
+
+
+def skin_radiance(settings: RenderSettings) -> tuple[float, float, float]:
+    """About how bright the head looks from the hair around it: its colour lit by the sky and
+    by each light over the side that faces it (a quarter, on average over a sphere)."""
+    fibre = settings.fibre
+    lit = fibre.ambient + 0.25 * np.sum([light.color for light in settings.lights], axis=0)
+    rgb = SKIN_DIFFUSE * np.asarray(settings.head_color) * lit
+    return (float(rgb[0]), float(rgb[1]), float(rgb[2]))
 
 
 def render_groom(groom: Groom, settings: RenderSettings, output: str | os.PathLike[str],

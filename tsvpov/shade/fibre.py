@@ -49,6 +49,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.shade.lights import Light, per_sample, tangents, towards
+from tsvpov.shade.shadowmap import LightPaths
+from tsvpov.shade.sky import Sky
 from tsvpov.util.progress import counter
 from tsvpov.util.threads import in_parallel
 
@@ -76,15 +78,28 @@ class FibreConstants:
         and sets how a colour maps to an absorption (Chiang et al. 2016).
     ior : float
         Index of refraction of the fibre (keratin: 1.55).
+    shift_spread : float
+        Degrees: how much the shift differs from strand to strand (a standard deviation),
+        so that the primary reflection breaks into streaks.
+    roughness_spread, strength_spread : float
+        Likewise for the roughness and the strength of the light scattered once, as
+        fractions of them.
+    lock : float
+        World units: the size of the locks that strands differ by together; half of each
+        strand's difference is its lock's, half its own (:func:`strand_variation`).
     """
 
     ambient: float = 0.12
-    diffuse: float = 1.0
+    diffuse: float = 0.6
     specular: float = 1.0
     shift: float = 5.0
     roughness: float = 8.0
     azimuthal: float = 0.3
     ior: float = 1.55
+    shift_spread: float = 1.5
+    roughness_spread: float = 0.2
+    strength_spread: float = 0.3
+    lock: float = 0.1
 
 
 # --- colour and absorption ----------------------------------------------------------------------
@@ -157,15 +172,18 @@ def _log_i0(x):
     return np.where(small, np.log(p), large)
 
 
-def longitudinal(sin_a: ArrayLike, cos_a: ArrayLike, sin_o: ArrayLike, cos_o: ArrayLike, v: float) -> NDArray[np.floating]:
-    """``M(a, θo)`` of variance ``v`` (see the module), normalised so that
-    ``∫ M cos θo dθo = 1`` over [−π/2, π/2] for every ``a``."""
+def longitudinal(sin_a: ArrayLike, cos_a: ArrayLike, sin_o: ArrayLike, cos_o: ArrayLike,
+                 v: ArrayLike) -> NDArray[np.floating]:
+    """``M(a, θo)`` of variance ``v`` (a number, or an array that broadcasts; see the
+    module), normalised so that ``∫ M cos θo dθo = 1`` over [−π/2, π/2] for every ``a``."""
     sa, ca, so, co = (np.asarray(x) for x in (sin_a, cos_a, sin_o, cos_o))
     dtype = np.result_type(sa, so, np.float32)
+    var = np.asarray(v, dtype=np.float64)
     # log(1 / (2v sinh(1/v))), kept finite for narrow lobes
-    scale = -(math.log(2.0 * v) + 1.0 / v + math.log(0.5 * -math.expm1(-2.0 / v)))
-    a = np.asarray(ca * co / v, dtype=dtype)
-    return np.exp(_log_i0(a) - sa * so / v + dtype.type(scale))
+    scale = (-(np.log(2.0 * var) + 1.0 / var + np.log(0.5 * -np.expm1(-2.0 / var)))).astype(dtype)
+    var = var.astype(dtype)
+    a = np.asarray(ca * co / var, dtype=dtype)
+    return np.exp(_log_i0(a) - sa * so / var + scale)
 
 
 def fresnel(cos_t: ArrayLike, eta: float) -> NDArray[np.floating]:
@@ -216,20 +234,33 @@ def _attenuations(f, transmitted):
 
 
 def _tilted(sin_i, cos_i, tilt):
-    return sin_i * math.cos(tilt) + cos_i * math.sin(tilt), np.abs(cos_i * math.cos(tilt) - sin_i * math.sin(tilt))
+    c, s = np.cos(tilt).astype(sin_i.dtype), np.sin(tilt).astype(sin_i.dtype)
+    return sin_i * c + cos_i * s, np.abs(cos_i * c - sin_i * s)
 
 
-def _longitudinal_lobes(sin_i, sin_o, constants):
-    """``M_0..M_3`` at ``θi``, ``θo`` (see the module)."""
+def _longitudinal_lobes(sin_i, sin_o, alpha, v0):
+    """``M_0..M_3`` at ``θi``, ``θo`` (see the module), for the shift ``alpha`` (radians)
+    and the R lobe's variance ``v0``: numbers, or arrays that broadcast."""
     cos_i = np.sqrt(np.maximum(1.0 - sin_i * sin_i, 0.0))
     cos_o = np.sqrt(np.maximum(1.0 - sin_o * sin_o, 0.0))
-    v0 = longitudinal_variance(longitudinal_roughness(constants.roughness))
-    alpha = math.radians(constants.shift)
+    alpha, v0 = np.asarray(alpha, dtype=np.float64), np.asarray(v0, dtype=np.float64)
     out = []
-    for tilt, v in ((2.0 * alpha, v0), (-alpha, 0.25 * v0), (-4.0 * alpha, 4.0 * v0), (0.0, 4.0 * v0)):
+    for tilt, v in ((2.0 * alpha, v0), (-alpha, 0.25 * v0), (-4.0 * alpha, 4.0 * v0), (0.0 * alpha, 4.0 * v0)):
         sin_a, cos_a = _tilted(sin_i, cos_i, tilt)
         out.append(longitudinal(sin_a, cos_a, sin_o, cos_o, v))
     return out
+
+
+def _shape(constants, variation=None):
+    """The shift (radians) and the R lobe's variance: the constants', or per strand with a
+    :func:`strand_variation` (n, 3), as (n, 1) arrays."""
+    alpha = math.radians(constants.shift)
+    beta_m = longitudinal_roughness(constants.roughness)
+    if variation is None:
+        return alpha, longitudinal_variance(beta_m)
+    alpha = alpha + math.radians(constants.shift_spread) * variation[:, 0:1]
+    beta_m = np.clip(beta_m * np.exp(constants.roughness_spread * variation[:, 1:2]), 0.02, 1.0)
+    return alpha, (0.726 * beta_m + 0.812 * beta_m ** 2 + 3.7 * beta_m ** 20) ** 2
 
 
 def _angles(t, wi, wo):
@@ -253,7 +284,7 @@ def scattering(t: ArrayLike, wi: ArrayLike, wo: ArrayLike, sigma_a: ArrayLike, c
     t, wi, wo = (np.asarray(a, dtype=np.float64) for a in (t, wi, wo))
     sin_i, sin_o, phi = _angles(t, wi, wo)
     sigma = np.asarray(sigma_a, dtype=np.float64)
-    m = _longitudinal_lobes(sin_i, sin_o, constants)
+    m = _longitudinal_lobes(sin_i, sin_o, *_shape(constants))
     s = azimuthal_scale(constants.azimuthal)
     out = [np.zeros(sin_i.shape + (3,)) for _ in range(4)]
     for w, f, path, n in _across(sin_i, phi, constants.ior, s, nodes):
@@ -278,6 +309,9 @@ class _Tables:
     azimuthal: NDArray[np.float32]
     #: (θi, √σa): the rest's width-averaged attenuation
     rest: NDArray[np.float32]
+    #: light across the fibre (θi = 0) that TT sends on, without absorption, and its mean path
+    forward: float
+    forward_path: float
 
 
 @lru_cache(maxsize=8)
@@ -298,7 +332,13 @@ def _tables(beta_n: float, eta: float) -> _Tables:
         # the rest has no azimuthal lobe: its attenuation against the absorption
         rest += w * _attenuations(f[:, :1], np.exp(-root * root * path[:, :1]))[3]
     mean_path = np.divide(moment, q[1:], out=np.zeros_like(moment), where=q[1:] > 0)
-    return _Tables(np.concatenate([q, mean_path]).transpose(1, 2, 0).astype(np.float32), rest.astype(np.float32))
+    # TT across the fibre, over every azimuth (the table's half-turn twice, trapezoids)
+    weights = np.full(TABLE_PHI, 2.0 * math.pi / (TABLE_PHI - 1))
+    weights[[0, -1]] *= 0.5
+    forward = float(q[1, 0] @ weights)
+    forward_path = float((q[1, 0] * mean_path[0, 0]) @ weights) / forward
+    return _Tables(np.concatenate([q, mean_path]).transpose(1, 2, 0).astype(np.float32), rest.astype(np.float32),
+                   forward, forward_path)
 
 
 def _bilinear(table, gx, gy):
@@ -313,10 +353,12 @@ def _bilinear(table, gx, gy):
     return (a + fx * (b - a)) * (1 - fy) + (c + fx * (d - c)) * fy
 
 
-def lobes(t: ArrayLike, wi: ArrayLike, wo: ArrayLike, sigma_a: ArrayLike,
-          constants: FibreConstants) -> tuple[NDArray[np.floating], ...]:
+def lobes(t: ArrayLike, wi: ArrayLike, wo: ArrayLike, sigma_a: ArrayLike, constants: FibreConstants,
+          shape: tuple[ArrayLike, ArrayLike] | None = None) -> tuple[NDArray[np.floating], ...]:
     """:func:`scattering` read from the tables: ``(R, TT, TRT, rest)``, each ``(…, 3)``,
-    in the precision of ``t`` (float32 or float64)."""
+    in the precision of ``t`` (float32 or float64). ``shape``, if given, is the shift
+    (radians) and R's variance ``v0`` in place of the constants', arrays that broadcast
+    against the directions' leading axes (one per strand)."""
     t = np.asarray(t)
     dtype = t.dtype if t.dtype in (np.float32, np.float64) else np.dtype(np.float64)
     t, wi, wo = (np.asarray(a, dtype=dtype) for a in (t, wi, wo))
@@ -329,7 +371,7 @@ def lobes(t: ArrayLike, wi: ArrayLike, wo: ArrayLike, sigma_a: ArrayLike,
     root = np.sqrt(sigma) * dtype.type((TABLE_SIGMA - 1) / TABLE_MAX_ROOT_SIGMA)
     rest = _bilinear(tables.rest, np.broadcast_to(gx[..., None], root.shape),
                      np.minimum(root, dtype.type(TABLE_SIGMA - 1)))
-    m = _longitudinal_lobes(sin_i, sin_o, constants)
+    m = _longitudinal_lobes(sin_i, sin_o, *(shape or _shape(constants)))
     r = np.broadcast_to((m[0] * az[..., 0])[..., None], sigma.shape)
     tt = (m[1] * az[..., 1])[..., None] * np.exp(-sigma * az[..., 3, None])
     trt = (m[2] * az[..., 2])[..., None] * np.exp(-sigma * az[..., 4, None])
@@ -338,17 +380,59 @@ def lobes(t: ArrayLike, wi: ArrayLike, wo: ArrayLike, sigma_a: ArrayLike,
 
 # --- shading ------------------------------------------------------------------------------------
 
+#: Plane waves that make the locks' noise.
+LOCK_WAVES = 24
+#: The random stream of the strands' variation in light (apart from the model's streams).
+STREAM_LIGHT = 0x4C49
+
+
+def strand_variation(roots: ArrayLike, seed: int, lock: float) -> NDArray[np.float64]:
+    """Three numbers per strand, each of mean 0 and variance 1, that make its shift,
+    roughness and strength differ from its neighbours' : (n, 3).
+
+    Each is ``(f(root) + g) / √2``: ``g`` the strand's own normal deviate, ``f`` a smooth
+    random field over the roots' world positions — a sum of :data:`LOCK_WAVES` plane waves
+    of random direction and phase, wavelengths about ``2π · lock`` — so that strands
+    rooted near each other (a lock) vary together, whichever patch they are in. Seeded by
+    the hairstyle's ``seed``.
+    """
+    roots = np.asarray(roots, dtype=np.float64).reshape(-1, 3)
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(STREAM_LIGHT,)))
+    k = rng.normal(size=(3, LOCK_WAVES, 3)) / max(lock, 1e-6)
+    phase = rng.uniform(0.0, 2.0 * math.pi, size=(3, LOCK_WAVES))
+    field = np.sqrt(2.0 / LOCK_WAVES) * np.cos(np.einsum("nd,cwd->ncw", roots, k) + phase).sum(axis=-1)
+    own = rng.normal(size=(len(roots), 3))
+    return (field + own) / math.sqrt(2.0)
+
+
+def forward_loss(sigma_a: ArrayLike, constants: FibreConstants) -> NDArray[np.float64]:
+    """The share of the light a fibre of absorption ``sigma_a`` (…, 3) stops when a ray
+    from a light crosses it: all but what it sends on through itself (TT, across the
+    fibre, every direction out) : (…, 3)."""
+    tables = _tables(float(constants.azimuthal), float(constants.ior))
+    return 1.0 - tables.forward * np.exp(-np.asarray(sigma_a, dtype=np.float64) * tables.forward_path)
+
+
 def fibre(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, *, eye: ArrayLike, lights: Sequence[Light],
-          constants: FibreConstants, visible: NDArray[np.float64] | None = None,
+          constants: FibreConstants, paths: LightPaths | None = None, sky: Sky | None = None,
+          skin: ArrayLike = (0.0, 0.0, 0.0), seed: int = 0,
           progress: Callable[[int, int], object] | None = None) -> NDArray[np.float64]:
     """Shaded colour of every strand sample under the fibre model : (n, K, 3), not clipped.
 
-    A light of colour ``E`` (irradiance ``π E``, see :class:`~tsvpov.shade.lights.Light`)
-    seen through ``V`` gives ``π · specular · V · E · Σ_p S_p`` (:func:`lobes`, with the
-    absorption of each sample's base colour, :func:`absorption`); the sky adds
-    ``ambient · shadow · base``. Without ``visible`` the shadow multiplies everything, as
-    in :func:`~tsvpov.shade.shading.kajiya_kay`. ``progress(done, total)`` is told the
-    strands shaded as each block is.
+    Each light, of colour ``E`` (irradiance ``π E``, see :class:`~tsvpov.shade.lights.Light`),
+    reaches a sample through the hair and past the head in ``paths``: ``V = head ·
+    exp(−crossings · loss)`` per channel, ``loss`` being :func:`forward_loss` of the
+    sample's own colour. It gives
+
+    * ``π · specular · V · E · Σ_p S_p`` — scattered once (:func:`lobes`, with the
+      absorption of the sample's base colour, :func:`absorption`);
+    * ``diffuse · base · V · E · cos θi`` — scattered among many fibres, whose colour the
+      base colour is (:func:`absorption`);
+
+    and the sky adds ``ambient · base · sky``. Without ``paths`` (§4.2's shadow alone)
+    ``V = 1``, ``sky = 1`` and the shadow multiplies everything, as in
+    :func:`~tsvpov.shade.shading.kajiya_kay`. ``progress(done, total)`` is told the strands
+    shaded as each block is.
     """
     points = np.asarray(points, dtype=np.float64)
     base = np.broadcast_to(per_sample(base), points.shape)
@@ -358,12 +442,16 @@ def fibre(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, *, eye: ArrayLi
     # their temporaries stay small enough to be reused from cache
     step = max(1, FIBRE_BLOCK // max(points.shape[1], 1))
     done = counter(progress, points.shape[0])
+    varies = constants.shift_spread > 0 or constants.roughness_spread > 0 or constants.strength_spread > 0
+    variation = strand_variation(points[:, 0], seed, constants.lock) if varies and points.shape[1] else None
 
     def block(a):  # blocks are independent: shaded side by side
         rows = slice(a, a + step)
+        light_paths = None if paths is None else LightPaths(paths.crossings[rows], paths.head[rows])
         out[rows] = _fibre_block(points[rows].astype(np.float32), base[rows].astype(np.float32),
-                                 shadow[rows].astype(np.float32), eye, lights, constants,
-                                 None if visible is None else visible[rows].astype(np.float32))
+                                 shadow[rows].astype(np.float32), eye, lights, constants, light_paths,
+                                 None if sky is None else Sky(sky.seen[rows], sky.towards[rows], sky.head[rows]),
+                                 skin, None if variation is None else variation[rows])
         done(len(out[rows]))
 
     in_parallel(block, range(0, points.shape[0], step))
@@ -372,21 +460,42 @@ def fibre(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, *, eye: ArrayLi
 
 #: Strand samples shaded at once by the fibre model.
 FIBRE_BLOCK = 1 << 15
+#: The multiply scattered light loses this share of what the direct light loses per hair
+#: crossed: it goes round the hairs as well as through them.
+SPREAD_LOSS = 0.5
+#: How far round the hair's volume the multiply scattered light wraps: it reaches
+#: ``(n·l + WRAP) / (1 + WRAP)`` of the way (``n`` the open side, ``l`` the light).
+WRAP = 0.5
 
 
-def _fibre_block(points, base, shadow, eye, lights, constants, visible):
+def _fibre_block(points, base, shadow, eye, lights, constants, paths, sky, skin, variation):
     t = tangents(points)
     wo = towards(eye, points)
     sigma = absorption(base, constants.azimuthal).astype(np.float32)
+    loss = forward_loss(sigma, constants).astype(np.float32)
+    shape = _shape(constants, variation)
+    strength = np.float32(math.pi * constants.specular)
+    if variation is not None:
+        strength = strength * np.maximum(1.0 + constants.strength_spread * variation[:, 2], 0.0)[:, None, None]
     single = np.zeros(points.shape, dtype=np.float32)
+    multiple = np.zeros(points.shape, dtype=np.float32)
     for i, light in enumerate(lights):  # a loop over lights, not over samples
         wi = towards(light.position, points)
         color = np.asarray(light.color, dtype=np.float32)
-        if visible is not None:
-            color = visible[..., i, None] * color
-        single += sum(lobes(t, wi, wo, sigma, constants)) * color
-    single *= np.float32(math.pi * constants.specular)
-    shadow = shadow[..., None]
-    if visible is not None:
-        return base * (np.float32(constants.ambient) * shadow) + single
-    return (base * np.float32(constants.ambient) + single) * shadow
+        spread = color
+        if paths is not None:
+            color = paths.head[..., i, None] * np.exp(-paths.crossings[..., i, None] * loss) * color
+            spread = paths.head[..., i, None] * np.exp(-paths.crossings[..., i, None] * loss * np.float32(SPREAD_LOSS)) * spread
+        single += sum(lobes(t, wi, wo, sigma, constants, shape)) * color
+        if sky is None:  # no volume to wrap round: a fibre's own cosine
+            wraps = np.sqrt(np.clip(1.0 - np.einsum("nkd,nkd->nk", t, wi) ** 2, 0.0, 1.0))
+        else:
+            wraps = np.maximum((np.einsum("nkd,nkd->nk", sky.towards, wi) + np.float32(WRAP)) / np.float32(1 + WRAP), 0)
+        multiple += wraps[..., None] * spread
+    lit = (strength * single).astype(np.float32) + np.float32(constants.diffuse) * base * multiple
+    if paths is None:
+        return (base * np.float32(constants.ambient) + lit) * shadow[..., None]
+    if sky is None:
+        return base * np.float32(constants.ambient) + lit
+    around = np.float32(constants.ambient) * sky.seen + np.asarray(skin, dtype=np.float32) * sky.head
+    return base * around + lit

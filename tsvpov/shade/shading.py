@@ -31,6 +31,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.shade.fibre import FibreConstants, fibre
 from tsvpov.shade.lights import Light, per_sample, tangents, towards
+from tsvpov.shade.shadowmap import LightPaths
+from tsvpov.shade.sky import Sky
 from tsvpov.util.progress import counter
 from tsvpov.util.threads import in_parallel
 
@@ -70,35 +72,68 @@ class StrandColors:
 
 
 def shade(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, mode: str, *, eye: ArrayLike,
-          lights: Sequence[Light], constants: ShadingConstants, fibre_constants: "FibreConstants | None" = None,
-          visible: NDArray[np.float64] | None = None,
+          lights: Sequence[Light], constants: ShadingConstants, fibre_constants: FibreConstants | None = None,
+          paths: LightPaths | None = None, sky: Sky | None = None, hair_opacity: float = 0.05,
+          skin: ArrayLike = (0.0, 0.0, 0.0), seed: int = 0, tone: str = "clip",
           progress: Callable[[int, int], object] | None = None) -> StrandColors:
     """The shading stage: colours per strand sample in one of :data:`SHADING_MODES`.
 
-    Parameters are those of :func:`kajiya_kay` and :func:`fibre`; ``visible`` (n, K,
-    lights) is the light-aware shadow, or None for §4.2's alone. ``povray`` uses only
-    ``base`` and ``shadow``: POV-Ray traces its own shadows. ``progress(done, total)``, if
-    given, is told the strands shaded as each block of them is.
+    Parameters are those of :func:`kajiya_kay` and :func:`~tsvpov.shade.fibre.fibre`;
+    ``paths`` (the hair and head towards each light) and ``sky`` (n, K, C) are the
+    light-aware shadow, or None for §4.2's alone; Kajiya-Kay's hairs each stop
+    ``hair_opacity`` of the light that crosses them. ``povray`` uses only ``base`` and
+    ``shadow``: POV-Ray traces its own shadows. ``tone`` (:data:`TONES`) says how colours
+    brighter than 1 are brought into range. ``progress(done, total)``, if given, is told
+    the strands shaded as each block of them is.
 
     Returns
     -------
     StrandColors
     """
     if mode == "kajiya-kay":
+        visible = None if paths is None else paths.through(hair_opacity)
         rgb = kajiya_kay(points, base, shadow, eye=eye, lights=lights, constants=constants, visible=visible,
-                         progress=progress)
+                         sky=None if sky is None else sky.seen, progress=progress)
     elif mode == "fibre":
         rgb = fibre(points, base, shadow, eye=eye, lights=lights, constants=fibre_constants or FibreConstants(),
-                    visible=visible, progress=progress)
+                    paths=paths, sky=sky, skin=skin, seed=seed, progress=progress)
     elif mode == "povray":
         rgb = per_sample(base) * np.asarray(shadow, dtype=np.float64)[..., None]
     else:
         raise ValueError(f"shading mode must be one of {SHADING_MODES}, not {mode!r}")
-    return StrandColors(np.clip(rgb, 0.0, 1.0), baked=mode in BAKED)
+    return StrandColors(tone_map(rgb, tone), baked=mode in BAKED)
+
+
+#: ``clip``: each channel above 1 is cut to 1 (the paper's look, and the default). ``soft``:
+#: colours whose brightest channel passes :data:`KNEE` are rolled off smoothly towards 1,
+#: keeping their hue, so that a highlight stays the hair's colour instead of a flat white.
+TONES = ("clip", "soft")
+#: Where ``soft`` starts to compress.
+KNEE = 0.8
+
+
+def tone_map(rgb: ArrayLike, tone: str = "clip") -> NDArray[np.float64]:
+    """Colours brought into [0, 1] by a tone curve of :data:`TONES` : same shape, float64.
+
+    ``soft`` maps the brightest channel ``m`` above the knee ``k`` to
+    ``k + (1 − k) · (1 − exp(−(m − k) / (1 − k)))`` — the same slope at the knee, never
+    reaching 1 — and scales the colour by the same factor.
+    """
+    rgb = np.maximum(np.asarray(rgb, dtype=np.float64), 0.0)
+    if tone == "clip":
+        return np.minimum(rgb, 1.0)
+    if tone != "soft":
+        raise ValueError(f"tone must be one of {TONES}, not {tone!r}")
+    m = rgb.max(axis=-1, keepdims=True)
+    over = m > KNEE
+    rolled = KNEE + (1.0 - KNEE) * -np.expm1(-(m - KNEE) / (1.0 - KNEE))
+    scale = np.divide(rolled, m, out=np.ones_like(m), where=over)
+    return np.minimum(rgb * scale, 1.0)
 
 
 def kajiya_kay(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, *, eye: ArrayLike, lights: Sequence[Light],
                constants: ShadingConstants, visible: NDArray[np.float64] | None = None,
+               sky: NDArray[np.float32] | None = None,
                progress: Callable[[int, int], object] | None = None) -> NDArray[np.float64]:
     """Shaded colour of every strand sample, in blocks of strands shaded side by side (each
     sample's colour depends only on its own strand: the blocks give the same bytes as one).
@@ -117,6 +152,9 @@ def kajiya_kay(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, *, eye: Ar
     constants : ShadingConstants
     visible : (n, K, lights) float64 or None
         The light-aware shadow; None: ``shadow`` multiplies everything (the paper).
+    sky : (n, K, 1 or 3) or None
+        With ``visible``: the share of the sky each sample sees, which darkens the ambient
+        term in place of ``shadow``.
     progress : callable(done, total) or None
         Told the strands shaded as each block is.
 
@@ -134,7 +172,7 @@ def kajiya_kay(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, *, eye: Ar
     def block(a):
         rows = slice(a, a + step)
         out[rows] = _kajiya_kay_block(points[rows], base[rows], shadow[rows], eye, lights, constants,
-                                      None if visible is None else visible[rows])
+                                      None if visible is None else visible[rows], None if sky is None else sky[rows])
         done(len(out[rows]))
 
     in_parallel(block, range(0, points.shape[0], step))
@@ -145,7 +183,7 @@ def kajiya_kay(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, *, eye: Ar
 SHADING_BLOCK = 1 << 16
 
 
-def _kajiya_kay_block(points, base, shadow, eye, lights, constants, visible):
+def _kajiya_kay_block(points, base, shadow, eye, lights, constants, visible, sky):
     t = tangents(points)
     e = towards(eye, points)
     te = np.einsum("nkd,nkd->nk", t, e)
@@ -164,7 +202,8 @@ def _kajiya_kay_block(points, base, shadow, eye, lights, constants, visible):
         specular += (constants.specular * cone ** constants.exponent)[..., None] * color
     shadow = np.asarray(shadow, dtype=np.float64)[..., None]
     if visible is not None:
-        return per_sample(base) * (constants.ambient * shadow + diffuse) + specular
+        hidden = shadow if sky is None else sky.astype(np.float64)
+        return per_sample(base) * (constants.ambient * hidden + diffuse) + specular
     rgb = per_sample(base) * (constants.ambient + diffuse) + specular
     rgb *= shadow
     return rgb

@@ -27,6 +27,7 @@ eight map values per sample, plus ``HEAD_MAP_SIZE²`` rays at the head.
 """
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -55,11 +56,43 @@ MARGIN = 0.02
 MAX_PIECES = 8
 
 
+@dataclass(frozen=True)
+class LightPaths:
+    """What lies between each strand sample and each light.
+
+    Attributes
+    ----------
+    crossings : (n, K, lights) float32
+        The expected number of hairs a ray from the light crosses before the sample.
+    head : (n, K, lights) float32
+        The share of the light the head leaves it, 0 to 1.
+    """
+
+    crossings: NDArray[np.float32]
+    head: NDArray[np.float32]
+
+    def through(self, opacity: float) -> NDArray[np.float64]:
+        """The share of each light that reaches each sample when one hair crossed has
+        optical thickness ``opacity`` : (n, K, lights) float64."""
+        return np.exp(-opacity * self.crossings.astype(np.float64)) * self.head
+
+
 def transmittance(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *, opacity: float,
                   head: Mesh | None = None, size: int = SHADOW_MAP_SIZE, slices: int = SHADOW_SLICES,
                   head_size: int = HEAD_MAP_SIZE,
                   progress: Callable[[int, int], object] | None = None) -> NDArray[np.float64]:
-    """The fraction of each light that reaches each strand sample : (n, K, lights) float64.
+    """The fraction of each light that reaches each strand sample : (n, K, lights) float64,
+    when one hair crossed has optical thickness ``opacity`` (≥ 0): the
+    :func:`light_paths` through it. The other parameters are :func:`light_paths`'s."""
+    paths = light_paths(points, radius, lights, head=head, size=size, slices=slices, head_size=head_size,
+                        hair=opacity > 0.0, progress=progress)
+    return paths.through(opacity)
+
+
+def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *, head: Mesh | None = None,
+                size: int = SHADOW_MAP_SIZE, slices: int = SHADOW_SLICES, head_size: int = HEAD_MAP_SIZE,
+                hair: bool = True, progress: Callable[[int, int], object] | None = None) -> LightPaths:
+    """The hair and head between each strand sample and each light : LightPaths.
 
     Parameters
     ----------
@@ -68,12 +101,12 @@ def transmittance(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light],
     radius : (K,) float64
         Strand radius per sample.
     lights : sequence of objects with ``position`` (3,)
-    opacity : float
-        Optical thickness of one hair crossed, >= 0.
     head : Mesh or None
         The occluding head.
     size, slices, head_size : int
         Map resolution (see the module constants).
+    hair : bool
+        False: count no hair (every crossing 0), only the head.
     progress : callable(done, total) or None
         Told the work done as each block of strands is (a block through one pass over the
         strands for one light: framing the map, laying the hair on it, looking it up, the
@@ -84,19 +117,20 @@ def transmittance(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light],
     points = np.asarray(points, dtype=np.float32)
     radius = np.asarray(radius, dtype=np.float32)
     n, K, _ = points.shape
-    out = np.ones((n, K, len(lights)))
+    crossings = np.zeros((n, K, len(lights)), dtype=np.float32)
+    shown = np.ones((n, K, len(lights)), dtype=np.float32)
     if n == 0:
-        return out
+        return LightPaths(crossings, shown)
     width = radius[:-1] + radius[1:]  # 2 r at each segment's midpoint
     # strands a block at a time: a light's work holds a few arrays of one block, not of the groom
     blocks = [slice(a, a + STRANDS_PER_BLOCK) for a in range(0, n, STRANDS_PER_BLOCK)]
-    passes = 1 + (2 if opacity > 0.0 else 0) + (1 if head is not None else 0)
+    passes = 1 + (2 if hair else 0) + (1 if head is not None else 0)
     done = counter(progress, len(lights) * passes * n)
 
     def one(i):  # one light's map; the lights' maps are made side by side
         origin = np.asarray(lights[i].position, dtype=np.float32)
         view = _View(origin, points, size, slices, blocks, done=done)
-        if opacity > 0.0:
+        if hair:
             grid = np.zeros((size + 1) * (size + 1) * slices)
             for rows in blocks:
                 p = points[rows]
@@ -112,16 +146,16 @@ def transmittance(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light],
                 done(len(p))
             counts = view.crossings(grid)
             for rows in blocks:
-                out[rows, :, i] *= np.exp(-opacity * view.look_up(counts, view.coordinates(points[rows])))
-                done(len(out[rows]))
+                crossings[rows, :, i] = view.look_up(counts, view.coordinates(points[rows]))
+                done(len(crossings[rows]))
         if head is not None:
             surface = view.head_surface(head, head_size)
             for rows in blocks:
-                out[rows, :, i] *= 1.0 - view.behind(surface, head_size, view.coordinates(points[rows]))
-                done(len(out[rows]))
+                shown[rows, :, i] = 1.0 - view.behind(surface, head_size, view.coordinates(points[rows]))
+                done(len(shown[rows]))
 
     in_parallel(one, range(len(lights)))
-    return out
+    return LightPaths(crossings, shown)
 
 
 #: Strands whose map coordinates are worked out at once.

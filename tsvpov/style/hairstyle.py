@@ -23,7 +23,7 @@ from tsvpov.model.shell import Shell
 from tsvpov.model.variation import Variation
 from tsvpov.shade.fibre import FibreConstants, melanin_color
 from tsvpov.shade.lights import Light
-from tsvpov.shade.shading import SHADING_MODES, ShadingConstants
+from tsvpov.shade.shading import SHADING_MODES, TONES, ShadingConstants
 from tsvpov.shade.shadowmap import SHADOW_MODES
 from tsvpov.util import tomlfile
 from tsvpov.util.budget import check, control_point_cost, Limits
@@ -148,9 +148,12 @@ class RenderSettings:
     shadow : one of :data:`~tsvpov.shade.shadowmap.SHADOW_MODES`
         Likewise, the shadow.
     hair_opacity : float
-        With ``shadow = "lights"``: the optical thickness of one hair crossed on the way
-        to a light.
+        With ``shadow = "lights"`` and Kajiya-Kay: the optical thickness of one hair
+        crossed on the way to a light or the sky (the fibre model works each hair's out
+        from its colour).
     fibre : FibreConstants
+    tone : one of :data:`~tsvpov.shade.shading.TONES`
+        How baked colours brighter than 1 are brought into range.
     """
 
     camera: Camera
@@ -163,6 +166,7 @@ class RenderSettings:
     shadow: str = "tsv"
     hair_opacity: float = 0.05
     fibre: FibreConstants = FibreConstants()
+    tone: str = "clip"
 
 
 DEFAULT_LIGHTS = (
@@ -397,6 +401,7 @@ def _read_render(r: Table, center: tuple[float, float, float]) -> RenderSettings
         shadow=r.choice("shadow", "tsv", SHADOW_MODES),
         hair_opacity=r.number("hair_opacity", 0.05, lo=0.0, hi=100.0),
         fibre=fibre,
+        tone=r.choice("tone", "clip", TONES),
     )
     r.done()
     return settings
