@@ -106,3 +106,45 @@ def test_a_light_inside_the_hair_gives_finite_shares():
     centre = tuple(points.reshape(-1, 3).mean(axis=0))
     v = transmittance(points, np.full(points.shape[1], 0.0004), [Light(centre, WHITE)], opacity=0.3)
     assert np.all(np.isfinite(v)) and np.all((v >= 0.0) & (v <= 1.0))
+
+
+def probes(x, y=0.0, z=-1.0, samples=25):
+    """Strands of no length at ``x`` (one each), ``y``, ``z``: they read the maps and add
+    nothing to them."""
+    x = np.asarray(x, dtype=np.float64)
+    one = np.stack([x, np.full_like(x, y), np.full_like(x, z)], axis=-1)
+    return np.repeat(one[:, None, :], samples, axis=1)
+
+
+def steps(values):
+    """The largest change between neighbours, over the whole change."""
+    return np.abs(np.diff(values)).max() / max(np.ptp(values), 1e-12)
+
+
+def test_a_sample_moved_across_the_hair_maps_cells_changes_its_shadow_continuously():
+    # a sheet of strands along x, thinning out along y, and behind it a row of probes across
+    # them, 25 to a cell of the map
+    front = sheets(layers=1, n=600)
+    y = front[:, 0, 1]
+    hair = front[np.random.default_rng(1).uniform(size=len(front)) < np.clip(0.5 + y, 0.0, 1.0)]
+    cell = 1.2 / 256  # about the map's extent over its cells
+    y = np.linspace(-0.02, -0.02 + 8 * cell, 200)
+    line = probes(np.zeros_like(y), z=-0.2, samples=hair.shape[1])
+    line[..., 1] = y[:, None]
+    points = np.concatenate([hair, line])
+    light = Light((0.0, 0.0, 500.0), WHITE)
+    v = transmittance(points, np.full(points.shape[1], 0.0004), [light], opacity=3.0)[len(hair):, 0, 0]
+    assert np.ptp(v) > 0.02  # the shadow does change over these cells
+    assert steps(v) < 0.05  # and does so without a jump at any cell's edge
+
+
+@pytest.mark.slow
+def test_a_sample_moved_across_the_heads_shadow_edge_changes_its_shadow_continuously():
+    head = default_head()
+    # probes behind the skull on a line through its shadow's edge, the light far off along +z
+    x = np.linspace(0.75, 1.0, 400)
+    # and two far apart, so that the map spans a head of hair: 2.6 across, about 0.01 a cell
+    points = probes(np.concatenate([x, [-1.3, 1.3]]), y=0.2, z=-1.4, samples=2)
+    v = transmittance(points, np.full(2, 1e-4), [Light((0.0, 0.2, 30.0), WHITE)], opacity=0.0, head=head)[:-2, 0, 0]
+    assert v[0] == 0.0 and v[-1] == 1.0  # from inside the shadow to outside it
+    assert steps(v) < 0.1  # the edge is a ramp, not a step from one map cell to the next

@@ -17,13 +17,14 @@ the light instead; this module does that, in NumPy, for every light and every pa
    transmittance from the hair is ``exp(−opacity · crossings)``, ``opacity`` being the
    optical thickness of one hair crossed (§4.2's ``Th``, per hair, along a ray from the
    light rather than along the shell's depth).
-4. The head is an occluder: rays from the light through a coarser grid of the same map
-   find the head's first surface (:func:`tsvpov.geometry.head.ray_mesh`); its distance is
-   interpolated at each sample, and a sample farther along than that by more than
-   ``HEAD_BIAS`` is in the head's shadow, fully so ``HEAD_SOFTNESS`` farther.
+4. The head is an occluder: its triangles are drawn into a depth map over the same square
+   (the distance from the light to its nearest surface at each node); a sample farther
+   along than that by more than ``HEAD_BIAS`` is in the head's shadow, fully so
+   ``HEAD_SOFTNESS`` farther, compared at the four nodes around it and blended
+   (percentage-closer filtering), so that no cell's edge shows in the shadow's.
 
 The cost is linear in the segments: four weighted ``bincount`` per light and a gather of
-eight map values per sample, plus ``HEAD_MAP_SIZE²`` rays at the head.
+eight map values per sample, plus drawing the head's triangles once per light.
 """
 
 from collections.abc import Callable, Sequence
@@ -32,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tsvpov.geometry.head import Mesh, ray_mesh
+from tsvpov.geometry.head import Mesh
 from tsvpov.shade.lights import Light
 from tsvpov.util.progress import counter
 from tsvpov.util.threads import in_parallel
@@ -43,8 +44,8 @@ SHADOW_MODES = ("tsv", "lights")
 #: Cells across each light's map, and slices in depth.
 SHADOW_MAP_SIZE = 256
 SHADOW_SLICES = 64
-#: Rays across the head map (a coarser grid over the same square).
-HEAD_MAP_SIZE = 64
+#: Cells across the head map (a depth map of the head over the same square).
+HEAD_MAP_SIZE = 256
 #: How far past the head's first surface a sample must lie to be in its shadow (world
 #: units): roots sit 0.002 above the scalp and must not shadow themselves.
 HEAD_BIAS = 0.02
@@ -301,26 +302,59 @@ class _View:
         return np.where(depth > 0.0, near + fz * (far - near), 0.0)
 
     def head_surface(self, head, size):
-        """The distance from the light to the head's first surface at the nodes of a grid
-        of ``size`` cells over the map : flat (size + 1)² float64."""
+        """The distance from the light to the head's nearest surface at the nodes of a grid
+        of ``size`` cells over the map, ``inf`` where the head is not : flat (size + 1)²
+        float64.
+
+        The head's triangles are drawn into the grid (a depth buffer): each node inside a
+        triangle's projection takes the distance interpolated from its corners, the nearest
+        triangle's.
+        """
         nodes = size + 1
         cell = self.cell * self.size / size
-        g = np.asarray(self.lo)[:, None] + cell * np.arange(nodes)[None, :]  # node coordinates in x and y
-        x, y = np.meshgrid(g[0], g[1], indexing="ij")
-        d = np.stack([x.ravel(), y.ravel(), np.ones(x.size)], axis=1) @ self.axes
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        first = ray_mesh(head, np.broadcast_to(self.origin, d.shape), d, ahead=True)
-        # where a ray misses the head, its surface is "beyond all the hair": interpolating the
-        # distances (not a yes/no per node) makes the shadow's edge follow the head's outline
-        # between nodes instead of stepping from node to node
-        beyond = self.near + self.slab * self.slices + 4.0 * HEAD_SOFTNESS + HEAD_BIAS
-        return np.where(np.isfinite(first), first, beyond)
+        v = (self.axes.astype(np.float64) @ head.vertices.T) - (self.axes.astype(np.float64) @ self.origin)[:, None]
+        x, y, depth, dist = self._coordinates(v)
+        gx, gy = (x - self.lo[0]) / cell, (y - self.lo[1]) / cell
+        faces = head.faces[np.all(depth[head.faces] > 1e-9, axis=1)]  # the triangles in front of the light
+        tx, ty, td = gx[faces], gy[faces], dist[faces]  # (f, 3) each
+        x0 = np.clip(np.ceil(tx.min(axis=1)), 0, nodes).astype(np.intp)
+        x1 = np.clip(np.floor(tx.max(axis=1)) + 1, 0, nodes).astype(np.intp)
+        y0 = np.clip(np.ceil(ty.min(axis=1)), 0, nodes).astype(np.intp)
+        y1 = np.clip(np.floor(ty.max(axis=1)) + 1, 0, nodes).astype(np.intp)
+        wide, high = np.maximum(x1 - x0, 0), np.maximum(y1 - y0, 0)
+        count = wide * high
+        surface = np.full(nodes * nodes, np.inf)
+        if not count.any():
+            return surface
+        # every node of every triangle's bounding box, then the ones inside it
+        tri = np.repeat(np.arange(len(faces)), count)
+        k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        px = x0[tri] + k // np.maximum(high[tri], 1)
+        py = y0[tri] + k % np.maximum(high[tri], 1)
+        ax, ay = tx[tri, 0], ty[tri, 0]
+        e1x, e1y, e2x, e2y = tx[tri, 1] - ax, ty[tri, 1] - ay, tx[tri, 2] - ax, ty[tri, 2] - ay
+        det = e1x * e2y - e1y * e2x
+        safe = np.where(np.abs(det) > 1e-12, det, 1.0)
+        b1 = ((px - ax) * e2y - (py - ay) * e2x) / safe
+        b2 = (e1x * (py - ay) - e1y * (px - ax)) / safe
+        inside = (np.abs(det) > 1e-12) & (b1 >= -1e-9) & (b2 >= -1e-9) & (b1 + b2 <= 1.0 + 1e-9)
+        d = td[tri, 0] + b1 * (td[tri, 1] - td[tri, 0]) + b2 * (td[tri, 2] - td[tri, 0])
+        np.minimum.at(surface, (px * nodes + py)[inside], d[inside])
+        return surface
 
     def behind(self, surface, size, coordinates):
-        """How far each sample of a block is in the head's shadow, 0 to 1 (bilinear across
-        cells) : (b, K)."""
+        """How far each sample of a block is in the head's shadow, 0 to 1 : (b, K).
+
+        Percentage-closer: the sample is compared with the head's surface at each of the
+        four nodes around it, and the four answers blended bilinearly, so that the shadow's
+        edge moves smoothly across a cell.
+        """
         px, py, depth, dist = coordinates
         node, fx, fy = self._cells(px, py, size)
-        at = self._bilinear(surface, node, fx, fy, size + 1, 1)
-        out = np.clip((dist - at - HEAD_BIAS) / HEAD_SOFTNESS, 0.0, 1.0)
+        nodes = size + 1
+        out = np.zeros(node.shape, dtype=np.float32)
+        for step, weight in ((0, (1 - fx) * (1 - fy)), (nodes, fx * (1 - fy)), (1, (1 - fx) * fy),
+                             (nodes + 1, fx * fy)):
+            at = np.take(surface, node + step)
+            out += weight * np.clip((dist - at - HEAD_BIAS) / HEAD_SOFTNESS, 0.0, 1.0)
         return np.where(depth > 0.0, out, 0.0)
