@@ -9,7 +9,7 @@ import pytest
 
 from conftest import SCENES
 from tsvpov.util import progress as progress_module
-from tsvpov.shade import shading
+from tsvpov.shade import fibre, shading
 from tsvpov.shade import shadowmap
 from tsvpov.model.build import build
 from tsvpov.geometry.head import head_mesh
@@ -76,7 +76,7 @@ def test_shading_and_shadow_maps_report_their_share_done(small, every_step, monk
     style, groom, head = small
     # small blocks, so that a small groom is worked through in several steps
     monkeypatch.setattr(shading, "SHADING_BLOCK", 10 * groom.points.shape[1])
-    monkeypatch.setattr(shading, "FIBRE_BLOCK", 10 * groom.points.shape[1])
+    monkeypatch.setattr(fibre, "FIBRE_BLOCK", 10 * groom.points.shape[1])
     monkeypatch.setattr(shadowmap, "STRANDS_PER_BLOCK", 16)
     told = []
     shade_groom(groom, style.render, mode, shadow="lights", head=head, progress=told.append)
@@ -101,7 +101,7 @@ def test_shading_in_blocks_gives_the_same_bytes_as_in_one(small, monkeypatch, mo
     style, groom, head = small
     whole = _digest(shade_groom(groom, style.render, mode, shadow=shadow, head=head))
     monkeypatch.setattr(shading, "SHADING_BLOCK", 7 * groom.points.shape[1])  # blocks of 7 strands
-    monkeypatch.setattr(shading, "FIBRE_BLOCK", 7 * groom.points.shape[1])
+    monkeypatch.setattr(fibre, "FIBRE_BLOCK", 7 * groom.points.shape[1])
     assert _digest(shade_groom(groom, style.render, mode, shadow=shadow, head=head,
                                progress=lambda message: None)) == whole
 

@@ -188,8 +188,8 @@ def _look():
     return [
         click.option("--shading", type=click.Choice(SHADING_MODES),
                      help="kajiya-kay: the paper's per-vertex Kajiya-Kay shading times the shadow, baked into "
-                          "the pigments. fibre: a Marschner-style fibre model (shifted and tinted highlights, "
-                          "transmission), baked likewise. povray: POV-Ray's own lights, shadows and finish, with "
+                          "the pigments. fibre: an energy-conserving fibre model (shifted and tinted highlights, "
+                          "light through the hair and among many hairs), baked likewise. povray: POV-Ray's own lights, shadows and finish, with "
                           "the TSV shadow darkening the pigment. Default: the hairstyle's render.model "
                           "(kajiya-kay unless it says)."),
         click.option("--shadow", type=click.Choice(SHADOW_MODES),
