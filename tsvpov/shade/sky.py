@@ -141,10 +141,12 @@ def sky_visibility(points: ArrayLike, radius: ArrayLike, loss: ArrayLike, *, hea
     seen /= len(DIRECTIONS)
     skin /= len(DIRECTIONS)
     at = (points - lo.astype(np.float32)) / np.float32(cell) - 0.5
-    towards = _trilinear(opening.astype(np.float32), at)
+    both = _trilinear(np.concatenate([seen, skin, opening]).astype(np.float32), at)  # one gather for all three
+    towards = both[..., 2 * channels:]
     norm = np.linalg.norm(towards, axis=-1, keepdims=True)
     towards = np.divide(towards, norm, out=np.zeros_like(towards), where=norm > 1e-6)
-    return Sky(_trilinear(seen.astype(np.float32), at), towards, _trilinear(skin.astype(np.float32), at))
+    return Sky(np.ascontiguousarray(both[..., :channels]), towards,
+               np.ascontiguousarray(both[..., channels:2 * channels]))
 
 
 def _running_sum(step, direction):
@@ -192,15 +194,19 @@ def _shifted(a, p, q):
 def _trilinear(grid, g):
     """``grid`` (C, X, Y, Z) at fractional cell coordinates ``g`` (…, 3) : (…, C), held at
     the edge cells' values beyond them."""
-    shape = np.array(grid.shape[1:])
-    g = np.clip(g, 0.0, shape - 1)
-    i0 = np.minimum(g.astype(np.intp), np.maximum(shape - 2, 0))
+    channels, shape = grid.shape[0], np.array(grid.shape[1:])
+    # one cell more on each high side, a copy of the last: every corner then exists
+    padded = np.pad(grid, ((0, 0), (0, 1), (0, 1), (0, 1)), mode="edge")
+    rows = np.ascontiguousarray(padded.reshape(channels, -1).T)  # (cells, C): a corner is one row
+    strides = np.array([(shape[1] + 1) * (shape[2] + 1), shape[2] + 1, 1])
+    g = np.clip(g, 0.0, shape - 1).astype(np.float32)
+    i0 = g.astype(np.intp)
     f = g - i0
-    flat = grid.reshape(grid.shape[0], -1)
-    strides = np.array([shape[1] * shape[2], shape[2], 1])
-    out = np.zeros(g.shape[:-1] + (grid.shape[0],), dtype=np.float32)
+    first = i0 @ strides
+    out = np.zeros(g.shape[:-1] + (channels,), dtype=np.float32)
     for corner in itertools.product((0, 1), repeat=3):
-        at = np.minimum(i0 + np.array(corner), shape - 1)
-        w = np.prod(np.where(np.array(corner, dtype=bool), f, 1.0 - f), axis=-1)
-        out += w[..., None] * flat[:, at @ strides].transpose(*range(1, g.ndim), 0)
+        w = np.ones(g.shape[:-1], dtype=np.float32)
+        for axis, c in enumerate(corner):
+            w *= f[..., axis] if c else 1.0 - f[..., axis]
+        out += w[..., None] * rows[first + int(np.dot(corner, strides))]
     return out
