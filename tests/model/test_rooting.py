@@ -42,7 +42,9 @@ def test_bundled_scenes_root_on_the_scalp_with_no_hair_inside_the_head(head):
             assert not missed.any()
             rows = groom.patch == i
             under = np.stack([np.interp(groom.stu[rows, 0, 0], s, scalp[:, k]) for k in range(3)], axis=1)
-            assert np.linalg.norm(groom.points[rows, 0] - under, axis=1).max() < 0.01, (path.name, patch.name)
+            # within a hair's breadth of the scalp under the root curve, or of where root_gap moved it
+            assert np.linalg.norm(groom.points[rows, 0] - under, axis=1).max() < 0.01 + patch.root_gap, (
+                path.name, patch.name)
             if style.variation.any:  # the tips spread along the hair by 5% of its length at least
                 ends = groom.length[rows]
                 assert np.percentile(ends, 95) - np.percentile(ends, 5) >= 0.05, (path.name, patch.name)
@@ -125,3 +127,57 @@ def test_push_out_and_hug_need_a_head(small_text):
     with pytest.raises(HairstyleError, match='render.head is "none"') as info:
         build(loads(text + '\n[render]\nhead = "none"\n'))
     assert info.value.key == "patch[0].hug"
+
+
+def _arc(points):
+    """Arc length from the root at every sample : (n, K)."""
+    seg = np.linalg.norm(np.diff(points, axis=1), axis=-1)
+    return np.concatenate([np.zeros((len(points), 1)), np.cumsum(seg, axis=1)], axis=1)
+
+
+@pytest.fixture(scope="module")
+def long_hair(head):
+    style = load(SCENES / "long.toml").with_overrides(hairs=2200)
+    return style, build(style, head=head)
+
+
+@pytest.mark.slow
+def test_hair_lies_on_the_skin_over_its_first_centimetre(head, long_hair):
+    style, groom = long_hair
+    lie = {p.lie for p in style.patches}
+    assert lie == {0.3}  # every patch of the long hair lays its strands on the skin
+    # over the first 40% of lie (0.12: a centimetre on a head 19 across) every sample of the
+    # top layer's strands is within 0.03 of the skull, measured along the ray to its centre
+    top = np.isin(groom.patch, [i for i, p in enumerate(style.patches) if p.name != "under"]) & ~groom.free
+    near = (_arc(groom.points) <= 0.4 * 0.3) & top[:, None]
+    p = groom.points[near]
+    towards = -p / np.linalg.norm(p, axis=1, keepdims=True)
+    height = ray_mesh(head, p, towards, ahead=True)
+    assert np.all(np.isfinite(height))
+    assert np.all(height < 0.03), np.percentile(height, [50, 99, 100])
+    assert not inside(head, p).any()
+
+
+@pytest.mark.slow
+def test_a_parting_shows_scalp_and_a_hairline_thins_out(long_hair):
+    style, groom = long_hair
+    parted = [i for i, p in enumerate(style.patches) if p.root_gap]
+    assert len(parted) == 8
+    roots = groom.points[np.isin(groom.patch, parted) & ~groom.free, 0]
+    # the roots stand back from the parting line (x = 0), most by nearly the whole gap (a
+    # strand that leaves the parting slantwise moves less across it)
+    assert np.abs(roots[:, 0]).min() > 0.4 * 0.012 and np.percentile(np.abs(roots[:, 0]), 5) > 0.5 * 0.012
+    # towards the front hairline (s = 0 of left_front1) roots thin out and strands shorten
+    i = [p.name for p in style.patches].index("left_front1")
+    mine = (groom.patch == i) & ~groom.free
+    s = groom.stu[mine, 0, 0]
+    edge, inner = s < 0.03, (s > 0.3) & (s < 0.33)
+    assert edge.sum() < 0.6 * inner.sum()
+    assert groom.length[mine][edge].mean() < 0.85 * groom.length[mine][inner].mean()
+
+
+def test_lie_and_root_gap_need_scalp_roots(small_text):
+    with pytest.raises(HairstyleError, match=r'patch\[0\]\.lie: .*root = "scalp"'):
+        loads(small_text.replace("[[patch]]", "[[patch]]\nlie = 0.2", 1))
+    with pytest.raises(HairstyleError, match=r"patch\[0\]\.hairline: .*none, s0, s1, both"):
+        loads(small_text.replace("[[patch]]", '[[patch]]\nhairline = "front"', 1))

@@ -15,11 +15,13 @@ from tsvpov.model.comb import comb_particles
 from tsvpov.model.hug import patch_shell
 from tsvpov.model.particles import initial_strands
 from tsvpov.model.reconstruct import along_strands, particle_knots, reconstruct
-from tsvpov.model.rooting import push_out, ROOT_CLEARANCE, root_on_scalp
+from tsvpov.model.rooting import (hairline_density, hairline_lengths, hairline_lie, push_out, ROOT_CLEARANCE,
+                                  root_on_scalp)
 from tsvpov.model.shadow import attenuation, particle_shadow
 from tsvpov.model.shell import Grid, Shell
 from tsvpov.model.variation import cut_strands, strand_ends, vary_colors, wander
-from tsvpov.util.constants import STREAM_COMB, STREAM_FREE, STREAM_INITIAL, STREAM_SHADOW, STREAM_VARIATION
+from tsvpov.util.constants import (STREAM_COMB, STREAM_FREE, STREAM_HAIRLINE, STREAM_INITIAL, STREAM_SHADOW,
+                                   STREAM_VARIATION)
 from tsvpov.util.errors import HairstyleError
 from tsvpov.util.threads import in_parallel
 
@@ -132,6 +134,8 @@ def comb_patch(patch: "Patch", index: int, hairstyle: "Hairstyle", *,
     seed = hairstyle.seed
     initial = initial_strands(patch.hairs, grid.M, rng=stage_rng(seed, index, STREAM_INITIAL),
                               form=hairstyle.look.initial)
+    if patch.hairline != "none":  # fewer roots towards a hairline edge
+        initial[..., 0] = hairline_density(initial[..., 0], patch.hairline, patch.hairline_band)
     stu = initial
     combed = np.zeros(patch.hairs, dtype=np.int32)
     for c, pass_ in enumerate(patch.combs):
@@ -250,10 +254,15 @@ def build_from_particles(hairstyle: "Hairstyle", particles: Sequence[Combed], *,
         points = _rooted(patch, points, t, c.stu, shell, head)
         color = _base_colors(patch, patch.hairs)
         ends = np.ones(patch.hairs)
+        if patch.hairline != "none":  # shorter hairs towards a hairline edge
+            ends = hairline_lengths(c.stu[:, 0, 0], patch.hairline, patch.hairline_band,
+                                    stage_rng(hairstyle.seed, i, STREAM_HAIRLINE))
+            points = cut_strands(points, t, ends)
         if variation.any:  # the paper's hair draws nothing here: its bytes stay the same
             rng = stage_rng(hairstyle.seed, i, STREAM_VARIATION)
-            ends = strand_ends(c.stu[:, 0, 0], variation, rng)
-            points = cut_strands(points, t, ends)
+            cut = strand_ends(c.stu[:, 0, 0], variation, rng)
+            points = cut_strands(points, t, cut)
+            ends = np.minimum(ends, cut)
             color = vary_colors(color, variation, rng)
             if variation.frizz or variation.strays:
                 points = wander(points, t, variation, rng, head=head)
@@ -320,7 +329,8 @@ def _rooted(patch, points, t, stu, shell, head):
     patch is rooted there (:mod:`.rooting`), else as they are : (n, K, 3)."""
     if patch.root != "scalp":
         return points
-    return root_on_scalp(points, t, stu[:, 0, ::2], shell, head, grow=patch.root_grow)[0]
+    lie = hairline_lie(stu[:, 0, 0], patch.hairline, patch.hairline_band, patch.lie)
+    return root_on_scalp(points, t, stu[:, 0, ::2], shell, head, grow=patch.root_grow, lie=lie, gap=patch.root_gap)[0]
 
 
 def _base_colors(patch, count):

@@ -8,6 +8,15 @@ inwards or outwards), raised by a hair's breadth more for deeper ``u`` so that r
 their order (``ROOT_CLEARANCE`` to ``ROOT_CLEARANCE + ROOT_LIFT``), and the move fades out along the first ``grow`` of
 the strand (a smoothstep), so the hair grows out of the scalp into its combed path.
 
+A patch can also lay its hair on the skin (:func:`lie_on_scalp`): ``root_gap`` moves each
+root that far along its strand, away from the root curve, so that a parting between two
+patches rooted on one curve shows a line of scalp; ``lie`` presses the first ``lie`` of each
+strand onto the scalp, its height above the skin rising from the root's with no slope at the
+root, so that the hair leaves the skin at a shallow angle and lies on it before it rises
+into its combed path. At a hairline edge of a patch (``hairline``, its side ``s = 0`` or
+``s = 1``) the roots thin out over a band of ``hairline_band`` in ``s`` and the strands
+there are shorter (:func:`hairline_density`, :func:`hairline_lengths`).
+
 A hairstyle with ``strands.push_out = true`` has every strand sample that ends up inside
 the head moved out of it (:func:`push_out`): through the nearest face plane to a clearance
 in front of it, then each strand walked from root to tip so that its segments keep their
@@ -16,7 +25,7 @@ than leave a sample inside.
 """
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.geometry.head import inside, Mesh, out_of, ray_mesh
 from tsvpov.model.shell import Shell
@@ -27,6 +36,17 @@ ROOT_CLEARANCE = 0.002
 ROOT_LIFT = 0.005
 #: Rays are cast at this many points of ``s`` along the root curve and interpolated.
 ROOT_SAMPLES = 129
+#: Patch edges that can be hairlines: none, the side at ``s = 0``, at ``s = 1``, or both.
+HAIRLINES = ("none", "s0", "s1", "both")
+#: At a hairline edge the roots are this dense (against the rest of the patch), and the
+#: strands this long (the shortest, at random down to it).
+EDGE_DENSITY = 0.2
+EDGE_LENGTH = 0.3
+#: And there the strands lie on the skin this many times as far (``lie``).
+EDGE_LIE = 3.0
+#: The local radius of the head under the roots is taken in this range, in units of the
+#: head's size (half its bounding box's diagonal).
+RADIUS_RANGE = (0.2, 4.0)
 
 
 def scalp_under_roots(shell: Shell, mesh: Mesh, samples: int = ROOT_SAMPLES
@@ -53,7 +73,7 @@ def scalp_under_roots(shell: Shell, mesh: Mesh, samples: int = ROOT_SAMPLES
 
 
 def root_on_scalp(points: NDArray[np.float64], t: NDArray[np.float64], roots: NDArray[np.float64], shell: Shell,
-                  mesh: Mesh, *, grow: float) -> tuple[NDArray[np.float64], float]:
+                  mesh: Mesh, *, grow: float, lie: ArrayLike = 0.0, gap: float = 0.0) -> tuple[NDArray[np.float64], float]:
     """Strands whose roots start on the head, growing into their paths.
 
     Parameters
@@ -68,6 +88,10 @@ def root_on_scalp(points: NDArray[np.float64], t: NDArray[np.float64], roots: ND
     grow : float
         The fraction of the strand, from the root, over which it bends from the scalp into
         its path, in (0, 1].
+    lie, gap : float
+        World units: the length over which each strand lies on the scalp (one for all, or
+        (n,) one each), and how far its root moves along it (:func:`lie_on_scalp`); 0 for
+        neither.
 
     Returns
     -------
@@ -99,7 +123,152 @@ def root_on_scalp(points: NDArray[np.float64], t: NDArray[np.float64], roots: ND
             break
         fade[rows, cols] *= 0.5
         out[rows, zone[cols]] = near[rows, cols] + move[rows] * fade[rows, cols][:, None]
+    if np.any(np.asarray(lie) > 0.0) or gap > 0.0:
+        scalp_root = np.stack([np.interp(s, s_grid, scalp[:, k]) for k in range(3)], axis=1)
+        radius = np.interp(s, s_grid, _local_radius(scalp, normal, mesh))
+        out = lie_on_scalp(out, scalp_root, lift, radius, ROOT_CLEARANCE + ROOT_LIFT * u, mesh, lie=lie, gap=gap,
+                           keep=miss)
     return out, float(miss.mean())
+
+
+def _local_radius(scalp, normal, mesh):
+    """The head's radius of curvature along the root curve, from how fast the normal turns
+    against the scalp point's move, held to :data:`RADIUS_RANGE` of the head's size."""
+    turn = np.linalg.norm(np.gradient(normal, axis=0), axis=1)
+    move = np.linalg.norm(np.gradient(scalp, axis=0), axis=1)
+    size = 0.5 * float(np.linalg.norm(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)))
+    lo, hi = RADIUS_RANGE[0] * size, RADIUS_RANGE[1] * size
+    return np.clip(np.divide(move, turn, out=np.full_like(move, hi), where=turn > 1e-9), lo, hi)
+
+
+def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal: NDArray[np.float64],
+                 radius: NDArray[np.float64], clearance: NDArray[np.float64], mesh: Mesh, *, lie: ArrayLike,
+                 gap: float = 0.0, keep: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
+    """Strands whose first ``lie`` (world units of their length) lies on the scalp.
+
+    Near each root the head is taken as a sphere of the local ``radius`` touching the scalp
+    point under the root, of outward ``normal`` there. Each strand is first started
+    ``gap`` further along itself (its samples slid along it, the tip staying put); then
+    the height of each sample above that sphere, from ``clearance`` at the root to the
+    strand's own at arc length ``lie``, is eased in by the square of a smoothstep of the arc
+    length, which has no slope at the root: the strand leaves the skin along it, and stays
+    within an eighth of its own height above the skin over the first 40% of ``lie``. A sample that would end
+    inside the head is let back towards where it was, halving, until it is outside.
+
+    Parameters
+    ----------
+    points : (n, K, 3) float64
+        Strands rooted on the scalp.
+    scalp, normal : (n, 3) float64
+        The scalp point under each root and the outward unit normal there.
+    radius, clearance : (n,) float64
+    mesh : Mesh
+    lie : float or (n,) float64
+    gap : float
+    keep : (n,) bool or None
+        Strands to leave as they are (their root found no scalp).
+
+    Returns
+    -------
+    (n, K, 3) float64
+    """
+    out = points.copy()
+    if gap > 0.0:
+        out = _slid(out, gap)
+    lie = np.broadcast_to(np.asarray(lie, dtype=np.float64), (len(points),))
+    if not np.any(lie > 0.0):
+        return out if keep is None else np.where(keep[:, None, None], points, out)
+    centre = scalp - radius[:, None] * normal
+    q = out - centre[:, None, :]
+    dist = np.maximum(np.linalg.norm(q, axis=-1), 1e-12)
+    height = dist - radius[:, None]
+    arc = np.concatenate([np.zeros((len(out), 1)), np.cumsum(np.linalg.norm(np.diff(out, axis=1), axis=-1), axis=1)],
+                         axis=1)
+    x = np.clip(np.divide(arc, lie[:, None], out=np.ones_like(arc), where=lie[:, None] > 0), 0.0, 1.0)
+    ease = (x * x * (3.0 - 2.0 * x)) ** 2  # flat at both ends, and low for longer than a smoothstep
+    clear = clearance[:, None]
+    wanted = np.where(height > clear, clear + (height - clear) * ease, height)
+    pressed = centre[:, None, :] + q * ((radius[:, None] + wanted) / dist)[..., None]
+    if keep is not None:
+        pressed[keep] = out[keep]
+    # where the sphere is a poor guess of the head (it curves in under the hair), let back
+    rows, cols = np.nonzero(x < 1.0)
+    back = np.ones(len(rows))
+    for _ in range(10):
+        sunk = inside(mesh, pressed[rows, cols])
+        if not sunk.any():
+            break
+        rows, cols, back = rows[sunk], cols[sunk], back[sunk] * 0.5
+        pressed[rows, cols] = out[rows, cols] + back[:, None] * (pressed[rows, cols] - out[rows, cols])
+    return pressed
+
+
+def _slid(points, gap):
+    """Each strand started ``gap`` further along itself (at most half its length): a sample
+    a share ``a`` of the way along it moved ``gap · (1 − a)`` further (the tip stays put)."""
+    n, K, _ = points.shape
+    if K < 2:
+        return points
+    seg = np.linalg.norm(np.diff(points, axis=1), axis=-1)
+    arc = np.concatenate([np.zeros((n, 1)), np.cumsum(seg, axis=1)], axis=1)  # (n, K)
+    total = arc[:, -1:]
+    share = np.divide(arc, total, out=np.ones_like(arc), where=total > 0)
+    target = arc + np.minimum(gap, 0.5 * total) * (1.0 - share)
+    # the segment each target falls in, and how far along it
+    k = np.clip((arc[:, None, :] <= target[:, :, None]).sum(axis=-1) - 1, 0, K - 2)
+    a0, a1 = np.take_along_axis(arc, k, axis=1), np.take_along_axis(arc, k + 1, axis=1)
+    f = np.clip(np.divide(target - a0, a1 - a0, out=np.zeros_like(a0), where=a1 > a0), 0.0, 1.0)
+    p0 = np.take_along_axis(points, k[..., None], axis=1)
+    p1 = np.take_along_axis(points, (k + 1)[..., None], axis=1)
+    return p0 + f[..., None] * (p1 - p0)
+
+
+def hairline_density(s: NDArray[np.float64], hairline: str, band: float) -> NDArray[np.float64]:
+    """Roots' ``s`` (uniform in [0, 1]) moved so that at a ``hairline`` edge they thin out:
+    their density rises from :data:`EDGE_DENSITY` at the edge to 1 over ``band`` (a
+    smoothstep), and the order of the roots is kept : same shape."""
+    if hairline == "none":
+        return s
+    grid = np.linspace(0.0, 1.0, 2049)
+    density = np.ones_like(grid)
+    for at_edge in _edges(grid, hairline):
+        x = np.clip(at_edge / band, 0.0, 1.0)
+        density = np.minimum(density, EDGE_DENSITY + (1.0 - EDGE_DENSITY) * x * x * (3.0 - 2.0 * x))
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]))])
+    return np.interp(s, cdf / cdf[-1], grid)
+
+
+def hairline_lie(s: NDArray[np.float64], hairline: str, band: float, lie: float) -> NDArray[np.float64]:
+    """How far each strand rooted at ``s`` lies on the skin: ``lie``, rising to
+    :data:`EDGE_LIE` times it at a ``hairline`` edge over the band : (n,) float64."""
+    out = np.full(s.shape, float(lie))
+    for at_edge in _edges(s, hairline):
+        x = np.clip(at_edge / band, 0.0, 1.0)
+        out = np.maximum(out, lie * (1.0 + (EDGE_LIE - 1.0) * (1.0 - x * x * (3.0 - 2.0 * x))))
+    return out
+
+
+def hairline_lengths(s: NDArray[np.float64], hairline: str, band: float, rng: np.random.Generator) -> NDArray[np.float64]:
+    """How long each strand is kept (a fraction of it) for roots at ``s``: 1 away from a
+    ``hairline`` edge, down to between :data:`EDGE_LENGTH` and 1 at random at the edge :
+    (n,) float64."""
+    keep = np.ones_like(s)
+    draw = rng.random(s.shape)
+    if hairline == "none":
+        return keep
+    for at_edge in _edges(s, hairline):
+        x = np.clip(at_edge / band, 0.0, 1.0)
+        near = 1.0 - x * x * (3.0 - 2.0 * x)
+        keep = np.minimum(keep, 1.0 - near * (1.0 - EDGE_LENGTH) * draw)
+    return keep
+
+
+def _edges(s, hairline):
+    """The distance in ``s`` to each hairline edge."""
+    if hairline in ("s0", "both"):
+        yield s
+    if hairline in ("s1", "both"):
+        yield 1.0 - s
 
 
 #: Rounds of "push out, then restore the segment lengths" before the last push.

@@ -51,6 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 from tsvpov.shade.lights import Light, per_sample, tangents, towards
 from tsvpov.shade.shadowmap import LightPaths
 from tsvpov.shade.sky import Sky
+from tsvpov.util.constants import STREAM_LIGHT
 from tsvpov.util.progress import counter
 from tsvpov.util.threads import in_parallel
 
@@ -99,7 +100,7 @@ class FibreConstants:
     shift_spread: float = 1.5
     roughness_spread: float = 0.2
     strength_spread: float = 0.3
-    lock: float = 0.1
+    lock: float = 0.04
 
 
 # --- colour and absorption ----------------------------------------------------------------------
@@ -382,8 +383,6 @@ def lobes(t: ArrayLike, wi: ArrayLike, wo: ArrayLike, sigma_a: ArrayLike, consta
 
 #: Plane waves that make the locks' noise.
 LOCK_WAVES = 24
-#: The random stream of the strands' variation in light (apart from the model's streams).
-STREAM_LIGHT = 0x4C49
 
 
 def strand_variation(roots: ArrayLike, seed: int, lock: float) -> NDArray[np.float64]:

@@ -19,6 +19,7 @@ from tsvpov.geometry.coons import CoonsPatch, PatchError
 from tsvpov.geometry.lagrange import Curve, lebesgue_constant
 from tsvpov.model.comb import Comb, repeated_paths, tooth_gaps
 from tsvpov.model.particles import INITIAL_FORMS
+from tsvpov.model.rooting import HAIRLINES
 from tsvpov.model.shell import Shell
 from tsvpov.model.variation import Variation
 from tsvpov.shade.fibre import FibreConstants, melanin_color
@@ -99,7 +100,11 @@ class Patch:
 
     ``root`` is "surface" (strands start on the shell, as in the paper) or "scalp" (they
     start on the head and grow into the shell over the first ``root_grow`` of their
-    length, :mod:`tsvpov.model.rooting`). ``tip_color`` is the colour its strands turn to
+    length, :mod:`tsvpov.model.rooting`); on the scalp, ``root_gap`` moves each root along
+    its strand, away from the root curve, and the first ``lie`` of each strand lies on the
+    skin. ``hairline`` names the side edges that are hairlines (one of
+    :data:`~tsvpov.model.rooting.HAIRLINES`): the roots thin out and the strands shorten
+    over ``hairline_band`` of s towards them. ``tip_color`` is the colour its strands turn to
     towards the tips (the patch's own ``color`` for none). ``hug`` > 0 keeps the interior
     of the reference surface at least that far from the head (:mod:`tsvpov.model.hug`).
     """
@@ -114,6 +119,10 @@ class Patch:
     tip_color: tuple[float, float, float] | None = None
     hug: float = 0.0
     free_hairs: int = 0
+    lie: float = 0.0
+    root_gap: float = 0.0
+    hairline: str = "none"
+    hairline_band: float = 0.1
 
     @property
     def tips(self) -> tuple[float, float, float]:
@@ -389,7 +398,8 @@ def _read_render(r: Table, center: tuple[float, float, float]) -> RenderSettings
         "ambient": (0.0, 10.0), "diffuse": (0.0, 10.0), "specular": (0.0, 10.0), "exponent": (1.0, 10_000.0)})
     fibre = _constants(r.table("fibre"), FibreConstants, {
         "ambient": (0.0, 10.0), "diffuse": (0.0, 10.0), "specular": (0.0, 100.0), "shift": (-30.0, 30.0),
-        "roughness": (1.0, 45.0), "azimuthal": (0.05, 1.0), "ior": (1.0, 3.0)})
+        "roughness": (1.0, 45.0), "azimuthal": (0.05, 1.0), "ior": (1.0, 3.0), "shift_spread": (0.0, 30.0),
+        "roughness_spread": (0.0, 2.0), "strength_spread": (0.0, 2.0), "lock": (0.001, 100.0)})
     settings = RenderSettings(
         camera=camera,
         lights=tuple(lights) or DEFAULT_LIGHTS,
@@ -425,6 +435,13 @@ def _read_patch(t: Table, index: int, resolution: Sequence[int], look: StrandLoo
     color = _color(t, look.color)
     tip_color = t.vector("tip_color", look.tip_color or color, 3, lo=0.0, hi=1.0)
     hug = t.number("hug", 0.0, lo=0.0, hi=10.0)
+    lie = t.number("lie", 0.0, lo=0.0, hi=10.0)
+    root_gap = t.number("root_gap", 0.0, lo=0.0, hi=1.0)
+    for key, value in (("lie", lie), ("root_gap", root_gap)):
+        if value and root != "scalp":
+            t.fail(key, 'lays the strands on the scalp, so it needs root = "scalp"; set that, or drop it.')
+    hairline = t.choice("hairline", "none", HAIRLINES)
+    hairline_band = t.number("hairline_band", 0.1, lo=0.0, hi=0.5, lo_open=True)
     free_hairs = t.number("free_hairs", 0, lo=0, hi=MAX_HAIRS, integer=True)
     curves = {k: t.points(k, 3) for k in ("u1", "u2", "v1", "v2")}
     try:
@@ -436,7 +453,8 @@ def _read_patch(t: Table, index: int, resolution: Sequence[int], look: StrandLoo
     combs = tuple(_read_comb(c) for c in t.tables("comb"))
     t.done()
     return Patch(name, Shell(surface, thickness, flip), hairs, combs, color, root, root_grow,
-                 tip_color=None if tip_color == color else tip_color, hug=hug, free_hairs=free_hairs)
+                 tip_color=None if tip_color == color else tip_color, hug=hug, free_hairs=free_hairs, lie=lie,
+                 root_gap=root_gap, hairline=hairline, hairline_band=hairline_band)
 
 
 def _read_comb(c: Table) -> Comb:

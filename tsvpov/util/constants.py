@@ -26,6 +26,9 @@ STREAM_COMB = 1
 STREAM_SHADOW = 2
 STREAM_VARIATION = 3
 STREAM_FREE = 4
+STREAM_HAIRLINE = 5
+#: The shade stage's: each strand's variation in light (tsvpov.shade.fibre).
+STREAM_LIGHT = 6
 
 #: The largest number of segments one strand may have in a .hair file (uint16 count).
 HAIR_MAX_SEGMENTS = 65535
