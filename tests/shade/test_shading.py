@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from tsvpov.shade.lights import Light
-from tsvpov.shade.shading import ShadingConstants, kajiya_kay
+from tsvpov.shade.shading import KNEE, SHOULDER, ShadingConstants, kajiya_kay, tone_map
 
 K = ShadingConstants(ambient=0.0, diffuse=1.0, specular=1.0, exponent=1.0)
 WHITE = (1.0, 1.0, 1.0)
@@ -52,3 +52,23 @@ def test_lights_add_up():
     one = kajiya_kay(p, base, shadow, eye=(0, 0, 4), lights=[a], constants=K)
     two = kajiya_kay(p, base, shadow, eye=(0, 0, 4), lights=[b], constants=K)
     np.testing.assert_allclose(both, one + two)
+
+
+def test_clip_is_the_papers_and_soft_rolls_highlights_off_keeping_their_hue():
+    rng = np.random.default_rng(3)
+    rgb = rng.uniform(0.0, 3.0, size=(2000, 3))
+    np.testing.assert_array_equal(tone_map(rgb, "clip"), np.clip(rgb, 0.0, 1.0))
+    soft = tone_map(rgb, "soft")
+    m = rgb.max(axis=1)
+    below = m <= KNEE
+    np.testing.assert_array_equal(soft[below], rgb[below])  # the shadows and mid-tones untouched
+    assert soft.max() < SHOULDER  # nothing reaches white
+    above = ~below
+    np.testing.assert_allclose(soft[above] / soft[above].max(axis=1, keepdims=True),
+                               rgb[above] / m[above, None], rtol=1e-12)  # the same hue
+    grey = np.linspace(0.0, 5.0, 5001)[:, None].repeat(3, axis=1)
+    out = tone_map(grey, "soft")[:, 0]
+    slope = np.diff(out) / np.diff(grey[:, 0])
+    assert np.all(slope > 0) and np.abs(np.diff(slope)).max() < 0.01  # rising, and no kink at the knee
+    with pytest.raises(ValueError, match="tone must be one of"):
+        tone_map(rgb, "filmic")

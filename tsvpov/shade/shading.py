@@ -105,19 +105,21 @@ def shade(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, mode: str, *, e
 
 
 #: ``clip``: each channel above 1 is cut to 1 (the paper's look, and the default). ``soft``:
-#: colours whose brightest channel passes :data:`KNEE` are rolled off smoothly towards 1,
-#: keeping their hue, so that a highlight stays the hair's colour instead of a flat white.
+#: colours whose brightest channel passes :data:`KNEE` are rolled off smoothly towards
+#: :data:`SHOULDER`, keeping their hue, so that a highlight stays the hair's colour instead
+#: of a flat white.
 TONES = ("clip", "soft")
-#: Where ``soft`` starts to compress.
+#: Where ``soft`` starts to compress, and what it approaches and never reaches.
 KNEE = 0.8
+SHOULDER = 0.98
 
 
 def tone_map(rgb: ArrayLike, tone: str = "clip") -> NDArray[np.float64]:
     """Colours brought into [0, 1] by a tone curve of :data:`TONES` : same shape, float64.
 
     ``soft`` maps the brightest channel ``m`` above the knee ``k`` to
-    ``k + (1 − k) · (1 − exp(−(m − k) / (1 − k)))`` — the same slope at the knee, never
-    reaching 1 — and scales the colour by the same factor.
+    ``k + (w − k) · (1 − exp(−(m − k) / (w − k)))``, ``w`` the :data:`SHOULDER` — the same
+    slope at the knee, never reaching ``w`` — and scales the colour by the same factor.
     """
     rgb = np.maximum(np.asarray(rgb, dtype=np.float64), 0.0)
     if tone == "clip":
@@ -126,7 +128,7 @@ def tone_map(rgb: ArrayLike, tone: str = "clip") -> NDArray[np.float64]:
         raise ValueError(f"tone must be one of {TONES}, not {tone!r}")
     m = rgb.max(axis=-1, keepdims=True)
     over = m > KNEE
-    rolled = KNEE + (1.0 - KNEE) * -np.expm1(-(m - KNEE) / (1.0 - KNEE))
+    rolled = KNEE + (SHOULDER - KNEE) * -np.expm1(-(m - KNEE) / (SHOULDER - KNEE))
     scale = np.divide(rolled, m, out=np.ones_like(m), where=over)
     return np.minimum(rgb * scale, 1.0)
 
