@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -59,12 +60,18 @@ def shade_groom(groom: Groom, settings: RenderSettings, mode: str | None = None,
     base = groom.base_colors()
     if (shadow or settings.shadow) == "lights" and mode in BAKED:
         say(f"shadow maps: {len(settings.lights)} light(s), {groom.n_strands:,} strands")
-        paths = light_paths(groom.points, groom.radius, settings.lights, head=head,
-                            hair=mode == "fibre" or settings.hair_opacity > 0.0, progress=meter(progress, "shadow maps"))
         # what one hair crossed stops: the fibre model's own, by colour, or Kajiya-Kay's setting
-        loss = (forward_loss(absorption(per_sample(base), settings.fibre.azimuthal), settings.fibre) if mode == "fibre"
-                else np.full(1, settings.hair_opacity))
-        sky = sky_visibility(groom.points, groom.radius, loss, head=head, progress=meter(progress, "sky"))
+        loss = (forward_loss(absorption(per_sample(base), settings.fibre.azimuthal), settings.fibre)
+                if mode == "fibre" else np.full(1, settings.hair_opacity))
+        # the sky's grid beside the lights' maps: they need nothing of each other, and the
+        # maps leave a core idle when the lights do not share out evenly
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            sky_job = pool.submit(sky_visibility, groom.points, groom.radius, loss, head=head,
+                                  progress=meter(progress, "sky"))
+            paths = light_paths(groom.points, groom.radius, settings.lights, head=head,
+                                hair=mode == "fibre" or settings.hair_opacity > 0.0,
+                                progress=meter(progress, "shadow maps"))
+            sky = sky_job.result()
         # free hairs: local illumination, as §5 has them
         paths.crossings[groom.free], paths.head[groom.free] = 0.0, 1.0
         sky.seen[groom.free], sky.towards[groom.free] = 1.0, 0.0
