@@ -425,12 +425,17 @@ def fibre(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, *, eye: ArrayLi
 
     * ``π · specular · V · E · Σ_p S_p`` — scattered once (:func:`lobes`, with the
       absorption of the sample's base colour, :func:`absorption`);
-    * ``diffuse · base · V · E · cos θi`` — scattered among many fibres, whose colour the
-      base colour is (:func:`absorption`);
+    * ``diffuse · base · V' · E · wrap`` — scattered among many fibres, whose colour the
+      base colour is (:func:`absorption`): ``V'`` loses :data:`SPREAD_LOSS` of what ``V``
+      loses per hair, and ``wrap = (o·l + WRAP) / (1 + WRAP)``, ``o`` the direction the
+      sample's sky is most open in (``sky.towards``), ``l`` the light's;
 
-    and the sky adds ``ambient · base · sky``. Without ``paths`` (§4.2's shadow alone)
-    ``V = 1``, ``sky = 1`` and the shadow multiplies everything, as in
-    :func:`~tsvpov.shade.shading.kajiya_kay`. ``progress(done, total)`` is told the strands
+    and the surroundings add ``base · (ambient · sky.seen + skin · sky.head)``: the sky the
+    sample sees and the head beside it, as bright as ``skin``. Without ``paths`` (§4.2's
+    shadow alone) ``V = V' = 1``, ``wrap`` is the fibre's own ``cos θi``, only the ambient
+    term is added and the shadow multiplies everything, as in
+    :func:`~tsvpov.shade.shading.kajiya_kay`. Strands differ in light by
+    :func:`strand_variation` of the ``seed``. ``progress(done, total)`` is told the strands
     shaded as each block is.
     """
     points = np.asarray(points, dtype=np.float64)

@@ -13,9 +13,9 @@ The colour of a sample is ``shadow · (base · (ambient + Σ diffuse·light) + �
 (§4.3: "the shading value is multiplied by the shadow value").
 
 With a light-aware shadow (:mod:`tsvpov.shade.shadowmap`: the fraction ``V_l`` of each light
-that reaches the sample) the shadow multiplies each light's own terms instead, and §4.2's
-depth shadow, which says how deep in the hair a sample lies, darkens the ambient term:
-``base · ambient · shadow + Σ V_l · (base · diffuse_l + specular_l) · light_l``.
+that reaches the sample) the shadow multiplies each light's own terms instead, and the share
+of the sky the sample sees (:mod:`tsvpov.shade.sky`) darkens the ambient term:
+``base · ambient · sky + Σ V_l · (base · diffuse_l + specular_l) · light_l``.
 
 ``fibre`` is an energy-conserving fibre model (:mod:`tsvpov.shade.fibre`), for hair that
 is not the paper's: a primary reflection shifted towards the root, transmission through
