@@ -14,8 +14,9 @@ patches rooted on one curve shows a line of scalp; ``lie`` presses the first ``l
 strand onto the scalp, its height above the skin rising from the root's with no slope at the
 root, so that the hair leaves the skin at a shallow angle and lies on it before it rises
 into its combed path. At a hairline edge of a patch (``hairline``, its side ``s = 0`` or
-``s = 1``) the roots thin out over a band of ``hairline_band`` in ``s`` and the strands
-there are shorter (:func:`hairline_density`, :func:`hairline_lengths`).
+``s = 1``) the roots thin out over a band of ``hairline_band`` in ``s``, and the strands
+there are shorter and lie on the skin farther (:func:`hairline_density`,
+:func:`hairline_lengths`, :func:`hairline_lie`).
 
 A hairstyle with ``strands.push_out = true`` has every strand sample that ends up inside
 the head moved out of it (:func:`push_out`): through the nearest face plane to a clearance
@@ -88,10 +89,11 @@ def root_on_scalp(points: NDArray[np.float64], t: NDArray[np.float64], roots: ND
     grow : float
         The fraction of the strand, from the root, over which it bends from the scalp into
         its path, in (0, 1].
-    lie, gap : float
+    lie : float or (n,) float64
         World units: the length over which each strand lies on the scalp (one for all, or
-        (n,) one each), and how far its root moves along it (:func:`lie_on_scalp`); 0 for
-        neither.
+        one each; :func:`lie_on_scalp`), 0 for none.
+    gap : float
+        World units: how far each root moves along its strand, 0 for none.
 
     Returns
     -------
@@ -152,8 +154,9 @@ def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal
     the height of each sample above that sphere, from ``clearance`` at the root to the
     strand's own at arc length ``lie``, is eased in by the square of a smoothstep of the arc
     length, which has no slope at the root: the strand leaves the skin along it, and stays
-    within an eighth of its own height above the skin over the first 40% of ``lie``. A sample that would end
-    inside the head is let back towards where it was, halving, until it is outside.
+    within an eighth of its own height above the skin over the first 40% of ``lie``. A
+    sample that would end inside the head is let back towards where it was, halving, until
+    it is outside.
 
     Parameters
     ----------
