@@ -11,9 +11,15 @@ from tsvpov.style.hairstyle import load
 from tsvpov.geometry.head import default_head
 from tsvpov.render.still import shade_groom
 from tsvpov.shade.lights import Light
-from tsvpov.shade.shadowmap import transmittance
+from tsvpov.shade.shadowmap import light_paths
 
 WHITE = (1.0, 1.0, 1.0)
+
+
+def transmittance(points, radius, lights, *, opacity, head=None):
+    """The share of each light that reaches each sample when one hair crossed has optical
+    thickness ``opacity``, as Kajiya-Kay takes it : (n, K, lights)."""
+    return light_paths(points, radius, lights, head=head, hair=opacity > 0.0).through(opacity)
 
 
 def sheets(layers=4, spacing=0.004, gap=0.1, n=300):

@@ -110,7 +110,7 @@ def root_on_scalp(points: NDArray[np.float64], t: NDArray[np.float64], roots: ND
     move = np.where(miss[:, None], 0.0, target - points[:, 0])
     x = np.clip((t - t[0]) / max(grow * (t[-1] - t[0]), 1e-12), 0.0, 1.0)
     zone = np.flatnonzero(x < 1.0)  # the samples that move: the first ``grow`` of the strand
-    fade = np.broadcast_to(1.0 - x[zone] * x[zone] * (3.0 - 2.0 * x[zone]), (points.shape[0], zone.size)).copy()
+    fade = np.broadcast_to(1.0 - _smoothstep(x[zone]), (points.shape[0], zone.size)).copy()
     out = points.copy()
     near = points[:, zone]
     out[:, zone] = near + move[:, None, :] * fade[..., None]
@@ -188,7 +188,7 @@ def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal
     arc = np.concatenate([np.zeros((len(out), 1)), np.cumsum(np.linalg.norm(np.diff(out, axis=1), axis=-1), axis=1)],
                          axis=1)
     x = np.clip(np.divide(arc, lie[:, None], out=np.ones_like(arc), where=lie[:, None] > 0), 0.0, 1.0)
-    ease = (x * x * (3.0 - 2.0 * x)) ** 2  # flat at both ends, and low for longer than a smoothstep
+    ease = _smoothstep(x) ** 2  # flat at both ends, and low for longer than a smoothstep
     clear = clearance[:, None]
     wanted = np.where(height > clear, clear + (height - clear) * ease, height)
     pressed = centre[:, None, :] + q * ((radius[:, None] + wanted) / dist)[..., None]
@@ -217,13 +217,31 @@ def _slid(points, gap):
     total = arc[:, -1:]
     share = np.divide(arc, total, out=np.ones_like(arc), where=total > 0)
     target = arc + np.minimum(gap, 0.5 * total) * (1.0 - share)
-    # the segment each target falls in, and how far along it
-    k = np.clip((arc[:, None, :] <= target[:, :, None]).sum(axis=-1) - 1, 0, K - 2)
+    # the segment each target falls in, and how far along it: one search over every strand's
+    # arc lengths laid end to end, each strand lifted above the one before
+    lift = (np.arange(n) * (float(total.max()) + gap + 1.0))[:, None]
+    k = np.searchsorted((arc + lift).ravel(), (target + lift).ravel(), side="right").reshape(n, K)
+    k = np.clip(k - 1 - np.arange(n)[:, None] * K, 0, K - 2)
     a0, a1 = np.take_along_axis(arc, k, axis=1), np.take_along_axis(arc, k + 1, axis=1)
     f = np.clip(np.divide(target - a0, a1 - a0, out=np.zeros_like(a0), where=a1 > a0), 0.0, 1.0)
     p0 = np.take_along_axis(points, k[..., None], axis=1)
     p1 = np.take_along_axis(points, (k + 1)[..., None], axis=1)
     return p0 + f[..., None] * (p1 - p0)
+
+
+def _smoothstep(x):
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _near_edge(s, hairline, band):
+    """How near each ``s`` is to a ``hairline`` edge: 1 at it, 0 from ``band`` away (a
+    smoothstep) : same shape."""
+    near = np.zeros(np.shape(s))
+    if hairline in ("s0", "both"):
+        near = np.maximum(near, 1.0 - _smoothstep(np.clip(s / band, 0.0, 1.0)))
+    if hairline in ("s1", "both"):
+        near = np.maximum(near, 1.0 - _smoothstep(np.clip((1.0 - s) / band, 0.0, 1.0)))
+    return near
 
 
 def hairline_density(s: NDArray[np.float64], hairline: str, band: float) -> NDArray[np.float64]:
@@ -233,10 +251,7 @@ def hairline_density(s: NDArray[np.float64], hairline: str, band: float) -> NDAr
     if hairline == "none":
         return s
     grid = np.linspace(0.0, 1.0, 2049)
-    density = np.ones_like(grid)
-    for at_edge in _edges(grid, hairline):
-        x = np.clip(at_edge / band, 0.0, 1.0)
-        density = np.minimum(density, EDGE_DENSITY + (1.0 - EDGE_DENSITY) * x * x * (3.0 - 2.0 * x))
+    density = 1.0 - (1.0 - EDGE_DENSITY) * _near_edge(grid, hairline, band)
     cdf = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]))])
     return np.interp(s, cdf / cdf[-1], grid)
 
@@ -244,34 +259,15 @@ def hairline_density(s: NDArray[np.float64], hairline: str, band: float) -> NDAr
 def hairline_lie(s: NDArray[np.float64], hairline: str, band: float, lie: float) -> NDArray[np.float64]:
     """How far each strand rooted at ``s`` lies on the skin: ``lie``, rising to
     :data:`EDGE_LIE` times it at a ``hairline`` edge over the band : (n,) float64."""
-    out = np.full(s.shape, float(lie))
-    for at_edge in _edges(s, hairline):
-        x = np.clip(at_edge / band, 0.0, 1.0)
-        out = np.maximum(out, lie * (1.0 + (EDGE_LIE - 1.0) * (1.0 - x * x * (3.0 - 2.0 * x))))
-    return out
+    return lie * (1.0 + (EDGE_LIE - 1.0) * _near_edge(s, hairline, band))
 
 
 def hairline_lengths(s: NDArray[np.float64], hairline: str, band: float, rng: np.random.Generator) -> NDArray[np.float64]:
     """How long each strand is kept (a fraction of it) for roots at ``s``: 1 away from a
     ``hairline`` edge, down to between :data:`EDGE_LENGTH` and 1 at random at the edge :
     (n,) float64."""
-    keep = np.ones_like(s)
-    draw = rng.random(s.shape)
-    if hairline == "none":
-        return keep
-    for at_edge in _edges(s, hairline):
-        x = np.clip(at_edge / band, 0.0, 1.0)
-        near = 1.0 - x * x * (3.0 - 2.0 * x)
-        keep = np.minimum(keep, 1.0 - near * (1.0 - EDGE_LENGTH) * draw)
-    return keep
-
-
-def _edges(s, hairline):
-    """The distance in ``s`` to each hairline edge."""
-    if hairline in ("s0", "both"):
-        yield s
-    if hairline in ("s1", "both"):
-        yield 1.0 - s
+    draw = rng.random(np.shape(s))
+    return 1.0 - _near_edge(s, hairline, band) * (1.0 - EDGE_LENGTH) * draw
 
 
 #: Rounds of "push out, then restore the segment lengths" before the last push.

@@ -141,9 +141,11 @@ def longitudinal_roughness(roughness: float) -> float:
     return (-0.726 + math.sqrt(0.726 ** 2 + 4.0 * 0.812 * width)) / (2.0 * 0.812)
 
 
-def longitudinal_variance(beta_m: float) -> float:
-    """``v0``, the variance of the R lobe, for a longitudinal roughness ``βm``."""
-    return (0.726 * beta_m + 0.812 * beta_m ** 2 + 3.7 * beta_m ** 20) ** 2
+def longitudinal_variance(beta_m: ArrayLike) -> NDArray[np.float64]:
+    """``v0``, the variance of the R lobe, for a longitudinal roughness ``βm`` (a number, or
+    one per strand)."""
+    b = np.asarray(beta_m, dtype=np.float64)
+    return (0.726 * b + 0.812 * b ** 2 + 3.7 * b ** 20) ** 2
 
 
 def azimuthal_scale(beta_n: float) -> float:
@@ -261,7 +263,7 @@ def _shape(constants, variation=None):
         return alpha, longitudinal_variance(beta_m)
     alpha = alpha + math.radians(constants.shift_spread) * variation[:, 0:1]
     beta_m = np.clip(beta_m * np.exp(constants.roughness_spread * variation[:, 1:2]), 0.02, 1.0)
-    return alpha, (0.726 * beta_m + 0.812 * beta_m ** 2 + 3.7 * beta_m ** 20) ** 2
+    return alpha, longitudinal_variance(beta_m)
 
 
 def _angles(t, wi, wo):

@@ -78,18 +78,6 @@ class LightPaths:
         return np.exp(-opacity * self.crossings.astype(np.float64)) * self.head
 
 
-def transmittance(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *, opacity: float,
-                  head: Mesh | None = None, size: int = SHADOW_MAP_SIZE, slices: int = SHADOW_SLICES,
-                  head_size: int = HEAD_MAP_SIZE,
-                  progress: Callable[[int, int], object] | None = None) -> NDArray[np.float64]:
-    """The fraction of each light that reaches each strand sample : (n, K, lights) float64,
-    when one hair crossed has optical thickness ``opacity`` (≥ 0): the
-    :func:`light_paths` through it. The other parameters are :func:`light_paths`'s."""
-    paths = light_paths(points, radius, lights, head=head, size=size, slices=slices, head_size=head_size,
-                        hair=opacity > 0.0, progress=progress)
-    return paths.through(opacity)
-
-
 def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *, head: Mesh | None = None,
                 size: int = SHADOW_MAP_SIZE, slices: int = SHADOW_SLICES, head_size: int = HEAD_MAP_SIZE,
                 hair: bool = True, progress: Callable[[int, int], object] | None = None) -> LightPaths:

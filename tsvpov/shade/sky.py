@@ -149,37 +149,35 @@ def sky_visibility(points: ArrayLike, radius: ArrayLike, loss: ArrayLike, *, hea
                np.ascontiguousarray(both[..., channels:2 * channels]))
 
 
-def _running_sum(step, direction):
-    """``S(v) = step(v) + S(v + d)``, zero beyond the grid: the sum along ``direction`` from
-    each cell out of the grid, made slice by slice along an axis ``d`` moves on."""
+def _recur(first, then, direction):
+    """``R(v) = first(v) + then(v) · R(v + d)``, zero beyond the grid, for ``d`` the
+    ``direction``: made slice by slice along an axis ``d`` moves on, from the far side."""
     axis = next(i for i in range(3) if direction[i] != 0)
     others = [direction[i] for i in range(3) if i != axis]
-    s = np.moveaxis(step, axis, 0)
-    out = np.empty_like(s)
-    order = range(s.shape[0] - 1, -1, -1) if direction[axis] > 0 else range(s.shape[0])
+    a = np.moveaxis(np.asarray(first, dtype=np.float64), axis, 0)
+    b = np.moveaxis(np.broadcast_to(then, first.shape), axis, 0)
+    out = np.empty_like(a)
+    order = range(a.shape[0] - 1, -1, -1) if direction[axis] > 0 else range(a.shape[0])
     before = None
     for i in order:
-        out[i] = s[i] if before is None else s[i] + _shifted(before, *others)
+        out[i] = a[i] if before is None else a[i] + b[i] * _shifted(before, *others)
         before = out[i]
     return np.moveaxis(out, 0, axis)
+
+
+def _running_sum(step, direction):
+    """The optical depth from each cell out of the grid along ``direction``, its own cell
+    whole: ``S(v) = step(v) + S(v + d)``."""
+    return _recur(step, 1.0, direction)
 
 
 def _reach(step, solid, direction):
     """The share of a ray from each cell (its own cell half crossed) along ``direction``
     that reaches a ``solid`` cell through the ``step`` optical depths on the way; 0 in
     solid cells and where the ray leaves the grid first."""
-    axis = next(i for i in range(3) if direction[i] != 0)
-    others = [direction[i] for i in range(3) if i != axis]
-    s, hard = np.moveaxis(step, axis, 0), np.moveaxis(solid, axis, 0)
-    out = np.empty_like(s)  # from the cell's near side: the share that reaches a solid cell
-    order = range(s.shape[0] - 1, -1, -1) if direction[axis] > 0 else range(s.shape[0])
-    before = None
-    for i in order:
-        beyond = np.zeros_like(s[i]) if before is None else _shifted(before, *others)
-        out[i] = np.where(hard[i], 1.0, np.exp(-s[i]) * beyond)
-        before = out[i]
-    reach = np.where(hard, 0.0, out * np.exp(0.5 * np.where(hard, 0.0, s)))
-    return np.moveaxis(reach, 0, axis)
+    # from a cell's near side: 1 in a solid cell, else what its own step lets on
+    near_side = _recur(solid, np.where(solid, 0.0, np.exp(-step)), direction)
+    return np.where(solid, 0.0, near_side * np.exp(0.5 * np.where(solid, 0.0, step)))
 
 
 def _shifted(a, p, q):
