@@ -4,8 +4,9 @@
 // folder as scene.pov, after a header that names three generated includes:
 //   TSV_SetupFile  declares TSV_Camera, TSV_CameraLocation, TSV_Background, TSV_LightCount,
 //                  TSV_LightPosition[i], TSV_LightColor[i], TSV_KajiyaKay, TSV_HasHead,
-//                  TSV_HeadColor, TSV_HairColor
-//   TSV_HeadFile   declares TSV_HeadMesh (a mesh2), when TSV_HasHead
+//                  TSV_HeadColor, TSV_HairColor, TSV_HasHairShadow
+//   TSV_HeadFile   declares TSV_HeadMesh (a mesh2), when TSV_HasHead, and the texture
+//                  layer TSV_HairShadow, when TSV_HasHairShadow
 //   TSV_HairFile   the strands, placed where it is included
 // With Kajiya-Kay shading (the default) the hair's colours are computed by tsvpov from
 // TSV_LightPosition / TSV_LightColor and the camera; keep using those for the lights here
@@ -36,6 +37,11 @@ background { color TSV_Background transmit TSV_Alpha }
       pigment { color TSV_HeadColor }
       finish { ambient 0.12 diffuse 0.75 specular 0.1 roughness 0.06 }
     }
+    // The hair's shadow on the skin, from tsvpov's light maps (shadow "lights"): hair is
+    // translucent there, where POV-Ray's own shadow of it is opaque. While the head wears
+    // this layer the hair casts no POV-Ray shadow; without it (in a template of your own),
+    // POV-Ray shadows the head as before.
+    #if (TSV_HasHairShadow) texture { TSV_HairShadow } #end
   }
 #end
 

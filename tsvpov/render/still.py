@@ -14,6 +14,7 @@ import os
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -33,6 +34,7 @@ from tsvpov.shade.fibre import absorption, forward_loss
 from tsvpov.shade.lights import per_sample
 from tsvpov.shade.shading import BAKED, StrandColors, shade
 from tsvpov.shade.shadowmap import light_paths
+from tsvpov.shade.skin import SKIN_DIFFUSE, skin_grid, skin_shadow
 from tsvpov.shade.sky import sky_visibility
 from tsvpov.style.hairstyle import Hairstyle, RenderSettings
 
@@ -56,36 +58,39 @@ def shade_groom(groom: Groom, settings: RenderSettings, mode: str | None = None,
     """
     say = progress or (lambda message: None)
     mode = mode or settings.model
-    paths = sky = None
+    paths = sky = grid = on_skin = None
     base = groom.base_colors()
     if (shadow or settings.shadow) == "lights" and mode in BAKED:
         say(f"shadow maps: {len(settings.lights)} light(s), {groom.n_strands:,} strands")
         # what one hair crossed stops: the fibre model's own, by colour, or Kajiya-Kay's setting
         loss = (forward_loss(absorption(per_sample(base), settings.fibre.azimuthal), settings.fibre)
                 if mode == "fibre" else np.full(1, settings.hair_opacity))
+        hair = mode == "fibre" or settings.hair_opacity > 0.0
+        # the skin the hair can shadow, read on the same maps (a translucent shadow on the head)
+        grid = skin_grid(head, groom.points) if head is not None and hair and groom.n_strands else None
         # the sky's grid beside the lights' maps: they need nothing of each other, and the
         # maps leave a core idle when the lights do not share out evenly
         with ThreadPoolExecutor(max_workers=1) as pool:
             sky_job = pool.submit(sky_visibility, groom.points, groom.radius, loss, head=head,
                                   progress=meter(progress, "sky"))
-            paths = light_paths(groom.points, groom.radius, settings.lights, head=head,
-                                hair=mode == "fibre" or settings.hair_opacity > 0.0,
+            paths = light_paths(groom.points, groom.radius, settings.lights, head=head, hair=hair,
+                                probes=None if grid is None else grid.points,
                                 progress=meter(progress, "shadow maps"))
             sky = sky_job.result()
         # free hairs: local illumination, as §5 has them
         paths.crossings[groom.free], paths.head[groom.free] = 0.0, 1.0
         sky.seen[groom.free], sky.towards[groom.free] = 1.0, 0.0
+        if grid is not None and paths.probes is not None:
+            say("the hair's shadow on the skin")
+            on_skin = skin_shadow(grid, paths.probes.crossings[:, 0], paths.probes.head[:, 0], settings.lights,
+                                  np.broadcast_to(loss, loss.shape[:-1] + (3,)).reshape(-1, 3).mean(axis=0))
     if groom.n_strands:
         say(f"shading: {mode}, {groom.n_strands:,} strands")
-    return shade(groom.points, base, groom.shadow, mode, eye=settings.camera.location,
-                 lights=settings.lights, constants=settings.shading, fibre_constants=settings.fibre,
-                 paths=paths, sky=sky, hair_opacity=settings.hair_opacity, skin=skin_radiance(settings), seed=groom.seed,
-                 tone=settings.tone,
-                 progress=meter(progress, "shading"))
-
-
-#: The templates' diffuse reflectance of the head (``finish { diffuse 0.75 }``).
-SKIN_DIFFUSE = 0.75
+    colors = shade(groom.points, base, groom.shadow, mode, eye=settings.camera.location,
+                   lights=settings.lights, constants=settings.shading, fibre_constants=settings.fibre,
+                   paths=paths, sky=sky, hair_opacity=settings.hair_opacity, skin=skin_radiance(settings),
+                   seed=groom.seed, tone=settings.tone, progress=meter(progress, "shading"))
+    return colors if on_skin is None else replace(colors, on_skin=on_skin)
 
 
 def skin_radiance(settings: RenderSettings) -> tuple[float, float, float]:

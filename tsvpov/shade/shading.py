@@ -33,6 +33,7 @@ from tsvpov.shade.fibre import FibreConstants, fibre
 from tsvpov.shade.lights import Light, per_sample, tangents, towards
 from tsvpov.shade.shadowmap import LightPaths
 from tsvpov.shade.sky import Sky
+from tsvpov.shade.skin import SkinShadow
 from tsvpov.util.progress import counter
 from tsvpov.util.threads import in_parallel
 
@@ -65,10 +66,14 @@ class StrandColors:
     baked : bool
         True when the lighting is in ``rgb`` (POV-Ray must add nothing: an emission-only
         finish); False when POV-Ray's lights and finish are to light it.
+    on_skin : SkinShadow or None
+        The hair's shadow on the head, from the light maps (:mod:`tsvpov.shade.skin`); None
+        when POV-Ray is to shadow the head with the hair.
     """
 
     rgb: NDArray[np.float64]
     baked: bool
+    on_skin: SkinShadow | None = None
 
 
 def shade(points: ArrayLike, base: ArrayLike, shadow: ArrayLike, mode: str, *, eye: ArrayLike,

@@ -27,6 +27,7 @@ The cost is linear in the segments: four weighted ``bincount`` per light and a g
 eight map values per sample, plus drawing the head's triangles once per light.
 """
 
+import copy
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -46,6 +47,9 @@ SHADOW_MAP_SIZE = 256
 SHADOW_SLICES = 64
 #: Cells across the head map (a depth map of the head over the same square).
 HEAD_MAP_SIZE = 256
+#: Cells across the skin's map: the hair in front of the head's first surface, without
+#: slices, over the same square (:mod:`tsvpov.shade.skin` reads it).
+SKIN_MAP_SIZE = 1024
 #: How far past the head's first surface a sample must lie to be in its shadow (world
 #: units): roots sit 0.002 above the scalp and must not shadow themselves.
 HEAD_BIAS = 0.02
@@ -71,6 +75,9 @@ class LightPaths:
 
     crossings: NDArray[np.float32]
     head: NDArray[np.float32]
+    #: The same for the ``probes`` asked for, as (m, 1) samples on the head's surface; None
+    #: if none were.
+    probes: "LightPaths | None" = None
 
     def through(self, opacity: float) -> NDArray[np.float64]:
         """The share of each light that reaches each sample when one hair crossed has
@@ -80,7 +87,8 @@ class LightPaths:
 
 def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *, head: Mesh | None = None,
                 size: int = SHADOW_MAP_SIZE, slices: int = SHADOW_SLICES, head_size: int = HEAD_MAP_SIZE,
-                hair: bool = True, progress: Callable[[int, int], object] | None = None) -> LightPaths:
+                hair: bool = True, probes: ArrayLike | None = None,
+                progress: Callable[[int, int], object] | None = None) -> LightPaths:
     """The hair and head between each strand sample and each light : LightPaths.
 
     Parameters
@@ -96,6 +104,12 @@ def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *
         Map resolution (see the module constants).
     hair : bool
         False: count no hair (every crossing 0), only the head.
+    probes : (m, 3) float64 or None
+        Points on the head's surface (:mod:`tsvpov.shade.skin`), into ``LightPaths.probes``:
+        their crossings count the hair in front of the head's first surface as the light
+        sees it (all the hair, without a head), on a map of ``SKIN_MAP_SIZE`` cells
+        across the same square without slices, finer than the hair's own: a parting or
+        a hairline is narrower than the hair's cells.
     progress : callable(done, total) or None
         Told the work done as each block of strands is (a block through one pass over the
         strands for one light: framing the map, laying the hair on it, looking it up, the
@@ -108,8 +122,11 @@ def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *
     n, K, _ = points.shape
     crossings = np.zeros((n, K, len(lights)), dtype=np.float32)
     shown = np.ones((n, K, len(lights)), dtype=np.float32)
+    at = None if probes is None else np.asarray(probes, dtype=np.float32).reshape(-1, 1, 3)
+    probed = None if at is None else LightPaths(np.zeros((len(at), 1, len(lights)), dtype=np.float32),
+                                                np.ones((len(at), 1, len(lights)), dtype=np.float32))
     if n == 0:
-        return LightPaths(crossings, shown)
+        return LightPaths(crossings, shown, probed)
     width = radius[:-1] + radius[1:]  # 2 r at each segment's midpoint
     # strands a block at a time: a light's work holds a few arrays of one block, not of the groom
     blocks = [slice(a, a + STRANDS_PER_BLOCK) for a in range(0, n, STRANDS_PER_BLOCK)]
@@ -119,8 +136,18 @@ def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *
     def one(i):  # one light's map; the lights' maps are made side by side
         origin = np.asarray(lights[i].position, dtype=np.float32)
         view = _View(origin, points, size, slices, blocks, done=done)
+        surface = None
+        if head is not None:  # first: the skin's map counts only the hair in front of the head
+            surface = view.head_surface(head, head_size)
+            for rows in blocks:
+                shown[rows, :, i] = 1.0 - view.behind(surface, head_size, view.coordinates(points[rows]))
+                done(len(shown[rows]))
+            if probed is not None:
+                probed.head[:, :, i] = 1.0 - view.behind(surface, head_size, view.coordinates(at))
         if hair:
             grid = np.zeros((size + 1) * (size + 1) * slices)
+            fine = None if probed is None else view.finer(SKIN_MAP_SIZE)
+            skin = None if fine is None else np.zeros((SKIN_MAP_SIZE + 1) ** 2)
             for rows in blocks:
                 p = points[rows]
                 seg = p[:, 1:] - p[:, :-1]
@@ -132,19 +159,19 @@ def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *
                                   where=length > 0)
                 area = width * length * np.sqrt(np.clip(1.0 - along * along, 0.0, 1.0))
                 view.splat(grid, (x, y, depth, dist), area)
+                if fine is not None:  # the hair in front of the head's first surface
+                    front = 0.5 * (shown[rows, 1:, i] + shown[rows, :-1, i])
+                    fine.splat(skin, (x, y, depth, dist), area * front)
                 done(len(p))
             counts = view.crossings(grid)
             for rows in blocks:
                 crossings[rows, :, i] = view.look_up(counts, view.coordinates(points[rows]))
                 done(len(crossings[rows]))
-        if head is not None:
-            surface = view.head_surface(head, head_size)
-            for rows in blocks:
-                shown[rows, :, i] = 1.0 - view.behind(surface, head_size, view.coordinates(points[rows]))
-                done(len(shown[rows]))
+            if fine is not None:
+                probed.crossings[:, :, i] = fine.look_up(fine.crossings(skin), view.coordinates(at), ahead=1.0)
 
     in_parallel(one, range(len(lights)))
-    return LightPaths(crossings, shown)
+    return LightPaths(crossings, shown, probed)
 
 
 #: Strands whose map coordinates are worked out at once.
@@ -206,6 +233,15 @@ class _View:
         # many as the longest segments (95th percentile) need, at most MAX_PIECES
         reach = np.concatenate([r.ravel() for r in reach]) / self.cell
         self.pieces = int(np.clip(np.ceil(np.percentile(reach, 95)), 1, MAX_PIECES))
+
+    def finer(self, size):
+        """This view with ``size`` cells across the same square and one slice holding all
+        depths: a map of everything in front of a surface."""
+        view = copy.copy(self)
+        view.size, view.cell = size, self.cell * self.size / size
+        view.slab, view.slices = self.slab * self.slices, 1
+        view.pieces = min(2 * MAX_PIECES, self.pieces * -(-size // self.size))
+        return view
 
     def coordinates(self, points, mids=False):
         """``x, y, depth, dist`` of (b, K, 3) ``points``, and ``dist`` of the segments'
@@ -273,12 +309,19 @@ class _View:
         np.cumsum(grid, axis=2, out=counts[..., 1:])
         return counts
 
-    def look_up(self, counts, coordinates):
+    def look_up(self, counts, coordinates, ahead=-1.0):
         """Crossings in front of each sample of a block, interpolated across the map and in
-        depth : (b, K)."""
+        depth, read ``ahead`` slices farther from the light than the sample : (b, K).
+
+        Strand samples read a slice nearer the light (−1), so that a sample does not shadow
+        itself (a shadow map's bias); points on a surface with nothing behind them read
+        their own slice whole (+1).
+
+        Points off the map (beyond the hair's extent across the light's view) have no hair
+        in front of them.
+        """
         x, y, depth, dist = coordinates
-        # a slice nearer the light: a sample does not shadow itself (a shadow map's bias)
-        z = np.clip((dist - self.near) / self.slab - 1.0, 0.0, self.slices)
+        z = np.clip((dist - self.near) / self.slab + ahead, 0.0, self.slices)
         k = np.minimum(z.astype(np.intp), self.slices - 1)
         fz = z - k
         node, fx, fy = self._cells(x, y, self.size)
@@ -287,7 +330,9 @@ class _View:
         flat = counts.ravel()
         near = self._bilinear(flat, at, fx, fy, step_x, step_y)
         far = self._bilinear(flat, at + 1, fx, fy, step_x, step_y)
-        return np.where(depth > 0.0, near + fz * (far - near), 0.0)
+        on_map = (x >= self.lo[0]) & (x <= self.lo[0] + self.cell * self.size) & \
+                 (y >= self.lo[1]) & (y <= self.lo[1] + self.cell * self.size)
+        return np.where((depth > 0.0) & on_map, near + fz * (far - near), 0.0)
 
     def head_surface(self, head, size):
         """The distance from the light to the head's nearest surface at the nodes of a grid

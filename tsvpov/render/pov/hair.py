@@ -66,7 +66,7 @@ _UNION = Layout("union{\n")
 
 def write_hair(path: str | os.PathLike[str], points: np.ndarray, radius: np.ndarray, colors: np.ndarray, *, baked: bool,
                strands: str, every: int = 1, tolerance: np.ndarray | None = None,
-               shown: np.ndarray | None = None) -> None:
+               shown: np.ndarray | None = None, shadow: bool = True) -> None:
     """The strands' include, streamed a block of strands at a time.
 
     Parameters
@@ -87,6 +87,9 @@ def write_hair(path: str | os.PathLike[str], points: np.ndarray, radius: np.ndar
         The samples to write (``segments`` and ``pieces``): a strand's segments between two
         shown samples are written, and a stretch of samples not shown cuts it in two; None:
         all of them.
+    shadow : bool
+        False: the strands cast no shadow in POV-Ray (``no_shadow``): their shadow on the
+        head comes from the light maps (:mod:`tsvpov.shade.skin`).
     """
     n, K, _ = points.shape
     with open(path, "wb") as f:
@@ -100,18 +103,18 @@ def write_hair(path: str | os.PathLike[str], points: np.ndarray, radius: np.ndar
                     b"  #declare TSV_HairFinish = finish { diffuse 0.7 specular 0.25 roughness 0.02 }\n"
                     b"#end\n")
         if strands == "smooth":
-            _smooth(f, points[:, ::every], radius[::every], colors[:, ::every])
+            _smooth(f, points[:, ::every], radius[::every], colors[:, ::every], shadow)
         else:
             write_strands(f, points, radius, colors, per=1 if strands == "segments" else PIECE_SEGMENTS,
-                          tolerance=tolerance, shown=shown)
+                          tolerance=tolerance, shown=shown, shadow=shadow)
 
 
 def write_strands(f: BinaryIO, points: np.ndarray, radius: np.ndarray, colors: np.ndarray, *, per: int = 1,
                   tolerance: np.ndarray | None = None, shown: np.ndarray | None = None,
-                  finish: str = "TSV_HairFinish") -> None:
+                  finish: str = "TSV_HairFinish", shadow: bool = True) -> None:
     """Strands as unions of linear sweeps of up to ``per`` segments, one textured run each
-    (see the module docstring), written to the binary file ``f``; ``tolerance`` and
-    ``shown`` as for :func:`write_hair`."""
+    (see the module docstring), written to the binary file ``f``; ``tolerance``, ``shown``
+    and ``shadow`` as for :func:`write_hair`."""
     n, K, _ = points.shape
     if K < 2 or n == 0:
         return
@@ -121,7 +124,8 @@ def write_strands(f: BinaryIO, points: np.ndarray, radius: np.ndarray, colors: n
     def block(i):
         rows = slice(i, i + STRANDS_PER_BLOCK)
         return _block(points[rows], radius, colors[rows], None if tolerance is None else tolerance[rows],
-                      None if shown is None else shown[rows], per, finish, digits, decimals)
+                      None if shown is None else shown[rows], per, finish, shadow, digits,
+                      decimals)
 
     # blocks are formatted side by side, a few at a time, and written in order
     starts = list(range(0, n, STRANDS_PER_BLOCK))
@@ -293,7 +297,7 @@ def stretches(alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return alive & ~before, alive & ~after
 
 
-def _block(points, radius, colors, tolerance, shown, per, finish, digits, decimals):
+def _block(points, radius, colors, tolerance, shown, per, finish, shadow, digits, decimals):
     """One block of strands, the samples ``shown`` of each (all if None), as text : bytes."""
     n, K, _ = points.shape
     k = np.arange(K)
@@ -338,7 +342,7 @@ def _block(points, radius, colors, tolerance, shown, per, finish, digits, decima
     keep &= alive
     lines = _sweeps(points, radius, keep, turns, run, len(strand), per, digits, decimals)
     lines += _textures(colors, entry, turns, run, strand, first, used, way, axis, points, key_in, key_end, radius,
-                       finish, decimals)
+                       finish, shadow, decimals)
     return assemble(lines)
 
 
@@ -412,7 +416,7 @@ def _sweeps(points, radius, keep, turns, run, n_runs, per, digits, decimals):
 
 
 def _textures(colors, entry, turns, run, strand, first, used, way, axis, points, key_in, key_end, radius, finish,
-              decimals):
+              shadow, decimals):
     """Every used run's texture: a head, its colour-map entries and a tail : [(lines, keys)]."""
     lo, hi = RAMP
     g = np.flatnonzero(used)
@@ -434,7 +438,7 @@ def _textures(colors, entry, turns, run, strand, first, used, way, axis, points,
     item = Layout("[", (1, COLOR_DECIMALS), " rgb<", c, ",", c, ",", c, ">]")
     p = (integer_digits(origin, decimals), decimals)
     tail = Layout("}scale", (integer_digits(span[g], decimals), decimals), " translate<", p, ",", p, ",", p,
-                  f">}}finish{{{finish}}}}}}}\n")
+                  f">}}finish{{{finish}}}}}{'' if shadow else 'no_shadow'}}}\n")
     return [
         (head.fill(run_axis), g * _STRIDE + _HEAD),
         (item.fill(np.column_stack([lo + key / span[gi], colors[s, k]])), gi * _STRIDE + _HEAD + 1 + j),
@@ -442,7 +446,7 @@ def _textures(colors, entry, turns, run, strand, first, used, way, axis, points,
     ]
 
 
-def _smooth(f, points, radius, colors):
+def _smooth(f, points, radius, colors, shadow):
     """One b_spline sweep per strand, its colour varying along it.
 
     A sweep has one pigment, so the colour is a ``gradient`` along the strand's root-to-tip
@@ -461,7 +465,7 @@ def _smooth(f, points, radius, colors):
     along = np.maximum.accumulate(np.clip(along, 0.0, 1.0), axis=1)  # color_map keys must not decrease
     fmt = (f"sphere_sweep{{b_spline {len(idx)},\n" + "<%.5g,%.5g,%.5g>,%.4g\n" * len(idx)
            + "pigment{gradient<%.5g,%.5g,%.5g> color_map{" + "[%.4f rgb<%.3f,%.3f,%.3f>]" * K
-           + "} scale %.5g translate<%.5g,%.5g,%.5g>}finish{TSV_HairFinish}}\n")
+           + "} scale %.5g translate<%.5g,%.5g,%.5g>}finish{TSV_HairFinish}" + ("" if shadow else "no_shadow") + "}\n")
     rows = np.concatenate([
         np.concatenate([points[:, idx], np.broadcast_to(radius[idx][None, :, None], (n, len(idx), 1))],
                        axis=2).reshape(n, -1),

@@ -14,6 +14,8 @@ from tsvpov.util.errors import TsvpovError
 TEMPLATES = Path(__file__).resolve().parents[2] / "templates"  # tsvpov/templates
 #: The template line that keeps the hair the head hides in the scene.
 KEEP_HIDDEN_HAIR = "// tsvpov: keep hidden hair"
+#: The texture layer a template lays on the head for the hair's shadow (tsv_head.inc).
+SKIN_SHADOW = "TSV_HairShadow"
 
 
 class TemplateError(TsvpovError):
@@ -45,6 +47,13 @@ class Template:
         with a line ``// tsvpov: keep hidden hair`` (its floor catches the hair's shadow, or
         a mirror shows it); otherwise baked renders leave that hair out."""
         return any(line.strip().lower() == KEEP_HIDDEN_HAIR for line in self.text.splitlines())
+
+    @property
+    def shadows_skin(self) -> bool:
+        """The template lays ``TSV_HairShadow`` on the head (outside a comment): the hair's
+        shadow on it then comes from tsvpov's light maps when there are any, and the hair
+        casts none in POV-Ray; otherwise POV-Ray shadows the head with the hair as opaque."""
+        return any(SKIN_SHADOW in line.partition("//")[0] for line in self.text.splitlines())
 
     @property
     def description(self) -> str:
