@@ -26,15 +26,15 @@ def left_half_shadow(share=0.25):
     return SkinShadow(lo, cell, grid)
 
 
-def test_a_df3_file_has_its_size_then_16_bit_big_endian_nodes_x_fastest(tmp_path):
-    values = np.zeros((3, 2, 2))
+def test_a_df3_file_has_its_size_then_a_byte_a_node_x_fastest(tmp_path):
+    values = np.zeros((3, 2, 300))
     values[2, 1, 0] = 1.0
-    values[1, 0, 1] = 0.5
+    values[1, 0, 299] = 0.5
     write_df3(tmp_path / "a.df3", values)
     data = (tmp_path / "a.df3").read_bytes()
-    assert data[:6] == bytes([0, 3, 0, 2, 0, 2])
-    nodes = np.frombuffer(data[6:], dtype=">u2").reshape(2, 2, 3)  # z, y, x
-    assert nodes[0, 1, 2] == 65535 and nodes[1, 0, 1] == 32768 and nodes.sum() == 65535 + 32768
+    assert data[:6] == bytes([0, 3, 0, 2, 1, 44]) and len(data) == 6 + values.size
+    nodes = np.frombuffer(data[6:], dtype=np.uint8).reshape(300, 2, 3)  # z, y, x
+    assert nodes[0, 1, 2] == 255 and nodes[299, 0, 1] == 128 and nodes.astype(int).sum() == 255 + 128
 
 
 def test_templates_say_whether_they_lay_the_hair_shadow_on_the_head():

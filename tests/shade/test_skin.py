@@ -52,7 +52,8 @@ def test_the_share_left_is_the_diffuse_light_through_the_hair_over_the_light_wit
     # the second light lies along the surface: only the first one's light counts
     def expected(cos):
         return (SKIN_AMBIENT + SKIN_DIFFUSE * cos * np.exp(-4.0 * loss)) / (SKIN_AMBIENT + SKIN_DIFFUSE * cos)
-    g = (points - grid.lo) / grid.cell
+    assert shadow is not None
+    g = (points - shadow.lo) / shadow.cell
     node = np.rint(g).astype(int)
     assert np.allclose(g, node)  # the samples sit on nodes: each node holds its own sample's share
     assert np.allclose(shadow.share[tuple(node[0])], expected(1.0), rtol=1e-5)
@@ -61,14 +62,16 @@ def test_the_share_left_is_the_diffuse_light_through_the_hair_over_the_light_wit
     assert np.allclose(shadow.share[tuple(node[2])], expected(10.0 / np.hypot(1.0, 10.0)), rtol=1e-5)
     # blue is stopped most by a hair: the shadow is warm
     assert shadow.share[tuple(node[0])][0] > shadow.share[tuple(node[0])][2]
+    # the grid is cut down to the shadowed nodes and one round them
+    assert shadow.share.shape[:3] == (11 + 2, 1 + 2, 1 + 2)
 
 
 def test_light_the_head_hides_does_not_count_towards_the_share():
     points = np.zeros((1, 3))
     grid = grid_of(points, np.array([[0.0, 1.0, 0.0]]))
     lights = [Light((0.0, 10.0, 0.0), (1.0, 1.0, 1.0))]
-    shadow = skin_shadow(grid, np.array([[5.0]]), np.array([[0.0]]), lights, np.full(3, 0.5))
-    assert np.allclose(shadow.share, 1.0)  # in the head's own shadow, only the ambient light: kept
+    # in the head's own shadow only the ambient light is left, and the hair keeps it all
+    assert skin_shadow(grid, np.array([[5.0]]), np.array([[0.0]]), lights, np.full(3, 0.5)) is None
 
 
 def test_a_constant_share_spreads_to_the_same_share_at_every_node_a_sample_reaches_and_one_at_the_faces():
@@ -79,9 +82,10 @@ def test_a_constant_share_spreads_to_the_same_share_at_every_node_a_sample_reach
     grid = grid_of(points, normals, cell=0.2)
     shadow = skin_shadow(grid, np.full((500, 1), 2.0), np.ones((500, 1)), lights, np.full(3, 0.5))
     expected = (SKIN_AMBIENT + SKIN_DIFFUSE * np.exp(-1.0)) / (SKIN_AMBIENT + SKIN_DIFFUSE)
+    assert shadow is not None
     reached = np.any(shadow.share < 1.0, axis=-1)
     assert np.allclose(shadow.share[reached], expected, rtol=1e-5)
-    g = (points - grid.lo) / grid.cell
+    g = (points - shadow.lo) / shadow.cell
     first = np.floor(g).astype(int)
     for corner in np.ndindex(2, 2, 2):  # every node around every sample holds it
         assert reached[tuple((first + corner).T)].all()

@@ -23,8 +23,9 @@ the head's surface (docs/paper-notes.md, note 21):
    left as it is (the templates do not occlude it either).
 4. The samples' ``t`` are spread onto the grid's nodes (trilinear weights, normalised), so
    that POV-Ray, which reads the grid as a ``density_file`` interpolated between nodes,
-   finds ``t`` wherever on the head it looks. The nodes at the grid's faces stay at ``t =
-   1``: POV-Ray's interpolation wraps round from the last node to the first.
+   finds ``t`` wherever on the head it looks. The grid is cut down to the nodes the hair
+   shadows and one node round them; the nodes at its faces stay at ``t = 1``, as POV-Ray's
+   interpolation wraps round from the last node to the first.
 
 The scene writer puts the grid on the head as a texture layer that filters what lies
 under it by ``t`` (:mod:`tsvpov.render.pov.scene`), and writes the hair with ``no_shadow``.
@@ -40,10 +41,13 @@ from tsvpov.geometry.head import Mesh
 from tsvpov.shade.lights import Light
 
 #: Nodes along the longest side of the grid over the skin the hair can shadow.
-SKIN_CELLS = 192
+SKIN_CELLS = 128
 #: The templates' head finish: ``ambient 0.12 diffuse 0.75``.
 SKIN_AMBIENT = 0.12
 SKIN_DIFFUSE = 0.75
+#: Nodes whose share is below this are in the hair's shadow; the grid written is cut down
+#: to them (half a step of the 8-bit grids POV-Ray reads).
+SHADOWED = 1.0 - 0.5 / 255.0
 #: How far beyond the hair's extent the skin it shadows may lie, as a share of that
 #: extent on each side: the shadow falls away from the light, beyond the hair.
 SKIN_REACH = 0.5
@@ -142,8 +146,9 @@ def surface_samples(head: Mesh, faces: NDArray[np.intp], spacing: float) -> tupl
 
 
 def skin_shadow(grid: SkinGrid, crossings: ArrayLike, head_shadow: ArrayLike, lights: Sequence[Light],
-                loss: ArrayLike) -> SkinShadow:
-    """The share of each skin sample's light the hair leaves it, spread onto the grid.
+                loss: ArrayLike) -> SkinShadow | None:
+    """The share of each skin sample's light the hair leaves it, spread onto the grid and
+    cut down to the nodes it shadows : SkinShadow, or None where it shadows none.
 
     Parameters
     ----------
@@ -170,16 +175,27 @@ def skin_shadow(grid: SkinGrid, crossings: ArrayLike, head_shadow: ArrayLike, li
     # the samples onto the nodes of their cells, by their trilinear weights
     g = (grid.points - grid.lo) / grid.cell
     first = np.floor(g).astype(np.intp)
-    f = g - first
+    corners = np.array(list(np.ndindex(2, 2, 2)))  # (8, 3)
+    weights = np.prod(np.where(corners[:, None, :], g - first, 1.0 - (g - first)), axis=2).ravel()  # (8 s,)
+    at = np.ravel_multi_index(tuple(np.moveaxis(first + corners[:, None, :], -1, 0)), grid.shape).ravel()
     size = int(np.prod(grid.shape))
-    weight = np.zeros(size)
-    total = np.zeros((3, size))
-    for corner in np.ndindex(2, 2, 2):
-        c = np.asarray(corner)
-        w = np.prod(np.where(c, f, 1.0 - f), axis=1)
-        at = np.ravel_multi_index(tuple((first + c).T), grid.shape)
-        weight += np.bincount(at, weights=w, minlength=size)
-        for ch in range(3):
-            total[ch] += np.bincount(at, weights=w * share[:, ch], minlength=size)
+    weight = np.bincount(at, weights=weights, minlength=size)
+    total = np.stack([np.bincount(at, weights=weights * np.tile(share[:, c], 8), minlength=size) for c in range(3)])
     nodes = np.divide(total, weight, out=np.ones_like(total), where=weight > 1e-9)
-    return SkinShadow(grid.lo, grid.cell, np.moveaxis(nodes, 0, -1).reshape(*grid.shape, 3).astype(np.float32))
+    nodes = np.moveaxis(nodes, 0, -1).reshape(*grid.shape, 3)
+    # the grid cut down to the nodes the hair shadows, and one node of light round them
+    dark = np.any(nodes < SHADOWED, axis=-1)
+    if not dark.any():
+        return None
+    lo_node, hi_node = [], []
+    for axis in range(3):
+        along = np.flatnonzero(np.any(dark, axis=tuple(a for a in range(3) if a != axis)))
+        lo_node.append(max(int(along[0]) - 1, 0))
+        hi_node.append(min(int(along[-1]) + 2, grid.shape[axis]))
+    kept = np.ascontiguousarray(nodes[lo_node[0]:hi_node[0], lo_node[1]:hi_node[1], lo_node[2]:hi_node[2]])
+    for axis in range(3):  # POV-Ray wraps from the last node to the first: both left at 1
+        index = [slice(None)] * 3
+        for end in (0, -1):
+            index[axis] = end
+            kept[tuple(index)] = 1.0
+    return SkinShadow(grid.lo + grid.cell * np.asarray(lo_node), grid.cell, kept.astype(np.float32))

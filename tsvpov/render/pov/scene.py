@@ -364,10 +364,10 @@ def hair_shadow_texture(skin: SkinShadow) -> str:
 
 
 def write_df3(path: str | os.PathLike[str], values: ArrayLike) -> None:
-    """A POV-Ray ``df3`` density file of ``values`` (nx, ny, nz) in [0, 1], 16 bits a node,
-    big-endian, x varying fastest."""
+    """A POV-Ray ``df3`` density file of ``values`` (nx, ny, nz) in [0, 1]: its size, three
+    16-bit big-endian numbers, then a byte a node, x varying fastest."""
     values = np.asarray(values, dtype=np.float64)
-    data = np.rint(np.clip(values, 0.0, 1.0) * 65535.0).astype(">u2").transpose(2, 1, 0)
+    data = np.rint(np.clip(values, 0.0, 1.0) * 255.0).astype(np.uint8).transpose(2, 1, 0)
     with open(path, "wb") as f:
         f.write(np.asarray(values.shape, dtype=">u2").tobytes())
         f.write(np.ascontiguousarray(data).tobytes())
