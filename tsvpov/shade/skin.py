@@ -194,8 +194,5 @@ def skin_shadow(grid: SkinGrid, crossings: ArrayLike, head_shadow: ArrayLike, li
         hi_node.append(min(int(along[-1]) + 2, grid.shape[axis]))
     kept = np.ascontiguousarray(nodes[lo_node[0]:hi_node[0], lo_node[1]:hi_node[1], lo_node[2]:hi_node[2]])
     for axis in range(3):  # POV-Ray wraps from the last node to the first: both left at 1
-        index = [slice(None)] * 3
-        for end in (0, -1):
-            index[axis] = end
-            kept[tuple(index)] = 1.0
+        np.moveaxis(kept, axis, 0)[[0, -1]] = 1.0
     return SkinShadow(grid.lo + grid.cell * np.asarray(lo_node), grid.cell, kept.astype(np.float32))
