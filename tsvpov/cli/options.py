@@ -18,7 +18,7 @@ import click
 from tsvpov.anim.frames import FrameRangeError, check_scheduler, parse_frames
 from tsvpov.anim.keys import Animation, load_animation
 from tsvpov.render.image import FORMAT_HELP as IMAGE_FORMAT_HELP, FORMATS as IMAGE_FORMATS
-from tsvpov.render.options import AA_MODES, MAX_SAMPLES, MAX_SIZE, RenderOptions
+from tsvpov.render.options import AA_MODES, MAX_SAMPLES, MAX_SIZE, MAX_TILES, RenderOptions
 from tsvpov.render.pov.povray import MIN_MEMORY, format_size, parse_size
 from tsvpov.render.pov.scene import STRAND_FORMS
 from tsvpov.render.pov.template import TemplateError, resolve_template
@@ -214,7 +214,23 @@ def _look():
     ]
 
 
-def _povray(*, threads):
+class _Tiles(click.ParamType):
+    """``--tiles``: a number of tiles, or ``auto`` (0)."""
+
+    name = "N|auto"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, int):
+            return value
+        text = str(value).strip().lower()
+        if text == "auto":
+            return 0
+        if text.isascii() and text.isdigit() and len(text) <= 4 and 1 <= int(text) <= MAX_TILES:
+            return int(text)
+        self.fail(f"{shown(text, 24)} is neither 'auto' nor a number of tiles from 1 to {MAX_TILES}.", param, ctx)
+
+
+def _povray(*, threads, tiles=False):
     options = [
         click.option("--time-limit", type=click.FloatRange(0, 10**7), default=DEFAULTS.time_limit, show_default=True,
                      metavar="SECONDS", help="Stop a POV-Ray run that takes longer; 0 for no limit."),
@@ -225,6 +241,17 @@ def _povray(*, threads):
     if threads:
         options.insert(0, click.option("--threads", type=click.IntRange(0, 1024), default=DEFAULTS.threads,
                                        help="POV-Ray render threads (default: one per core)."))
+    if tiles:
+        options += [
+            click.option("--tiles", type=_Tiles(), default="auto", show_default=True,
+                         help="Trace the image in N vertical tiles side by side, each a POV-Ray of its own that "
+                              "parses and holds only the hair its pixels see (auto: one per --jobs for large "
+                              "grooms, more when one POV-Ray would hold too much; 1: the image whole). Only with "
+                              "baked shading and hair that casts no POV-Ray shadow (docs/cli.md#tiles)."),
+            click.option("--jobs", "tile_jobs", type=click.IntRange(0, 256), default=DEFAULTS.tile_jobs,
+                         help="Tiles traced at once, POV-Ray's threads shared among them (default: one per "
+                              "core)."),
+        ]
     return options
 
 

@@ -22,7 +22,7 @@ from tsvpov.util.files import atomic_output
 @reports_errors
 @hairstyle_argument
 @image_output
-@render_options(size=True, look=True, quality={"alpha": True}, povray={"threads": True})
+@render_options(size=True, look=True, quality={"alpha": True}, povray={"threads": True, "tiles": True})
 @template_option
 @overrides
 @budget_option

@@ -30,6 +30,8 @@ from tsvpov.shade.shadowmap import SHADOW_MODES
 AA_MODES = ("supersample", "adaptive", "accumulate", "off")
 MAX_SIZE = 16384
 MAX_SAMPLES = 256
+#: The most tiles a still is cut into.
+MAX_TILES = 256
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,11 @@ class RenderOptions:
         Seconds one POV-Ray run may take before it is stopped; 0 for none.
     memory_limit : int
         Bytes of address space one POV-Ray run may use; 0 for no limit.
+    tiles : int
+        A still traced in this many tiles, each a POV-Ray of its own holding only the hair
+        it sees (:mod:`~tsvpov.render.tiles`); 0 chooses (``auto``), 1 traces it whole.
+    tile_jobs : int
+        Tiles traced at once, POV-Ray's threads shared among them; 0 for one per core.
     """
 
     width: int = 512
@@ -82,9 +89,11 @@ class RenderOptions:
     cull: bool = True
     time_limit: float = pov.DEFAULT_TIME_LIMIT
     memory_limit: int = pov.DEFAULT_MEMORY_LIMIT
+    tiles: int = 0
+    tile_jobs: int = 0
 
     #: Fields that change how a render runs, not the image it makes.
-    RUN_ONLY: ClassVar[tuple[str, ...]] = ("threads", "time_limit", "memory_limit")
+    RUN_ONLY: ClassVar[tuple[str, ...]] = ("threads", "time_limit", "memory_limit", "tiles", "tile_jobs")
 
     def __post_init__(self) -> None:
         for name, choices in (("aa", AA_MODES), ("shading", SHADING_MODES), ("strands", STRAND_FORMS),
@@ -93,7 +102,7 @@ class RenderOptions:
                 raise ValueError(f"RenderOptions.{name} must be one of {', '.join(choices)}, "
                                  f"not {getattr(self, name)!r}")
         for name, lo, hi in (("width", 1, MAX_SIZE), ("height", 1, MAX_SIZE), ("samples", 1, MAX_SAMPLES),
-                             ("threads", 0, 1024)):
+                             ("threads", 0, 1024), ("tiles", 0, MAX_TILES), ("tile_jobs", 0, 256)):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
                 raise ValueError(f"RenderOptions.{name} must be an integer from {lo} to {hi}, not {value!r}")

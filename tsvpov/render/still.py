@@ -30,6 +30,7 @@ from tsvpov.render.pov.template import Template
 from tsvpov.util.progress import meter
 from tsvpov.render.trace import render_written, write_render_folder
 from tsvpov.render.options import RenderOptions
+from tsvpov.render.tiles import render_tiles, tile_count, tileable, untileable
 from tsvpov.shade.fibre import absorption, forward_loss
 from tsvpov.shade.lights import per_sample
 from tsvpov.shade.shading import BAKED, StrandColors, shade
@@ -119,6 +120,14 @@ def render_groom(groom: Groom, settings: RenderSettings, output: str | os.PathLi
     t0 = time.perf_counter()
     colors = shade_groom(groom, settings, options.shading, shadow=options.shadow, head=head, progress=progress)
     shaded = time.perf_counter() - t0
+    if frame is None and overlay is None and options.tiles != 1:
+        count = tile_count(options.tiles, groom.n_strands * max(groom.points.shape[1] - 1, 0),
+                           options.tile_jobs or os.cpu_count() or 1)
+        if count > 1 and tileable(colors, template, head, options.strands):
+            return {"shade": shaded, **render_tiles(groom, colors, scene_setup(settings), output, options,
+                                                    template=template, head=head, count=count, progress=progress)}
+        if count > 1 and progress is not None:
+            progress("traced whole, not in tiles: " + untileable(colors, template, head, options.strands))
     scene, what = [groom, colors], f"{groom.n_strands} strands"
     del groom, colors
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import threading
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -95,9 +96,14 @@ def render_written(write: Callable[[Path], object], output: str | os.PathLike[st
 
 def trace(povray: pov.PovRay, scene: str | os.PathLike[str], options: RenderOptions, *, source: str | None,
           line_offset: int = 0, frame: int | None = None, read: Iterable[str | os.PathLike[str]] = (),
-          progress: Callable[[str], object] | None = None) -> tuple[np.ndarray, float | None]:
+          progress: Callable[[str], object] | None = None, region: tuple[int, int, int, int] | None = None,
+          threads: int | None = None, cancel: threading.Event | None = None) -> tuple[np.ndarray, float | None]:
     """Trace a scene file with POV-Ray, every pass of ``options``' antialiasing : (h, w, c)
     linear float64 pixels, and the camera rays traced per pixel (None if POV-Ray did not say).
+
+    With ``region`` (x0, y0, x1, y1), only those pixels of the ``options``' image are
+    traced, and returned: (y1 − y0, x1 − x0, c). ``threads`` overrides ``options.threads``;
+    ``cancel``, set from another thread, stops POV-Ray (:class:`~.povray.PovRayCancelled`).
 
     Each pass renders in a temporary folder of its own; ``scene``'s folder (and ``read``)
     are readable, nothing else is. ``progress`` hears POV-Ray's parse as a share of the
@@ -105,7 +111,7 @@ def trace(povray: pov.PovRay, scene: str | os.PathLike[str], options: RenderOpti
     """
     say = progress or (lambda message: None)
     tokens = estimated_tokens(Path(scene).parent) if progress else None
-    threads = options.threads or os.cpu_count() or 1
+    threads = threads or options.threads or os.cpu_count() or 1
     accumulate = options.aa == "accumulate" and not options.preview
     shifts = subpixel_offsets(options.passes)
     total: np.ndarray | None = None
@@ -124,10 +130,14 @@ def trace(povray: pov.PovRay, scene: str | os.PathLike[str], options: RenderOpti
             log = pov.run_povray(povray, scene, out / "pass.png", width=options.width, height=options.height,
                              threads=threads, antialias=options.antialias, quality=4 if options.preview else 9,
                              source=source, line_offset=line_offset, declares=declares, limits=options.limits,
-                             read=read, progress=progress, alpha=options.alpha, tokens=tokens)
-            pixels = read_linear(out / "pass.png").astype(np.float64)
+                             read=read, progress=progress, alpha=options.alpha, tokens=tokens, region=region,
+                             cancel=cancel)
+            pixels = read_linear(out / "pass.png")
+            if region is not None:
+                pixels = pixels[region[1]:region[3], region[0]:region[2]]
+            pixels = pixels.astype(np.float64)
         counted = pov.camera_rays(log)
         rays = None if counted is None or rays is None else rays + counted
         total = pixels if total is None else total + pixels
     assert total is not None  # options.passes >= 1: at least one pass
-    return total / len(shifts), None if rays is None else rays / (options.width * options.height)
+    return total / len(shifts), None if rays is None else rays / (total.shape[0] * total.shape[1])

@@ -39,6 +39,7 @@ import signal
 import stat
 import shutil
 import subprocess
+import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -109,6 +110,11 @@ def format_size(n: float) -> str:
 
 class PovRayError(TsvpovError):
     """POV-Ray is missing, too old, or failed; the message carries POV-Ray's own words."""
+
+
+class PovRayCancelled(PovRayError):
+    """POV-Ray was stopped because its render was cancelled (another part of it failed, or
+    the run is stopping)."""
 
 
 @dataclass(frozen=True)
@@ -272,7 +278,8 @@ def run_povray(povray: PovRay, scene: str | os.PathLike[str], output: str | os.P
                declares: Mapping[str, float] | None = None, source: str | None = None, line_offset: int = 0,
                limits: Limits = Limits(), read: Iterable[str | os.PathLike[str]] = (),
                progress: Callable[[str], object] | None = None, alpha: bool = False,
-               tokens: int | None = None) -> str:
+               tokens: int | None = None, region: tuple[int, int, int, int] | None = None,
+               cancel: threading.Event | None = None) -> str:
     """Render the scene file ``scene`` to ``output``, a linear 16-bit PNG.
 
     POV-Ray may read the folder of ``scene`` and those in ``read`` (absolute paths, plain
@@ -298,6 +305,12 @@ def run_povray(povray: PovRay, scene: str | os.PathLike[str], output: str | os.P
         for the parse's share done; None or 0: the tokens read alone.
     alpha : bool
         Write an alpha channel (``+UA``).
+    region : (x0, y0, x1, y1) or None
+        Trace only the pixels of columns ``x0 ≤ x < x1`` and rows ``y0 ≤ y < y1`` (from the
+        top); the image is still ``width`` × ``height``, black elsewhere.
+    cancel : threading.Event or None
+        Set from another thread: POV-Ray is stopped within a second and
+        :class:`PovRayCancelled` raised.
 
     Returns
     -------
@@ -318,6 +331,9 @@ def run_povray(povray: PovRay, scene: str | os.PathLike[str], output: str | os.P
     args = [f"+I{scene}", "+O-", "+FN16", "File_Gamma=1.0", f"+W{width}", f"+H{height}", "-D", "-P",
             f"+WT{max(1, threads)}", f"+Q{quality}", "+V", "+UA" if alpha else "-UA"]
     args += list(antialias)
+    if region is not None:
+        x0, y0, x1, y1 = region
+        args += [f"+SC{x0 + 1}", f"+EC{x1}", f"+SR{y0 + 1}", f"+ER{y1}"]  # POV-Ray counts from 1, ends included
     args += [f"Declare={k}={v!r}" for k, v in (declares or {}).items()]
     memory = memory_limit(limits.memory)
     nobody = _as_nobody()
@@ -343,7 +359,7 @@ def run_povray(povray: PovRay, scene: str | os.PathLike[str], output: str | os.P
         try:
             returncode, log, image = _run(cmd, env=_environment(home), timeout=limits.seconds or None,
                                           progress=progress, tokens=tokens, image_limit=_png_bound(width, height),
-                                          **_user(nobody))
+                                          cancel=cancel, **_user(nobody))
         except subprocess.TimeoutExpired:
             raise PovRayError(f"POV-Ray was stopped after the time limit of {limits.seconds:g} s "
                               f"({source or scene.name}); {_slow_hint(source)}") from None
@@ -395,7 +411,7 @@ _TRACING = re.compile(rb"Rendered (\d+) of (\d+) pixels")
 _REPORT_EVERY = 2.0
 
 
-def _run(cmd, *, env, timeout, progress, image_limit, tokens=None, **user):
+def _run(cmd, *, env, timeout, progress, image_limit, tokens=None, cancel=None, **user):
     """Run POV-Ray, telling ``progress`` how it goes : (return code, its messages as text,
     the image it wrote on its standard output as bytes, or None when that exceeded
     ``image_limit`` bytes and POV-Ray was stopped).
@@ -430,6 +446,8 @@ def _run(cmd, *, env, timeout, progress, image_limit, tokens=None, **user):
                 wait = None if deadline is None else deadline - time.monotonic()
                 if wait is not None and wait <= 0:
                     raise subprocess.TimeoutExpired(cmd, timeout)
+                if cancel is not None and cancel.is_set():
+                    raise PovRayCancelled("POV-Ray was stopped: the render was cancelled.")
                 for key, _ in sel.select(timeout=1.0 if wait is None else min(wait, 1.0)):
                     data = os.read(key.fileobj.fileno(), 1 << 16)
                     if not data:

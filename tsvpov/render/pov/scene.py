@@ -112,7 +112,7 @@ def camera_vectors(camera: Camera, view: View) -> tuple[np.ndarray, np.ndarray, 
 def write_scene(directory: str | os.PathLike[str], groom: Groom, colors: StrandColors, setup: Setup, *,
                 template: Template, view: View, strands: str = "segments", head: Mesh | None = None,
                 folder: str | os.PathLike[str] | None = None, overlay: Overlay | None = None, simplify: float = 0.0,
-                cull: bool = False) -> Path:
+                cull: bool = False, keep: np.ndarray | None = None) -> Path:
     """Write ``scene.pov`` and its includes into ``directory`` (which must exist).
 
     Parameters
@@ -140,6 +140,10 @@ def write_scene(directory: str | os.PathLike[str], groom: Groom, colors: StrandC
         With baked shading, a head, ``segments`` or ``pieces``, and a template that does not
         keep hidden hair: leave out the hair the head hides from the camera
         (:mod:`.visibility`).
+    keep : (n, K) bool or None
+        With ``segments`` or ``pieces``: write only these samples (and the segments between
+        them), and only the strands that keep any: one tile's share of the hair
+        (:mod:`tsvpov.render.tiles`).
     """
     directory = Path(directory)
     if strands not in STRAND_FORMS:
@@ -161,16 +165,31 @@ def write_scene(directory: str | os.PathLike[str], groom: Groom, colors: StrandC
         # the width of a pixel where each sample is: 2 d tan(angle / 2) / width
         d = np.linalg.norm(groom.points - np.asarray(setup.camera.location, dtype=np.float64), axis=-1)
         tolerance = simplify * 2.0 * d * np.tan(np.radians(setup.camera.angle) / 2.0) / view.width
-    shown = None
-    if cull and colors.baked and head is not None and strands != "smooth" and not template.keeps_hidden_hair:
-        # hair that casts no shadow in POV-Ray need not be kept for the head's sake
-        shown = visible_samples(groom.points, groom.radius, camera_vectors(setup.camera, view), view, head,
-                                setup.lights if skin is None else ())
-    write_hair(directory / HAIR, groom.points, groom.radius, colors.rgb, baked=colors.baked, strands=strands,
+    shown = seen_samples(groom, colors, setup, view, template=template, head=head, strands=strands) if cull else None
+    points, rgb = groom.points, colors.rgb
+    if keep is not None and strands != "smooth":
+        shown = keep if shown is None else shown & keep
+        rows = np.flatnonzero(shown.any(axis=1))
+        points, rgb, shown = points[rows], rgb[rows], shown[rows]
+        tolerance = None if tolerance is None else tolerance[rows]
+    write_hair(directory / HAIR, points, groom.radius, rgb, baked=colors.baked, strands=strands,
                every=max(1, every), tolerance=tolerance, shown=shown, shadow=skin is None)
     if overlay is not None:
         write_overlay(directory / HAIR, overlay)
     return directory / SCENE
+
+
+def seen_samples(groom: Groom, colors: StrandColors, setup: Setup, view: View, *, template: Template,
+                 head: Mesh | None, strands: str) -> np.ndarray | None:
+    """The samples the camera may see past the head, to write (:mod:`.visibility`) : (n, K)
+    bool, or None where every sample is to be written (shading POV-Ray lights, no head,
+    ``smooth`` strands, or a template that keeps the hidden hair)."""
+    if not colors.baked or head is None or strands == "smooth" or template.keeps_hidden_hair:
+        return None
+    # hair that casts no shadow in POV-Ray need not be kept for the head's sake
+    shadowless = colors.on_skin is not None and template.shadows_skin
+    return visible_samples(groom.points, groom.radius, camera_vectors(setup.camera, view), view, head,
+                           () if shadowless else setup.lights)
 
 
 def write_overlay(path: str | os.PathLike[str], overlay: Overlay) -> None:

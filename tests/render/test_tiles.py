@@ -1,0 +1,123 @@
+"""A still in tiles: the strips, the hair each holds, and the same picture as untiled."""
+
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tsvpov.render.pov.scene import View, camera_vectors
+from tsvpov.render.pov.template import Template, resolve_template
+from tsvpov.render.tiles import (MIN_TILE_WIDTH, MIN_TILED_SEGMENTS, TILE_MARGIN, Tile, in_tiles, segment_columns,
+                                 tile_count, tile_layout, tile_samples, untileable)
+from tsvpov.shade.shading import StrandColors
+from tsvpov.shade.skin import SkinShadow
+from tsvpov.style.hairstyle import Camera
+
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
+CAMERA = Camera((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), 40.0)
+
+
+def test_a_point_projects_to_the_column_povray_draws_it_in():
+    view = View(200, 100)
+    frame = camera_vectors(CAMERA, view)
+    half_width = 10.0 * np.tan(np.radians(20.0))  # the image's half width at the look-at point
+    points = np.array([[[0.0, 0.0, 0.0], [half_width, 0.0, 0.0]], [[-half_width / 2, 1.0, 0.0], [0.0, 0.0, 12.0]]])
+    lo, hi = segment_columns(points, np.zeros(2), frame, view)
+    assert lo[0, 0] == pytest.approx(100 - TILE_MARGIN) and hi[0, 0] == pytest.approx(200 + TILE_MARGIN)
+    assert lo[1, 0] == -np.inf and hi[1, 0] == np.inf  # an end behind the camera: every tile keeps it
+    # the radius widens a segment by its width in pixels at its depth
+    lo, hi = segment_columns(points[:1], np.full(2, 0.1), frame, view)
+    assert hi[0, 0] - 200 - TILE_MARGIN == pytest.approx(0.1 / half_width * 100, rel=1e-5)
+
+
+def test_strips_cover_the_image_and_share_out_the_segments():
+    rng = np.random.default_rng(3)
+    mid = np.concatenate([rng.normal(100, 40, 3000), rng.uniform(0, 400, 1000)])  # crowded on the left
+    lo, hi = (mid - 1)[:, None], (mid + 1)[:, None]
+    tiles = tile_layout(lo, hi, 400, 4)
+    assert [t.number for t in tiles] == [1, 2, 3, 4]
+    assert tiles[0].x0 == 0 and tiles[-1].x1 == 400 and all(a.x1 == b.x0 for a, b in zip(tiles, tiles[1:]))
+    assert all(t.x1 - t.x0 >= MIN_TILE_WIDTH for t in tiles)
+    shares = [np.mean((mid >= t.x0) & (mid < t.x1)) for t in tiles]
+    assert np.allclose(shares, 0.25, atol=0.02)
+    assert len(tile_layout(lo, hi, 40, 4)) == 2  # no strip narrower than MIN_TILE_WIDTH
+    assert tile_layout(lo, hi, 400, 1) == [Tile(1, 0, 400)]
+
+
+def test_a_tile_keeps_both_ends_of_every_segment_that_reaches_it_and_no_other():
+    lo = np.array([[0.0, 50.0, 99.0, 200.0]])
+    hi = lo + 10.0
+    keep = tile_samples(lo, hi, Tile(1, 100, 150))
+    assert keep.tolist() == [[False, False, True, True, False]]  # the segment from 99 to 109, its two ends
+
+
+def test_auto_tiles_only_a_large_groom_one_per_job_and_more_when_a_povray_would_hold_too_much():
+    assert tile_count(0, MIN_TILED_SEGMENTS - 1, 2) == 1
+    assert tile_count(0, MIN_TILED_SEGMENTS, 2) == 2
+    assert tile_count(0, 10**8, 2) > 2
+    assert tile_count(3, 10, 2) == 3
+
+
+def test_a_still_is_traced_whole_where_povray_may_need_hair_a_tile_does_not_see():
+    baked, lit = StrandColors(np.zeros((1, 2, 3)), True), StrandColors(np.zeros((1, 2, 3)), False)
+    skin = SkinShadow(np.zeros(3), 0.1, np.ones((3, 3, 3, 3), dtype=np.float32))
+    shadowed = StrandColors(np.zeros((1, 2, 3)), True, on_skin=skin)
+    default, studio = resolve_template("default"), resolve_template("studio")
+    head = object()
+    assert untileable(shadowed, default, head, "segments") == ""
+    assert untileable(baked, default, None, "pieces") == ""  # no head: the hair's shadow falls on nothing
+    assert "povray" in untileable(lit, default, None, "segments")
+    assert "smooth" in untileable(shadowed, default, head, "smooth")
+    assert "studio" in untileable(shadowed, studio, head, "segments")
+    assert "shadows the head" in untileable(baked, default, head, "segments")
+    plain = Template("mine.pov", "mine.pov", default.text.replace("texture { TSV_HairShadow }", ""))
+    assert "shadows the head" in untileable(shadowed, plain, head, "segments")
+
+
+def test_a_failing_tile_stops_the_others_and_its_error_is_raised():
+    stopped, running = [], threading.Event()
+
+    def one(tile, cancel):
+        if tile.number == 1:
+            running.wait(timeout=60)  # fails once the other is under way
+            raise RuntimeError("tile 1 failed")
+        running.set()
+        stopped.append(cancel.wait(timeout=60))  # released by the failure, not by time
+        raise RuntimeError("cancelled")
+
+    with pytest.raises(RuntimeError, match="tile 1 failed"):
+        in_tiles([Tile(1, 0, 10), Tile(2, 10, 20)], 2, one, 4, 20)
+    assert stopped == [True]
+
+
+def test_strips_are_put_side_by_side():
+    image = in_tiles([Tile(1, 0, 3), Tile(2, 3, 5)], 1, lambda tile, cancel: np.full((2, tile.x1 - tile.x0, 1),
+                     float(tile.number)), 2, 5)
+    assert image[..., 0].tolist() == [[1, 1, 1, 2, 2], [1, 1, 1, 2, 2]]
+
+
+@pytest.mark.povray
+def test_a_tiled_still_is_the_untiled_one(tmp_path, run):
+    import OpenImageIO as oiio
+
+    images = {}
+    for tiles in ("1", "4"):
+        out = tmp_path / f"tiles-{tiles}.png"
+        result = run("render", SCENES / "long.toml", "-o", out, "--hairs", "2200", "--width", "96", "--height", "96",
+                     "--tiles", tiles, "--jobs", "2")
+        assert result.exit_code == 0, result.output
+        images[tiles] = oiio.ImageBuf(str(out))
+        if tiles == "4":
+            assert "4 tiles, 2 at a time" in result.output
+    # the image tests' thresholds: 1% of the pixels may differ by more than 0.016
+    compared = oiio.ImageBufAlgo.compare(images["1"], images["4"], 0.016, 0.016)
+    assert compared.nfail / 96 ** 2 <= 0.01, (compared.nfail, compared.maxerror)
+    assert compared.meanerror < 0.002
+
+
+def test_tiles_on_the_command_line(run, tmp_path):
+    result = run("render", SCENES / "long.toml", "-o", tmp_path / "x.png", "--tiles", "many")
+    assert result.exit_code == 2 and "neither 'auto' nor a number of tiles" in result.output
+    result = run("render", SCENES / "long.toml", "-o", tmp_path / "x.png", "--tiles", "0")
+    assert result.exit_code == 2

@@ -1,0 +1,244 @@
+"""A still in tiles: each POV-Ray parses and holds only the hair its pixels can see.
+
+POV-Ray 3.7 parses a scene in one thread, and every segment it parses costs memory in that
+one process; an untiled still is one scene, so a second core idles through the parse and
+the memory grows with the groom. Here the image is cut into vertical strips, *tiles*:
+
+1. Every segment's columns are found: its two ends projected through the camera, widened
+   by the strand's radius there and by :data:`TILE_MARGIN` pixels for the antialiasing
+   footprint (supersampling stays inside a pixel; the accumulation buffer shifts it by up to
+   half a pixel).
+2. The strips are cut where they share out the segments evenly (:func:`tile_layout`), so
+   that each POV-Ray parses about as much.
+3. Each tile's scene holds the head and only the segments that reach its columns
+   (:func:`tile_samples`, through ``write_scene``'s ``keep``); POV-Ray traces those columns
+   alone with the whole image's camera (``+SC``/``+EC``), so its pixels are the whole
+   image's; the strips are put side by side.
+
+Leaving hair out of a tile changes nothing its pixels show only if POV-Ray needs that hair
+for nothing but the rays that meet it: the hair's lighting is baked (POV-Ray adds none) and
+the hair casts no POV-Ray shadow (its shadow on the head comes from the light maps,
+:mod:`tsvpov.shade.skin`, or there is no head). :func:`tileable` says so; otherwise the still
+is traced whole.
+
+The tiles run side by side on threads, each POV-Ray with its share of the cores; a failure
+or Ctrl-C in one stops the others' POV-Ray.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from tsvpov.geometry.head import Mesh
+from tsvpov.render.image import write_image
+from tsvpov.render.options import MAX_TILES, RenderOptions
+from tsvpov.render.pov.povray import PovRayCancelled, find_povray
+from tsvpov.render.pov.scene import HEADER_LINES, SCENE, Setup, View, camera_vectors, seen_samples, write_scene
+from tsvpov.render.pov.template import Template
+from tsvpov.render.trace import trace
+from tsvpov.shade.shading import StrandColors
+from tsvpov.util.files import temporary_folder
+
+if TYPE_CHECKING:  # built by the model stage, which this one does not import
+    from tsvpov.model.build import Groom
+
+#: Pixels beyond its columns a segment's bounds are widened by.
+TILE_MARGIN = 2.0
+#: The narrowest tile, in pixels.
+MIN_TILE_WIDTH = 16
+#: Segments below which ``auto`` traces a still whole: a tile's own cost (its POV-Ray, the
+#: head) is then more than its share of the parse saves.
+MIN_TILED_SEGMENTS = 400_000
+#: About what POV-Ray holds per 2-point ``sphere_sweep`` segment, and the most ``auto``
+#: lets one tile's POV-Ray hold.
+SEGMENT_BYTES = 800
+TILE_BYTES = 2 * 2**30
+
+
+@dataclass(frozen=True)
+class Tile:
+    """One strip of the image: columns ``x0 ≤ x < x1``, every row; ``number`` from 1."""
+
+    number: int
+    x0: int
+    x1: int
+
+    def region(self, height: int) -> tuple[int, int, int, int]:
+        """(x0, y0, x1, y1) of its pixels in an image ``height`` rows high."""
+        return self.x0, 0, self.x1, height
+
+
+def tileable(colors: StrandColors, template: Template, head: Mesh | None, strands: str) -> bool:
+    """Whether a tile may leave out the hair its pixels do not see (see the module
+    docstring): baked shading, ``segments`` or ``pieces``, a template that keeps no hidden
+    hair, and hair that casts no POV-Ray shadow."""
+    return not untileable(colors, template, head, strands)
+
+
+def untileable(colors: StrandColors, template: Template, head: Mesh | None, strands: str) -> str:
+    """Why a still cannot be cut into tiles, in words, or "" when it can."""
+    if not colors.baked:
+        return "POV-Ray lights the hair (--shading povray), so every hair may shadow any pixel"
+    if strands == "smooth":
+        return "--strands smooth is written whole"
+    if template.keeps_hidden_hair:
+        return f"the template {template.name} keeps the hidden hair (its floor or mirror shows it)"
+    if head is not None and not (colors.on_skin is not None and template.shadows_skin):
+        return ("the hair shadows the head in POV-Ray (shadow \"lights\" and a template that lays TSV_HairShadow "
+                "on the head shadow it from the light maps instead)")
+    return ""
+
+
+def tile_count(requested: int, segments: int, jobs: int) -> int:
+    """How many tiles : ``requested`` if given (> 0), else (``auto``) one per job once the
+    groom has :data:`MIN_TILED_SEGMENTS` segments, more when one tile's POV-Ray would hold
+    more than :data:`TILE_BYTES`."""
+    if requested > 0:
+        return min(requested, MAX_TILES)
+    if segments < MIN_TILED_SEGMENTS:
+        return 1
+    return int(min(MAX_TILES, max(jobs, -(-segments * SEGMENT_BYTES // TILE_BYTES))))
+
+
+def segment_columns(points: np.ndarray, radius: np.ndarray, frame: tuple[np.ndarray, ...],
+                    view: View) -> tuple[np.ndarray, np.ndarray]:
+    """The leftmost and rightmost image column (in pixels, fractional) each segment may
+    touch, its radius and :data:`TILE_MARGIN` included : two (n, K − 1) float32 arrays;
+    −inf/+inf for a segment with an end behind the camera (every tile keeps it)."""
+    loc, direction, right, _ = frame
+    d = float(np.linalg.norm(direction))
+    forward = direction / d
+    r2 = float(np.dot(right, right))
+    rel = np.asarray(points, dtype=np.float64) - loc
+    z = rel @ forward
+    safe = np.where(z > 1e-9, z, 1e-9)
+    x = ((rel @ right) / r2 * d / safe + 0.5) * view.width
+    # a world length at depth z is this many pixels: the image's width spans |right| / d · z
+    reach = np.asarray(radius, dtype=np.float64)[None, :] * view.width * d / (np.sqrt(r2) * safe) + TILE_MARGIN
+    lo = np.minimum(x[:, :-1] - reach[:, :-1], x[:, 1:] - reach[:, 1:])
+    hi = np.maximum(x[:, :-1] + reach[:, :-1], x[:, 1:] + reach[:, 1:])
+    behind = (z[:, :-1] <= 1e-9) | (z[:, 1:] <= 1e-9)
+    return (np.where(behind, -np.inf, lo).astype(np.float32), np.where(behind, np.inf, hi).astype(np.float32))
+
+
+def tile_layout(lo: np.ndarray, hi: np.ndarray, width: int, count: int,
+                written: np.ndarray | None = None) -> list[Tile]:
+    """``count`` strips across an image ``width`` wide, cut where they share out the
+    segments (between columns ``lo`` and ``hi``; those of ``written`` samples, if given)
+    evenly, none narrower than :data:`MIN_TILE_WIDTH` : list of Tile (fewer when the image
+    is too narrow)."""
+    count = max(1, min(count, width // MIN_TILE_WIDTH))
+    mid = 0.5 * (lo + hi)
+    if written is not None:
+        mid = mid[written[:, 1:] & written[:, :-1]]
+    mid = mid[np.isfinite(mid) & (mid >= 0) & (mid < width)]
+    if count == 1 or not mid.size:
+        cuts = np.linspace(0, width, count + 1)
+    else:
+        cuts = np.concatenate([[0], np.quantile(mid, np.arange(1, count) / count), [width]])
+    edges = [0]
+    for c in np.rint(cuts[1:-1]).astype(int):  # each at least MIN_TILE_WIDTH past the last
+        edges.append(int(min(max(c, edges[-1] + MIN_TILE_WIDTH), width - MIN_TILE_WIDTH * (count - len(edges)))))
+    edges.append(width)
+    return [Tile(i + 1, a, b) for i, (a, b) in enumerate(zip(edges[:-1], edges[1:]))]
+
+
+def tile_samples(lo: np.ndarray, hi: np.ndarray, tile: Tile) -> np.ndarray:
+    """The samples a tile writes: both ends of every segment whose columns reach it :
+    (n, K) bool."""
+    reaches = (hi >= tile.x0) & (lo <= tile.x1)
+    keep = np.zeros((lo.shape[0], lo.shape[1] + 1), dtype=bool)
+    keep[:, :-1] |= reaches
+    keep[:, 1:] |= reaches
+    return keep
+
+
+def in_tiles(tiles: list[Tile], jobs: int, one: Callable[[Tile, threading.Event], np.ndarray],
+             height: int, width: int) -> np.ndarray:
+    """Run ``one(tile, cancel)`` for every tile, ``jobs`` at a time on threads, and put the
+    strips it returns ((height, x1 − x0, c) each) side by side : (height, width, c).
+
+    When one fails, or the wait is interrupted (Ctrl-C), ``cancel`` is set, so that the
+    others stop their POV-Ray, and the error is raised once all have stopped.
+    """
+    cancel = threading.Event()
+    image: np.ndarray | None = None
+    with ThreadPoolExecutor(max_workers=max(1, min(jobs, len(tiles)))) as pool:
+        futures = {pool.submit(one, tile, cancel): tile for tile in tiles}
+        try:
+            done, _ = wait(futures, return_when=FIRST_EXCEPTION)
+            for future in done:
+                future.result()  # the first failure, if any
+            wait(futures)
+        except BaseException:
+            cancel.set()
+            for future in futures:
+                future.cancel()
+            raise
+        for future, tile in futures.items():
+            strip = future.result()
+            if image is None:
+                image = np.zeros((height, width, strip.shape[2]), dtype=strip.dtype)
+            image[:, tile.x0:tile.x1] = strip
+    assert image is not None  # at least one tile
+    return image
+
+
+def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str | os.PathLike[str],
+                 options: RenderOptions, *, template: Template, head: Mesh | None, count: int,
+                 progress: Callable[[str], object] | None = None) -> dict[str, float | None]:
+    """Trace a shaded groom in ``count`` tiles (at most) side by side and write the image
+    ``output`` : the seconds spent writing scenes (``emit``) and in POV-Ray (``povray``),
+    each summed over the tiles, and ``tiles``, how many.
+
+    The caller has checked that the hair may be cut into tiles (:func:`tileable`).
+    """
+    say = progress or (lambda message: None)
+    view = View(options.width, options.height)
+    frame = camera_vectors(setup.camera, view)
+    seen = seen_samples(groom, colors, setup, view, template=template, head=head,
+                        strands=options.strands) if options.cull else None
+    lo, hi = segment_columns(groom.points, groom.radius, frame, view)
+    tiles = tile_layout(lo, hi, view.width, count, seen)
+    jobs = min(options.tile_jobs or os.cpu_count() or 1, len(tiles))
+    threads = max(1, (options.threads or os.cpu_count() or 1) // jobs)
+    povray = find_povray()
+    spent = {"emit": 0.0, "povray": 0.0, "rays": 0.0}
+    lock = threading.Lock()
+    say(f"{len(tiles)} tiles, {jobs} at a time")
+
+    def one(tile: Tile, cancel: threading.Event) -> np.ndarray:
+        told = None if progress is None else (lambda message: progress(f"tile {tile.number}/{len(tiles)}: {message}"))
+        keep = tile_samples(lo, hi, tile)
+        if seen is not None:
+            keep &= seen
+        with temporary_folder("tile") as work:
+            t0 = time.perf_counter()
+            write_scene(work, groom, colors, setup, template=template, view=view, strands=options.strands,
+                        head=head, simplify=options.simplify, keep=keep)
+            t1 = time.perf_counter()
+            if cancel.is_set():
+                raise PovRayCancelled("POV-Ray was not started: the render was cancelled.")
+            pixels, rays = trace(povray, work / SCENE, options, source=template.path, line_offset=HEADER_LINES,
+                                 progress=told, region=tile.region(view.height), threads=threads, cancel=cancel)
+            t2 = time.perf_counter()
+        with lock:
+            spent["emit"] += t1 - t0
+            spent["povray"] += t2 - t1
+            spent["rays"] = spent["rays"] + rays * pixels.shape[0] * pixels.shape[1] if rays is not None \
+                else float("nan")
+        return pixels
+
+    image = in_tiles(tiles, jobs, one, view.height, view.width)
+    write_image(output, image)
+    rays = spent["rays"] / (view.width * view.height)
+    return {"emit": spent["emit"], "povray": spent["povray"], "rays_per_pixel": None if np.isnan(rays) else rays,
+            "tiles": float(len(tiles))}
