@@ -55,7 +55,7 @@ def test_a_tile_keeps_both_ends_of_every_segment_that_reaches_it_and_no_other():
 def test_auto_tiles_only_a_large_groom_one_per_job_and_more_when_a_povray_would_hold_too_much():
     assert tile_count(0, MIN_TILED_SEGMENTS - 1, 2) == 1
     assert tile_count(0, MIN_TILED_SEGMENTS, 2) == 2
-    assert tile_count(0, 10**8, 2) > 2
+    assert tile_count(0, 10**8, 2) > 2 and tile_count(0, 10**8, 2) % 2 == 0
     assert tile_count(3, 10, 2) == 3
 
 
@@ -121,3 +121,50 @@ def test_tiles_on_the_command_line(run, tmp_path):
     assert result.exit_code == 2 and "neither 'auto' nor a number of tiles" in result.output
     result = run("render", SCENES / "long.toml", "-o", tmp_path / "x.png", "--tiles", "0")
     assert result.exit_code == 2
+
+
+@pytest.mark.povray
+def test_a_killed_tiled_render_traces_only_the_missing_tiles_when_run_again(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    def render(out, **env):
+        return subprocess.run([sys.executable, "-m", "tsvpov", "render", str(SCENES / "long.toml"), "-o", str(out),
+                               "--hairs", "2200", "--width", "96", "--height", "96", "--tiles", "4", "--jobs", "1"],
+                              env={**os.environ, **env}, capture_output=True, text=True)
+
+    out = tmp_path / "still.png"
+    killed = render(out, TSVPOV_CRASH_AT="tile-recorded:2")  # killed once two tiles are kept
+    assert killed.returncode == -9, killed.stderr
+    assert not out.exists()
+    kept = tmp_path / ".still.png.tiles"
+    assert sorted(p.name for p in kept.iterdir()) == ["manifest.json", "tile_0001.npy", "tile_0002.npy"]
+    again = render(out)
+    assert again.returncode == 0, again.stderr
+    assert "4 tiles, 1 at a time; 2 traced already" in again.stderr
+    traced = sorted({line.split(":")[0].split()[-1] for line in again.stderr.splitlines() if "POV-Ray: 96x96" in line})
+    assert traced == ["3/4", "4/4"]
+    assert not kept.exists()  # the image is whole: its tiles are gone
+    whole = render(tmp_path / "fresh.png")
+    assert whole.returncode == 0 and out.read_bytes() == (tmp_path / "fresh.png").read_bytes()
+
+
+def test_kept_tiles_of_another_run_or_not_as_recorded_are_traced_again(tmp_path):
+    from tsvpov.render.tiles import TileStore
+
+    out = tmp_path / "x.png"
+    store = TileStore(out, "a" * 64)
+    tile = Tile(1, 0, 4)
+    pixels = np.arange(2 * 4 * 3, dtype=np.float64).reshape(2, 4, 3)
+    store.record(tile, pixels)
+    assert np.array_equal(TileStore(out, "a" * 64).finished(tile, (2, 4)), pixels)
+    assert TileStore(out, "b" * 64).finished(tile, (2, 4)) is None  # another run's
+    assert TileStore(out, "a" * 64).finished(tile, (3, 4)) is None  # another size
+    (tmp_path / ".x.png.tiles" / "tile_0001.npy").write_bytes(b"not the file recorded")
+    assert TileStore(out, "a" * 64).finished(tile, (2, 4)) is None
+    store.remove()
+    assert not (tmp_path / ".x.png.tiles").exists()
+    (tmp_path / ".x.png.tiles").symlink_to(tmp_path)
+    with pytest.raises(Exception, match="is not a folder"):
+        TileStore(out, "a" * 64)

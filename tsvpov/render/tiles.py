@@ -22,21 +22,31 @@ the hair casts no POV-Ray shadow (its shadow on the head comes from the light ma
 is traced whole.
 
 The tiles run side by side on threads, each POV-Ray with its share of the cores; a failure
-or Ctrl-C in one stops the others' POV-Ray.
+or Ctrl-C in one stops the others' POV-Ray. Each finished tile is kept beside the image
+(:class:`TileStore`) until the image is whole, so that a run stopped for any reason traces
+only what it had not finished when it is run again.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import io
+import json
 import os
+import re
+import stat
 import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tsvpov import __version__
 from tsvpov.geometry.head import Mesh
 from tsvpov.render.image import write_image
 from tsvpov.render.options import MAX_TILES, RenderOptions
@@ -45,7 +55,9 @@ from tsvpov.render.pov.scene import HEADER_LINES, SCENE, Setup, View, camera_vec
 from tsvpov.render.pov.template import Template
 from tsvpov.render.trace import trace
 from tsvpov.shade.shading import StrandColors
-from tsvpov.util.files import temporary_folder
+from tsvpov.util import interrupts
+from tsvpov.util.errors import shown
+from tsvpov.util.files import OutputError, UnreadableInput, atomic_output, describe_os_error, read_regular, temporary_folder
 
 if TYPE_CHECKING:  # built by the model stage, which this one does not import
     from tsvpov.model.build import Groom
@@ -100,12 +112,13 @@ def untileable(colors: StrandColors, template: Template, head: Mesh | None, stra
 def tile_count(requested: int, segments: int, jobs: int) -> int:
     """How many tiles : ``requested`` if given (> 0), else (``auto``) one per job once the
     groom has :data:`MIN_TILED_SEGMENTS` segments, more when one tile's POV-Ray would hold
-    more than :data:`TILE_BYTES`."""
+    more than :data:`TILE_BYTES` (a multiple of the jobs, so that none waits alone)."""
     if requested > 0:
         return min(requested, MAX_TILES)
     if segments < MIN_TILED_SEGMENTS:
         return 1
-    return int(min(MAX_TILES, max(jobs, -(-segments * SEGMENT_BYTES // TILE_BYTES))))
+    rounds = -(-segments * SEGMENT_BYTES // (TILE_BYTES * jobs))
+    return int(min(MAX_TILES, jobs * rounds))
 
 
 def segment_columns(points: np.ndarray, radius: np.ndarray, frame: tuple[np.ndarray, ...],
@@ -192,6 +205,105 @@ def in_tiles(tiles: list[Tile], jobs: int, one: Callable[[Tile, threading.Event]
     return image
 
 
+#: The finished tiles of a still wait beside it, in ``.NAME.tiles``, until the image is
+#: whole: each tile's pixels (``tile_0001.npy``, float64) and a manifest naming the run they
+#: belong to and each file's size and SHA-256.
+TILE_FILE = "tile_{:04d}.npy"
+MANIFEST = "manifest.json"
+#: The largest manifest read (a few hundred bytes a tile).
+MAX_MANIFEST = 2**20
+
+
+def run_key(groom: Groom, colors: StrandColors, setup: Setup, options: RenderOptions, template: Template,
+            head: Mesh | None, tiles: list[Tile], povray: tuple[int, ...]) -> str:
+    """A SHA-256 of everything that decides a tiled still's pixels: the strands and their
+    colours, the hair's shadow on the skin, the camera and lights, the options that change
+    the image, the template, the head, the tiles, and the versions of tsvpov and POV-Ray."""
+    h = hashlib.sha256()
+    arrays = [groom.points, groom.radius, colors.rgb]
+    if colors.on_skin is not None:
+        arrays += [colors.on_skin.share, colors.on_skin.lo, np.float64(colors.on_skin.cell)]
+    if head is not None:
+        arrays += [head.vertices, head.normals, head.faces]
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(memoryview(a).cast("B"))
+    image = {k: v for k, v in asdict(options).items() if k not in RenderOptions.RUN_ONLY}
+    h.update(repr((setup, sorted(image.items()), template.text, [(t.x0, t.x1) for t in tiles], colors.baked,
+                   __version__, povray)).encode())
+    return h.hexdigest()
+
+
+class TileStore:
+    """The finished tiles of one still, kept beside its image until it is whole, so that a
+    run that was stopped (Ctrl-C, a failing tile, ``kill -9``) traces only the tiles it had
+    not finished when it is run again.
+
+    The folder is made without following a link and its files are read as plain files
+    within bounds (:func:`~tsvpov.util.files.read_regular`); what is not a manifest of this
+    run, or a file that is not the one recorded, is ignored and traced again.
+    """
+
+    def __init__(self, output: str | os.PathLike[str], key: str) -> None:
+        output = Path(output)
+        self.folder = output.parent / f".{output.name}.tiles"
+        self.key = key
+        self.lock = threading.Lock()
+        try:
+            self.folder.mkdir(mode=0o700, exist_ok=True)
+            if not stat.S_ISDIR(os.lstat(self.folder).st_mode):
+                raise OutputError(f"{shown(self.folder, 200)}: is not a folder; tsvpov keeps a tiled image's finished "
+                                  "tiles there. Remove it, or write the image elsewhere.")
+        except OSError as e:
+            raise OutputError(describe_os_error(e, self.folder, "create")) from None
+        self.records: dict[str, dict[str, int | str]] = {}
+        try:
+            manifest = json.loads(read_regular(self.folder / MANIFEST, limit=MAX_MANIFEST, what="tile manifest"))
+        except (UnreadableInput, ValueError):
+            manifest = None
+        if isinstance(manifest, dict) and manifest.get("key") == key and isinstance(manifest.get("tiles"), dict):
+            self.records = {k: v for k, v in manifest["tiles"].items()
+                            if isinstance(v, dict) and isinstance(v.get("size"), int) and isinstance(v.get("sha256"), str)}
+
+    def finished(self, tile: Tile, shape: tuple[int, int]) -> np.ndarray | None:
+        """The pixels of ``tile`` ((rows, columns) ``shape``) from an earlier run, or None."""
+        record = self.records.get(str(tile.number))
+        if record is None:
+            return None
+        try:
+            data = read_regular(self.folder / TILE_FILE.format(tile.number), limit=int(record["size"]), what="tile")
+        except UnreadableInput:
+            return None
+        if len(data) != record["size"] or hashlib.sha256(data).hexdigest() != record["sha256"]:
+            return None
+        pixels = np.load(io.BytesIO(data), allow_pickle=False)
+        return pixels if pixels.shape[:2] == shape and pixels.dtype == np.float64 else None
+
+    def record(self, tile: Tile, pixels: np.ndarray) -> None:
+        """Keep ``tile``'s pixels, then say so in the manifest."""
+        buffer = io.BytesIO()
+        np.save(buffer, pixels, allow_pickle=False)
+        data = buffer.getvalue()
+        with atomic_output(self.folder / TILE_FILE.format(tile.number)) as f:
+            f.write(data)
+        with self.lock:
+            self.records[str(tile.number)] = {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+            text = json.dumps({"key": self.key, "tiles": self.records}, indent=1, sort_keys=True)
+            with atomic_output(self.folder / MANIFEST, "w") as f:
+                f.write(text)
+        interrupts.point("tile-recorded")
+
+    def remove(self) -> None:
+        """The image is whole: its tiles go."""
+        for entry in os.scandir(self.folder):
+            if entry.name == MANIFEST or re.fullmatch(r"tile_\d{4,}\.npy", entry.name):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(entry.path)
+        with contextlib.suppress(OSError):
+            self.folder.rmdir()
+
+
 def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str | os.PathLike[str],
                  options: RenderOptions, *, template: Template, head: Mesh | None, count: int,
                  progress: Callable[[str], object] | None = None) -> dict[str, float | None]:
@@ -213,9 +325,13 @@ def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str |
     povray = find_povray()
     spent = {"emit": 0.0, "povray": 0.0, "rays": 0.0}
     lock = threading.Lock()
-    say(f"{len(tiles)} tiles, {jobs} at a time")
+    store = TileStore(output, run_key(groom, colors, setup, options, template, head, tiles, povray.version))
+    kept = {t.number: p for t in tiles if (p := store.finished(t, (view.height, t.x1 - t.x0))) is not None}
+    say(f"{len(tiles)} tiles, {jobs} at a time" + (f"; {len(kept)} traced already" if kept else ""))
 
     def one(tile: Tile, cancel: threading.Event) -> np.ndarray:
+        if tile.number in kept:
+            return kept.pop(tile.number)
         told = None if progress is None else (lambda message: progress(f"tile {tile.number}/{len(tiles)}: {message}"))
         keep = tile_samples(lo, hi, tile)
         if seen is not None:
@@ -235,10 +351,12 @@ def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str |
             spent["povray"] += t2 - t1
             spent["rays"] = spent["rays"] + rays * pixels.shape[0] * pixels.shape[1] if rays is not None \
                 else float("nan")
+        store.record(tile, pixels)
         return pixels
 
     image = in_tiles(tiles, jobs, one, view.height, view.width)
     write_image(output, image)
+    store.remove()
     rays = spent["rays"] / (view.width * view.height)
     return {"emit": spent["emit"], "povray": spent["povray"], "rays_per_pixel": None if np.isnan(rays) else rays,
             "tiles": float(len(tiles))}

@@ -20,6 +20,8 @@ one dictionary look-up. The points:
     ``animate``: a frame file is in place, not yet in the manifest.
 ``frame-recorded``
     ``animate``: a frame is in the manifest.
+``tile-recorded``
+    ``render`` in tiles: a tile is kept and in its manifest.
 ``povray-started``
     ``render``, ``trace`` and each frame: POV-Ray is running.
 ``output-written``
