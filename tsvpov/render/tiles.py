@@ -220,15 +220,15 @@ def run_key(groom: Groom, colors: StrandColors, setup: Setup, options: RenderOpt
     colours, the hair's shadow on the skin, the camera and lights, the options that change
     the image, the template, the head, the tiles, and the versions of tsvpov and POV-Ray."""
     h = hashlib.sha256()
-    arrays = [groom.points, groom.radius, colors.rgb]
+    arrays: list[np.ndarray] = [groom.points, groom.radius, colors.rgb]
     if colors.on_skin is not None:
-        arrays += [colors.on_skin.share, colors.on_skin.lo, np.float64(colors.on_skin.cell)]
+        arrays += [colors.on_skin.share, colors.on_skin.lo, np.asarray(colors.on_skin.cell)]
     if head is not None:
         arrays += [head.vertices, head.normals, head.faces]
     for a in arrays:
         a = np.ascontiguousarray(a)
         h.update(f"{a.dtype.str}{a.shape}".encode())
-        h.update(memoryview(a).cast("B"))
+        h.update(a.data)
     image = {k: v for k, v in asdict(options).items() if k not in RenderOptions.RUN_ONLY}
     h.update(repr((setup, sorted(image.items()), template.text, [(t.x0, t.x1) for t in tiles], colors.baked,
                    __version__, povray)).encode())
