@@ -53,12 +53,14 @@ test-fast: setup
 plates: setup
 	$(BIN)/tsvpov plates -o out/plates --jobs 2
 
-# About 25 minutes on 2 cores, most of it the smooth-strand renders of bench_render.py.
+# About 30 minutes on 2 cores, most of it the smooth-strand renders of bench_render.py and the
+# 100,000-strand stills of bench_tiles.py.
 bench: setup
 	$(BIN)/python bench/bench_build.py
 	$(BIN)/python bench/bench_render.py
 	$(BIN)/python bench/bench_antialias.py
 	$(BIN)/python bench/bench_scale.py
+	$(BIN)/python bench/bench_tiles.py
 	$(BIN)/python bench/bench_animation.py
 	$(BIN)/python bench/bench_dynamics.py
 	$(BIN)/python bench/bench_fibre_energy.py
