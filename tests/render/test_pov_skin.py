@@ -109,3 +109,9 @@ def test_povray_filters_the_head_by_the_grid_where_it_lies(written, run, tmp_pat
     assert np.allclose(ratio[right], 1.0, atol=0.01)
     tint = images["tinted"] / np.maximum(base, 1e-6)
     assert np.allclose(tint[left][:, 0], 0.25, atol=0.01) and np.allclose(tint[left][:, 2], 0.5, atol=0.01)
+    # a folder moved elsewhere reads its grids where it now is
+    moved = tmp_path / "moved"
+    shadowed.rename(moved)
+    assert run("trace", moved, "-o", tmp_path / "moved.exr", "--aa", "off", "--alpha", "-q").exit_code == 0
+    again = oiio.ImageBuf(str(tmp_path / "moved.exr")).get_pixels(oiio.FLOAT)[..., :3]
+    assert np.array_equal(again, images["default"])

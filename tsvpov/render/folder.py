@@ -209,8 +209,10 @@ def _lexemes(text):
             i = s.end()
 
 
-#: The header's declarations of the generated includes (:func:`~tsvpov.render.pov.scene.scene_header`).
+#: The header's declarations of the generated includes and of the scene's own folder
+#: (:func:`~tsvpov.render.pov.scene.scene_header`).
 _HEADER_INCLUDE = re.compile(rb"#declare[ \t]+TSV_(Setup|Head|Hair)File[ \t]*=[ \t]*$")
+_HEADER_FOLDER = re.compile(rb"#declare[ \t]+TSV_Folder[ \t]*=[ \t]*$")
 _GENERATED = {b"Setup": SETUP, b"Head": HEAD, b"Hair": HAIR}
 
 
@@ -221,7 +223,7 @@ def point_at_copy(text: bytes, folder: str | os.PathLike[str], copy: str | os.Pa
 
     The header's ``TSV_SetupFile``, ``TSV_HeadFile`` and ``TSV_HairFile`` name the
     copy's ``tsv_setup.inc``, ``tsv_head.inc`` and ``tsv_hair.inc`` wherever they named
-    them (a folder that was moved or copied traces as it is). A path under
+    them, and its ``TSV_Folder`` the copy (a folder that was moved or copied traces as it is). A path under
     :data:`SYSTEM_PATHS` is left as it is; any other absolute path (outside the folder,
     or out of it with ``..``) is refused with :class:`SceneFolderError` naming ``source``
     and its line. Paths are compared as written (``..`` resolved), with ``folder`` as
@@ -236,10 +238,15 @@ def point_at_copy(text: bytes, folder: str | os.PathLike[str], copy: str | os.Pa
             continue
         path = os.path.normpath(os.fsdecode(literal))
         inside = next((o for o in origins if path == o or path.startswith(o.rstrip("/") + "/")), None)
-        header = _HEADER_INCLUDE.search(text, text.rfind(b"\n", 0, start) + 1, start)
+        line_start = text.rfind(b"\n", 0, start) + 1
+        header = _HEADER_INCLUDE.search(text, line_start, start)
         if header is not None and os.path.basename(path) == _GENERATED[header.group(1)]:
             # one of the header's own includes, wherever the folder was when it was written
             out += [text[last:start + 1], os.fsencode(str(Path(copy) / os.path.basename(path)))]
+            last = end - 1
+        elif _HEADER_FOLDER.search(text, line_start, start) is not None:
+            # the header's name of the folder itself, wherever it was
+            out += [text[last:start + 1], os.fsencode(str(copy))]
             last = end - 1
         elif inside is not None:
             new = str(copy) + path[len(inside.rstrip("/")):]
