@@ -37,10 +37,10 @@ background { color TSV_Background transmit TSV_Alpha }
       pigment { color TSV_HeadColor }
       finish { ambient 0.12 diffuse 0.75 specular 0.1 roughness 0.06 }
     }
-    // The hair's shadow on the skin, from tsvpov's light maps (shadow "lights"): hair is
-    // translucent there, where POV-Ray's own shadow of it is opaque. While the head wears
-    // this layer the hair casts no POV-Ray shadow; without it (in a template of your own),
-    // POV-Ray shadows the head as before.
+    // The hair's shadow on the skin, from tsvpov's light maps (shadow "lights"), by how
+    // many hairs lie in the way, where POV-Ray's own is a hard shadow of every strand.
+    // While the head wears this layer the hair casts no POV-Ray shadow; without it (in a
+    // template of your own), POV-Ray shadows the head with the hair.
     #if (TSV_HasHairShadow) texture { TSV_HairShadow } #end
   }
 #end

@@ -67,7 +67,7 @@ def shade_groom(groom: Groom, settings: RenderSettings, mode: str | None = None,
         loss = (forward_loss(absorption(per_sample(base), settings.fibre.azimuthal), settings.fibre)
                 if mode == "fibre" else np.full(1, settings.hair_opacity))
         hair = mode == "fibre" or settings.hair_opacity > 0.0
-        # the skin the hair can shadow, read on the same maps (a translucent shadow on the head)
+        # the skin the hair can shadow, read on the same maps (its shadow on the head)
         grid = skin_grid(head, groom.points) if head is not None and hair and groom.n_strands else None
         # the sky's grid beside the lights' maps: they need nothing of each other, and the
         # maps leave a core idle when the lights do not share out evenly
@@ -83,8 +83,11 @@ def shade_groom(groom: Groom, settings: RenderSettings, mode: str | None = None,
         sky.seen[groom.free], sky.towards[groom.free] = 1.0, 0.0
         if grid is not None and paths.probes is not None:
             say("the hair's shadow on the skin")
+            # to skin beyond it a fibre is opaque: what it sends on through itself leaves the
+            # straight way (TT spreads it by tens of degrees), out of the narrow shadow of a
+            # lock; Kajiya-Kay's hairs stop what the hairstyle says
             on_skin = skin_shadow(grid, paths.probes.crossings[:, 0], paths.probes.head[:, 0], settings.lights,
-                                  np.broadcast_to(loss, loss.shape[:-1] + (3,)).reshape(-1, 3).mean(axis=0))
+                                  np.ones(3) if mode == "fibre" else np.full(3, settings.hair_opacity))
     if groom.n_strands:
         say(f"shading: {mode}, {groom.n_strands:,} strands")
     colors = shade(groom.points, base, groom.shadow, mode, eye=settings.camera.location,

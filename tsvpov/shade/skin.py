@@ -1,11 +1,12 @@
 """The hair's shadow on the skin, from the same light maps that shadow the hair.
 
-POV-Ray would shadow the head with the hair's own geometry, but to POV-Ray every hair is
-opaque: under a sparse hairline, or beside locks pressed onto the scalp, the skin goes as
-dark as under a thick lock, where the hair is in fact translucent and lets most light
-through. In the ``lights`` shadow mode the hair already knows how much hair lies between
-any point and each light (:mod:`tsvpov.shade.shadowmap`); this module reads the same maps on
-the head's surface (docs/paper-notes.md, note 21):
+POV-Ray would shadow the head with the hair's own geometry: every hair a hard-edged
+opaque shadow, so that under a sparse hairline, or beside locks pressed onto the scalp, the
+skin goes as dark as under a thick lock. In the ``lights`` shadow mode the hair already
+knows how much hair lies between any point and each light (:mod:`tsvpov.shade.shadowmap`);
+this module reads the same maps on the head's surface (docs/paper-notes.md, note 21), so
+that the skin gets the light that passes between the hairs, as much as their number lets
+through:
 
 1. The head's triangles that lie within the hair's reach are sampled on a barycentric
    lattice finer than a cell of a grid over that region (``SKIN_CELLS`` along its
@@ -13,7 +14,9 @@ the head's surface (docs/paper-notes.md, note 21):
 2. Each sample reads, for each light, the hairs crossed before the head's first surface
    (a map of its own, finer than the hair's and without slices) and the head's own
    shadow, so that light ``i`` reaches it as ``T_i = exp(−crossings · loss)`` per colour
-   channel, ``loss`` being the share one hair stops.
+   channel, ``loss`` being the share one hair stops: for the fibre model all of it (what a
+   fibre sends on through itself is spread by tens of degrees, out of the narrow shadow
+   of a lock onto skin beyond it), for Kajiya-Kay ``hair_opacity``.
 3. The head's surface is lit by the template's finish, ``ambient`` plus ``diffuse`` times
    each light's ``E_i · max(n·l_i, 0)``. Its share left by the hair is the ratio
 
