@@ -16,7 +16,7 @@ from click.testing import CliRunner
 
 from conftest import write_animation_files
 from tsvpov.cli import main
-from tsvpov.anim.frames import check_scheduler
+from tsvpov.render.workers import check_scheduler
 
 ANIMATE = ("--width", "16", "--height", "16", "--preview", "--template", "hair-only")
 
@@ -220,9 +220,9 @@ def test_the_local_cluster_takes_no_client_without_its_certificate():
     """`--scheduler local` listens on TLS and asks every client for the certificate made for
     this run: a local user who reaches the port gets a refused handshake, not a worker."""
     pytest.importorskip("distributed")
-    from tsvpov.anim.frames import _executor
+    from tsvpov.render.workers import Executor
 
-    executor = _executor(1, "local")
+    executor = Executor(1, "local")
     with executor:
         address = executor.cluster.scheduler_address
         assert address.startswith("tls://127.0.0.1:")
@@ -276,9 +276,9 @@ def test_two_local_clusters_run_side_by_side():
     """Two runs with `--scheduler local` at once (two `make test`s, two users): no port is
     fixed, so neither warns that 8787 is taken (warnings are errors here)."""
     pytest.importorskip("distributed")
-    from tsvpov.anim.frames import _executor
+    from tsvpov.render.workers import Executor
 
-    first, second = _executor(1, "local"), _executor(1, "local")
+    first, second = Executor(1, "local"), Executor(1, "local")
     with first, second:
         ports = {first.cluster.scheduler.http_server.port, second.cluster.scheduler.http_server.port}
         assert len(ports) == 2 and 8787 not in ports

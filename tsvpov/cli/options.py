@@ -15,7 +15,8 @@ from typing import Any, TypeVar
 
 import click
 
-from tsvpov.anim.frames import FrameRangeError, check_scheduler, parse_frames
+from tsvpov.anim.frames import FrameRangeError, parse_frames
+from tsvpov.render.workers import check_scheduler
 from tsvpov.anim.keys import Animation, load_animation
 from tsvpov.render.image import FORMAT_HELP as IMAGE_FORMAT_HELP, FORMATS as IMAGE_FORMATS
 from tsvpov.render.options import AA_MODES, MAX_SAMPLES, MAX_SIZE, MAX_TILES, RenderOptions
