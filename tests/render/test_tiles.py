@@ -168,3 +168,19 @@ def test_kept_tiles_of_another_run_or_not_as_recorded_are_traced_again(tmp_path)
     (tmp_path / ".x.png.tiles").symlink_to(tmp_path)
     with pytest.raises(Exception, match="is not a folder"):
         TileStore(out, "a" * 64)
+
+
+@pytest.mark.povray
+def test_tiles_traced_on_dask_are_the_tiles_traced_here(tmp_path, run):
+    images = {}
+    for where in ("here", "dask"):
+        out = tmp_path / f"{where}.png"
+        args = ["render", SCENES / "long.toml", "-o", out, "--hairs", "2200", "--width", "96", "--height", "96",
+                "--tiles", "4", "--jobs", "2"] + (["--scheduler", "local"] if where == "dask" else [])
+        result = run(*args)
+        assert result.exit_code == 0, result.output
+        images[where] = out.read_bytes()
+        if where == "dask":  # each worker's POV-Ray heard, per tile
+            assert all(f"tile {n}/4: POV-Ray: 96x96" in result.output for n in range(1, 5))
+    assert images["here"] == images["dask"]
+    assert not (tmp_path / ".dask.png.tiles").exists()

@@ -8,7 +8,7 @@ import click
 
 from tsvpov.cli.app import main, progress_printer, rays, reports_errors
 from tsvpov.cli.options import (budget_option, hairstyle_argument, image_output, limits_of, load_hairstyle, overrides,
-                                quiet_option, render_options, scene_size, template_option)
+                                quiet_option, render_options, scene_size, scheduler_option, template_option)
 from tsvpov.cli.report import warn_inside, warn_orientation
 from tsvpov.render.folder import ALPHA_UNUSED, trace_folder, uses_alpha
 from tsvpov.render.pov.povray import hand_command
@@ -24,10 +24,11 @@ from tsvpov.util.files import atomic_output
 @image_output
 @render_options(size=True, look=True, quality={"alpha": True}, povray={"threads": True, "tiles": True})
 @template_option
+@scheduler_option
 @overrides
 @budget_option
 @quiet_option
-def render_command(hairstyle, output, options, template, seed, hairs, quiet):
+def render_command(hairstyle, output, options, template, scheduler, seed, hairs, quiet):
     """Render HAIRSTYLE to the image OUTPUT with POV-Ray.
 
     Runs the model, writes the POV-Ray scene into a temporary folder of its own, renders it
@@ -41,7 +42,8 @@ def render_command(hairstyle, output, options, template, seed, hairs, quiet):
         warn_inside(style)
         if options.alpha and not uses_alpha(template.text):
             click.echo(f"warning: the template {shown(template.name, 200)} {ALPHA_UNUSED}", err=True)
-    times = render_still(style, output, options, template=template, progress=progress_printer(quiet))
+    times = render_still(style, output, options, template=template, scheduler=scheduler,
+                         progress=progress_printer(quiet))
     if not quiet:
         click.echo(f"wrote {output} ({options.width}x{options.height}) in {times['total']:.1f} s: model "
                    f"{times['build']:.2f} s, shading {times['shade']:.2f} s, scene {times['emit']:.2f} s, POV-Ray "

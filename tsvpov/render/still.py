@@ -108,9 +108,11 @@ def skin_radiance(settings: RenderSettings) -> tuple[float, float, float]:
 
 def render_groom(groom: Groom, settings: RenderSettings, output: str | os.PathLike[str],
                  options: RenderOptions = RenderOptions(), *, template: Template, head: Mesh | None,
-                 frame: int | None = None, overlay: Overlay | None = None,
+                 frame: int | None = None, overlay: Overlay | None = None, scheduler: str | None = None,
                  progress: Callable[[str], object] | None = None) -> dict[str, float | None]:
-    """Shade a built groom and render it into the image ``output``.
+    """Shade a built groom and render it into the image ``output``: in tiles
+    (:mod:`tsvpov.render.tiles`, on Dask's workers with ``scheduler``) where
+    ``options.tiles`` asks and the hair allows, else whole.
 
     The strands and their colours are let go of once the scene is written, so that POV-Ray
     has their memory (if the caller keeps no reference to ``groom``).
@@ -128,7 +130,8 @@ def render_groom(groom: Groom, settings: RenderSettings, output: str | os.PathLi
                            options.tile_jobs or os.cpu_count() or 1)
         if count > 1 and tileable(colors, template, head, options.strands):
             return {"shade": shaded, **render_tiles(groom, colors, scene_setup(settings), output, options,
-                                                    template=template, head=head, count=count, progress=progress)}
+                                                    template=template, head=head, count=count, scheduler=scheduler,
+                                                    progress=progress)}
         if count > 1 and progress is not None:
             progress("traced whole, not in tiles: " + untileable(colors, template, head, options.strands))
     scene, what = [groom, colors], f"{groom.n_strands} strands"
@@ -144,7 +147,8 @@ def render_groom(groom: Groom, settings: RenderSettings, output: str | os.PathLi
 
 
 def render_still(style: Hairstyle, output: str | os.PathLike[str], options: RenderOptions = RenderOptions(), *,
-                 template: Template, progress: Callable[[str], object] | None = None) -> dict[str, float | None]:
+                 template: Template, scheduler: str | None = None,
+                 progress: Callable[[str], object] | None = None) -> dict[str, float | None]:
     """``tsvpov render``: build ``style`` and render it into ``output``.
 
     What can fail before the work (a missing OpenImageIO or POV-Ray, a bad head mesh)
@@ -169,7 +173,7 @@ def render_still(style: Hairstyle, output: str | os.PathLike[str], options: Rend
 
     # no reference to the groom is kept here, so that render_groom can let go of it
     times = render_groom(timed_build(), style.render, output, options, template=template, head=head,
-                         progress=progress)
+                         scheduler=scheduler, progress=progress)
     return {"build": built[0], **times, "total": time.perf_counter() - start}
 
 

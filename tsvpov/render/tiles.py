@@ -38,16 +38,19 @@ import re
 import stat
 import threading
 import time
+import warnings
 from collections.abc import Callable
-from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from tsvpov import __version__
 from tsvpov.geometry.head import Mesh
+from tsvpov.render import workers
+from tsvpov.render.folder import point_at_copy
 from tsvpov.render.image import write_image
 from tsvpov.render.options import MAX_TILES, RenderOptions
 from tsvpov.render.pov.povray import PovRayCancelled, find_povray
@@ -304,12 +307,47 @@ class TileStore:
             self.folder.rmdir()
 
 
+@dataclass(frozen=True)
+class TileJob:
+    """What a worker elsewhere needs to trace one tile: its scene's files as bytes (no path
+    to read), where they were written (``scene.pov`` names its includes by absolute path),
+    and how to trace it."""
+
+    number: int
+    files: dict[str, bytes]
+    written_in: str
+    options: RenderOptions
+    region: tuple[int, int, int, int]
+    threads: int
+    source: str  # the template's file, for POV-Ray's messages
+    channel: Any = None  # Dask's queue for POV-Ray's progress; None: none
+
+
+def trace_tile(job: TileJob) -> tuple[np.ndarray, float | None, float]:
+    """Trace one tile on whichever process runs this : its pixels, the camera rays traced
+    per pixel, and the seconds POV-Ray took."""
+    progress = None if job.channel is None else (lambda message: job.channel.put((job.number, message)))
+    with workers.working(), temporary_folder("tile") as work:
+        for name, data in job.files.items():
+            (work / Path(name).name).write_bytes(data)
+        (work / SCENE).write_bytes(point_at_copy(job.files[SCENE], job.written_in, work, source=job.source))
+        t0 = time.perf_counter()
+        pixels, rays = trace(find_povray(), work / SCENE, job.options, source=job.source, line_offset=HEADER_LINES,
+                             progress=progress, region=job.region, threads=job.threads)
+        return pixels, rays, time.perf_counter() - t0
+
+
 def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str | os.PathLike[str],
                  options: RenderOptions, *, template: Template, head: Mesh | None, count: int,
+                 scheduler: str | None = None,
                  progress: Callable[[str], object] | None = None) -> dict[str, float | None]:
     """Trace a shaded groom in ``count`` tiles (at most) side by side and write the image
     ``output`` : the seconds spent writing scenes (``emit``) and in POV-Ray (``povray``),
     each summed over the tiles, and ``tiles``, how many.
+
+    With ``scheduler`` (``local`` or a Dask scheduler's address, as ``animate`` takes it)
+    the tiles are traced on Dask's workers: each is sent its tile's scene files, written
+    here, and sends back the tile's pixels. Otherwise they are traced here, on threads.
 
     The caller has checked that the hair may be cut into tiles (:func:`tileable`).
     """
@@ -329,17 +367,30 @@ def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str |
     kept = {t.number: p for t in tiles if (p := store.finished(t, (view.height, t.x1 - t.x0))) is not None}
     say(f"{len(tiles)} tiles, {jobs} at a time" + (f"; {len(kept)} traced already" if kept else ""))
 
+    def write(work: Path, tile: Tile) -> None:
+        keep = tile_samples(lo, hi, tile)
+        if seen is not None:
+            keep &= seen
+        write_scene(work, groom, colors, setup, template=template, view=view, strands=options.strands,
+                    head=head, simplify=options.simplify, keep=keep)
+
+    if scheduler is not None:
+        strips = _on_cluster(tiles, kept, write, store, spent, options, template, threads, jobs, scheduler,
+                             view.height, progress)
+        image = np.zeros((view.height, view.width, next(iter(strips.values())).shape[2]))
+        for tile in tiles:
+            image[:, tile.x0:tile.x1] = strips[tile.number]
+        write_image(output, image)
+        store.remove()
+        return {"emit": spent["emit"], "povray": spent["povray"], "rays_per_pixel": None, "tiles": float(len(tiles))}
+
     def one(tile: Tile, cancel: threading.Event) -> np.ndarray:
         if tile.number in kept:
             return kept.pop(tile.number)
         told = None if progress is None else (lambda message: progress(f"tile {tile.number}/{len(tiles)}: {message}"))
-        keep = tile_samples(lo, hi, tile)
-        if seen is not None:
-            keep &= seen
         with temporary_folder("tile") as work:
             t0 = time.perf_counter()
-            write_scene(work, groom, colors, setup, template=template, view=view, strands=options.strands,
-                        head=head, simplify=options.simplify, keep=keep)
+            write(work, tile)
             t1 = time.perf_counter()
             if cancel.is_set():
                 raise PovRayCancelled("POV-Ray was not started: the render was cancelled.")
@@ -360,3 +411,47 @@ def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str |
     rays = spent["rays"] / (view.width * view.height)
     return {"emit": spent["emit"], "povray": spent["povray"], "rays_per_pixel": None if np.isnan(rays) else rays,
             "tiles": float(len(tiles))}
+
+
+def _on_cluster(tiles, kept, write, store, spent, options, template, threads, jobs, scheduler, height, progress):
+    """The tiles not ``kept`` traced on Dask, a few more sent than there are workers, each
+    kept in ``store`` as it comes back : {number: pixels} of every tile."""
+    say = progress or (lambda message: None)
+    strips = dict(kept)
+    executor = workers.Executor(jobs, scheduler, report=progress is not None)
+    with warnings.catch_warnings(), executor as pool:
+        # Dask warns of task arguments over a few MB; a tile's scene is that, and sent once
+        warnings.filterwarnings("ignore", message="(Sending large graph|Large object of size)", category=UserWarning)
+        channel, drain = executor.channel() if progress is not None else (None, lambda: [])
+        waiting = [t for t in tiles if t.number not in kept]
+        pending: dict[Any, Tile] = {}
+        try:
+            while waiting or pending:
+                while waiting and len(pending) < 2 * jobs:  # bounded: a tile's scene is many megabytes
+                    tile = waiting.pop(0)
+                    with temporary_folder("tile") as work:
+                        t0 = time.perf_counter()
+                        write(work, tile)
+                        files = {f.name: f.read_bytes() for f in sorted(work.iterdir()) if f.is_file()}
+                        spent["emit"] += time.perf_counter() - t0
+                        job = TileJob(tile.number, files, str(work), options, tile.region(height), threads,
+                                      template.path, channel)
+                    with interrupts.deferred():  # a worker may start here: it begins with them held
+                        pending[pool.submit(trace_tile, job)] = tile
+                    del files, job
+                finished, _ = wait(list(pending), timeout=workers.REPORT_EVERY if progress else None,
+                                   return_when=FIRST_COMPLETED)
+                for number, message in drain():
+                    say(f"tile {number}/{len(tiles)}: {message}")
+                for future in finished:
+                    tile = pending.pop(future)
+                    pixels, _, seconds = future.result()
+                    spent["povray"] += seconds
+                    store.record(tile, pixels)
+                    strips[tile.number] = pixels
+        except BaseException:
+            executor.stopping()
+            for future in pending:
+                future.cancel()
+            raise
+    return strips
