@@ -13,7 +13,7 @@ shared one) slows them alike; the table gives each variant's median over the rou
   the fibre model, the hair's shadow on the skin and tiles), from a git worktree made for
   the run, rendering its own `long.toml`;
 * ``--tiles 1``: today's code, the image whole;
-* the default (``--tiles auto``), and ``--tiles 4``.
+* the default (``--tiles auto``: 8 tiles on 2 cores), and ``--tiles 16``.
 """
 
 import statistics
@@ -60,7 +60,7 @@ def main(rounds=1):
                 f"before tiles ({BEFORE})": run_before + [a.replace(str(ROOT), str(before)) for a in ARGS],
                 "`--tiles 1`": [python, "-m", "tsvpov"] + ARGS + ["--tiles", "1"],
                 "default (`--tiles auto`)": [python, "-m", "tsvpov"] + ARGS,
-                "`--tiles 4`": [python, "-m", "tsvpov"] + ARGS + ["--tiles", "4"],
+                "`--tiles 16`": [python, "-m", "tsvpov"] + ARGS + ["--tiles", "16"],
             }
             results = {name: [] for name in variants}
             for r in range(rounds):

@@ -52,10 +52,12 @@ def test_a_tile_keeps_both_ends_of_every_segment_that_reaches_it_and_no_other():
     assert keep.tolist() == [[False, False, True, True, False]]  # the segment from 99 to 109, its two ends
 
 
-def test_auto_tiles_only_a_large_groom_one_per_job_and_more_when_a_povray_would_hold_too_much():
+def test_auto_tiles_only_a_large_groom_a_million_segments_a_tile_as_many_for_every_job():
     assert tile_count(0, MIN_TILED_SEGMENTS - 1, 2) == 1
     assert tile_count(0, MIN_TILED_SEGMENTS, 2) == 2
-    assert tile_count(0, 10**8, 2) > 2 and tile_count(0, 10**8, 2) % 2 == 0
+    assert tile_count(0, 7_600_000, 2) == 8  # the long hair at 100,000 strands
+    assert tile_count(0, 7_600_000, 3) == 9
+    assert tile_count(0, 10**12, 2) == 256
     assert tile_count(3, 10, 2) == 3
 
 

@@ -70,12 +70,12 @@ TILE_MARGIN = 2.0
 #: The narrowest tile, in pixels.
 MIN_TILE_WIDTH = 16
 #: Segments below which ``auto`` traces a still whole: a tile's own cost (its POV-Ray, the
-#: head) is then more than its share of the parse saves.
-MIN_TILED_SEGMENTS = 400_000
-#: About what POV-Ray holds per 2-point ``sphere_sweep`` segment, and the most ``auto``
-#: lets one tile's POV-Ray hold.
-SEGMENT_BYTES = 800
-TILE_BYTES = 2 * 2**30
+#: head, the hair at its edges) is then more than its share of the parse saves.
+MIN_TILED_SEGMENTS = 2_000_000
+#: About the segments ``auto`` gives a tile (before the hidden hair is left out and the
+#: strands simplified): a POV-Ray of well under 1 GB, and tiles enough that none is left
+#: running alone for long at the end.
+SEGMENTS_PER_TILE = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -113,14 +113,14 @@ def untileable(colors: StrandColors, template: Template, head: Mesh | None, stra
 
 
 def tile_count(requested: int, segments: int, jobs: int) -> int:
-    """How many tiles : ``requested`` if given (> 0), else (``auto``) one per job once the
-    groom has :data:`MIN_TILED_SEGMENTS` segments, more when one tile's POV-Ray would hold
-    more than :data:`TILE_BYTES` (a multiple of the jobs, so that none waits alone)."""
+    """How many tiles : ``requested`` if given (> 0), else (``auto``) none below
+    :data:`MIN_TILED_SEGMENTS` segments and above it one per :data:`SEGMENTS_PER_TILE`, a
+    multiple of the jobs, so that every job has as many."""
     if requested > 0:
         return min(requested, MAX_TILES)
     if segments < MIN_TILED_SEGMENTS:
         return 1
-    rounds = -(-segments * SEGMENT_BYTES // (TILE_BYTES * jobs))
+    rounds = -(-segments // (SEGMENTS_PER_TILE * jobs))
     return int(min(MAX_TILES, jobs * rounds))
 
 
