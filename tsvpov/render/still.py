@@ -134,6 +134,8 @@ def render_groom(groom: Groom, settings: RenderSettings, output: str | os.PathLi
                                                     progress=progress)}
         if count > 1 and progress is not None:
             progress("traced whole, not in tiles: " + untileable(colors, template, head, options.strands))
+    if scheduler is not None and progress is not None:
+        progress("traced here, whole: --scheduler sends only tiles to Dask, and this still is not in tiles")
     scene, what = [groom, colors], f"{groom.n_strands} strands"
     del groom, colors
 

@@ -20,7 +20,7 @@ import os
 import queue
 import re
 import signal
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from tsvpov.util import interrupts
@@ -90,7 +90,7 @@ class Executor:
         self.pool = self.client.get_executor(pure=False)
         return self.pool
 
-    def channel(self):
+    def channel(self) -> tuple[Any, Callable[[], list[Any]]]:
         """A queue the workers can put messages on (None for the local pool, whose workers
         have it from the start), and a function that takes every message waiting :
         (queue, drain)."""
@@ -107,7 +107,7 @@ class Executor:
 
         return None, drain
 
-    def stopping(self):
+    def stopping(self) -> None:
         """The run stops early (interrupted, or failed): the scheduler of the cluster it
         started, in this process, would log each connection it then finds closed as
         critical, with a traceback; the run says itself why it stops."""
