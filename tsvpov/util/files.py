@@ -128,12 +128,19 @@ def sweep_temporaries() -> None:
 def temporary_folder(kind: str) -> Iterator[Path]:
     """A temporary folder ``tsvpov-KIND-PID-…`` that POV-Ray can open, removed afterwards.
 
-    Folders that dead tsvpov runs left behind are removed first.
+    Folders that dead tsvpov runs left behind are removed first. Ctrl-C and SIGTERM are
+    held back while it is made and while it is removed: a signal that stops a pool worker
+    there would leave it behind.
     """
     base = temporary_base()
     _sweep(base, TEMPORARY)
-    with tempfile.TemporaryDirectory(prefix=f"tsvpov-{kind}-{os.getpid()}-", dir=base) as folder:
+    with interrupts.deferred():
+        folder = tempfile.mkdtemp(prefix=f"tsvpov-{kind}-{os.getpid()}-", dir=base)
+    try:
         yield Path(folder)
+    finally:
+        with interrupts.deferred():
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 def check_output(path: str | os.PathLike[str], *, kind: str = "file") -> None:
