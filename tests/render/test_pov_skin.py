@@ -1,6 +1,8 @@
 """The hair's shadow on the skin in the scene: the grids POV-Ray reads, the layer the
 templates lay on the head, and hair that then casts no POV-Ray shadow."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from tsvpov.shade.skin import SkinShadow
 from tsvpov.style.hairstyle import loads
 
 SIZE = 96
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
 
 
 def left_half_shadow(share=0.25):
@@ -115,3 +118,19 @@ def test_povray_filters_the_head_by_the_grid_where_it_lies(written, run, tmp_pat
     assert run("trace", moved, "-o", tmp_path / "moved.exr", "--aa", "off", "--alpha", "-q").exit_code == 0
     again = oiio.ImageBuf(str(tmp_path / "moved.exr")).get_pixels(oiio.FLOAT)[..., :3]
     assert np.array_equal(again, images["default"])
+
+
+def test_the_shadow_on_the_skin_is_worked_out_only_for_a_template_that_lays_it_on_the_head():
+    from tsvpov.geometry.head import head_mesh
+    from tsvpov.model.build import build
+    from tsvpov.render.still import shade_groom
+    from tsvpov.style.hairstyle import load
+
+    style = load(SCENES / "bob.toml").with_overrides(hairs=300)
+    head = head_mesh(style.render.head, source=style.source)
+    groom = build(style, head=head)
+    laid = shade_groom(groom, style.render, head=head, on_skin=True)
+    assert laid.on_skin is not None and laid.on_skin.share.min() < 0.9
+    assert shade_groom(groom, style.render, head=head, on_skin=False).on_skin is None
+    assert shade_groom(groom, style.render, shadow="tsv", head=head).on_skin is None  # no light maps
+    assert np.array_equal(laid.rgb, shade_groom(groom, style.render, head=head, on_skin=False).rgb)

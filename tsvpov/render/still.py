@@ -49,17 +49,20 @@ def scene_setup(settings: RenderSettings) -> Setup:
 
 
 def shade_groom(groom: Groom, settings: RenderSettings, mode: str | None = None, *, shadow: str | None = None,
-                head: Mesh | None = None, progress: Callable[[str], object] | None = None) -> StrandColors:
+                head: Mesh | None = None, on_skin: bool = True,
+                progress: Callable[[str], object] | None = None) -> StrandColors:
     """§4.3 for a built groom under a hairstyle's camera and lights : StrandColors.
 
     ``mode`` and ``shadow`` default to the hairstyle's ``render.model`` and
     ``render.shadow``; with ``shadow = "lights"`` the hair and ``head`` shadow each light
-    (:mod:`tsvpov.shade.shadowmap`), for the modes that bake their lighting. ``progress`` is told
+    (:mod:`tsvpov.shade.shadowmap`), for the modes that bake their lighting, and, with
+    ``on_skin`` (a template that lays it on the head), the hair shadows the head
+    (:mod:`tsvpov.shade.skin`). ``progress`` is told
     each step and, every few seconds, its share done and the time left.
     """
     say = progress or (lambda message: None)
     mode = mode or settings.model
-    paths = sky = grid = on_skin = None
+    paths = sky = grid = skin = None
     base = groom.base_colors()
     if (shadow or settings.shadow) == "lights" and mode in BAKED:
         say(f"shadow maps: {len(settings.lights)} light(s), {groom.n_strands:,} strands")
@@ -68,7 +71,7 @@ def shade_groom(groom: Groom, settings: RenderSettings, mode: str | None = None,
                 if mode == "fibre" else np.full(1, settings.hair_opacity))
         hair = mode == "fibre" or settings.hair_opacity > 0.0
         # the skin the hair can shadow, read on the same maps (its shadow on the head)
-        grid = skin_grid(head, groom.points) if head is not None and hair and groom.n_strands else None
+        grid = skin_grid(head, groom.points) if on_skin and head is not None and hair and groom.n_strands else None
         # the sky's grid beside the lights' maps: they need nothing of each other, and the
         # maps leave a core idle when the lights do not share out evenly
         with ThreadPoolExecutor(max_workers=1) as pool:
@@ -86,15 +89,15 @@ def shade_groom(groom: Groom, settings: RenderSettings, mode: str | None = None,
             # to skin beyond it a fibre is opaque: what it sends on through itself leaves the
             # straight way (TT spreads it by tens of degrees), out of the narrow shadow of a
             # lock; Kajiya-Kay's hairs stop what the hairstyle says
-            on_skin = skin_shadow(grid, paths.probes.crossings[:, 0], paths.probes.head[:, 0], settings.lights,
-                                  np.ones(3) if mode == "fibre" else np.full(3, settings.hair_opacity))
+            skin = skin_shadow(grid, paths.probes.crossings[:, 0], paths.probes.head[:, 0], settings.lights,
+                               np.ones(3) if mode == "fibre" else np.full(3, settings.hair_opacity))
     if groom.n_strands:
         say(f"shading: {mode}, {groom.n_strands:,} strands")
     colors = shade(groom.points, base, groom.shadow, mode, eye=settings.camera.location,
                    lights=settings.lights, constants=settings.shading, fibre_constants=settings.fibre,
                    paths=paths, sky=sky, hair_opacity=settings.hair_opacity, skin=skin_radiance(settings),
                    seed=groom.seed, tone=settings.tone, progress=meter(progress, "shading"))
-    return colors if on_skin is None else replace(colors, on_skin=on_skin)
+    return colors if skin is None else replace(colors, on_skin=skin)
 
 
 def skin_radiance(settings: RenderSettings) -> tuple[float, float, float]:
@@ -123,7 +126,8 @@ def render_groom(groom: Groom, settings: RenderSettings, output: str | os.PathLi
         Seconds spent: ``shade``, ``emit``, ``povray``.
     """
     t0 = time.perf_counter()
-    colors = shade_groom(groom, settings, options.shading, shadow=options.shadow, head=head, progress=progress)
+    colors = shade_groom(groom, settings, options.shading, shadow=options.shadow, head=head,
+                         on_skin=template.shadows_skin, progress=progress)
     shaded = time.perf_counter() - t0
     if frame is None and overlay is None and options.tiles != 1:
         count = tile_count(options.tiles, groom.n_strands * max(groom.points.shape[1] - 1, 0),
@@ -194,6 +198,7 @@ def write_scene_folder(style: Hairstyle, folder: str | os.PathLike[str], options
     head = head_mesh(style.render.head, source=style.source)
     groom = build(style, head=head, progress=progress)
     colors = shade_groom(groom, style.render, options.shading, shadow=options.shadow, head=head,
+                         on_skin=template.shadows_skin,
                          progress=progress)
     with staging_folder(folder) as staging:
         write_render_folder(staging, groom, colors, scene_setup(style.render), options, template=template,
