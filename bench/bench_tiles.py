@@ -9,10 +9,10 @@ POV-Ray), sampled every 0.1 s.
 Each round runs every variant once, in turn, so that a machine whose speed drifts (a
 shared one) slows them alike; the table gives each variant's median over the rounds:
 
-* ``before tiles``: the code at :data:`BEFORE` (the code of issue 23's first measures, before
+* ``before tiles``: the code at :data:`BEFORE` (17 December 2026, before
   the fibre model, the hair's shadow on the skin and tiles), from a git worktree made for
   the run, rendering its own `long.toml`;
-* ``--tiles 1``: today's code, the image whole;
+* ``--tiles 1``: this code, the image whole;
 * the default (``--tiles auto``: 8 tiles on 2 cores), and ``--tiles 16``.
 """
 
@@ -20,29 +20,15 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_scale import tree_rss  # noqa: E402
+from bench_scale import peak_run  # noqa: E402
 
 BEFORE = "9836cd9"
 ARGS = ["render", str(ROOT / "scenes" / "long.toml"), "--hairs", "100000", "--width", "1024", "--height", "1024", "-q"]
-
-
-def timed(command, cwd=None):
-    """Run ``command``: its wall time (s) and the peak of its process tree's memory (bytes)."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(command, cwd=cwd)
-    peak = 0
-    while proc.poll() is None:
-        peak = max(peak, tree_rss(proc.pid))
-        time.sleep(0.1)
-    if proc.returncode:
-        raise SystemExit(f"{command} failed with status {proc.returncode}")
-    return time.perf_counter() - t0, peak
 
 
 def main(rounds=1):
@@ -53,7 +39,7 @@ def main(rounds=1):
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-f", str(before), BEFORE],
                        check=True, capture_output=True)
         try:
-            # its own long.toml: the hairstyle keys of today's are newer than that code
+            # its own long.toml: this one has hairstyle keys newer than that code
             run_before = [python, "-c", f"import sys, runpy; sys.path.insert(0, {str(before)!r}); "
                                         "runpy.run_module('tsvpov', run_name='__main__')"]
             variants = {
@@ -65,7 +51,7 @@ def main(rounds=1):
             results = {name: [] for name in variants}
             for r in range(rounds):
                 for name, command in variants.items():
-                    results[name].append(timed(command + ["-o", str(work / f"{r}.png")], cwd=work))
+                    results[name].append(peak_run(command + ["-o", str(work / f"{r}.png")]))
                     print(f"round {r + 1}: {name}: {results[name][-1][0]:.1f} s", file=sys.stderr, flush=True)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before)], check=False,

@@ -186,7 +186,6 @@ def in_tiles(tiles: list[Tile], jobs: int, one: Callable[[Tile, threading.Event]
     others stop their POV-Ray, and the error is raised once all have stopped.
     """
     cancel = threading.Event()
-    image: np.ndarray | None = None
     with ThreadPoolExecutor(max_workers=max(1, min(jobs, len(tiles)))) as pool:
         futures = {pool.submit(one, tile, cancel): tile for tile in tiles}
         try:
@@ -199,13 +198,22 @@ def in_tiles(tiles: list[Tile], jobs: int, one: Callable[[Tile, threading.Event]
             for future in futures:
                 future.cancel()
             raise
-        for future, tile in futures.items():
-            strip = future.result()
-            if image is None:
-                image = np.zeros((height, width, strip.shape[2]), dtype=strip.dtype)
-            image[:, tile.x0:tile.x1] = strip
-    assert image is not None  # at least one tile
+    return side_by_side(tiles, {tile.number: future.result() for future, tile in futures.items()}, height, width)
+
+
+def side_by_side(tiles: list[Tile], strips: dict[int, np.ndarray], height: int, width: int) -> np.ndarray:
+    """Each tile's strip ((height, x1 − x0, c), by its number) in its place : (height, width, c)."""
+    channels = next(iter(strips.values())).shape[2]
+    image = np.zeros((height, width, channels), dtype=next(iter(strips.values())).dtype)
+    for tile in tiles:
+        image[:, tile.x0:tile.x1] = strips[tile.number]
     return image
+
+
+def _traced(spent: dict[str, float], seconds: float, rays: float | None, pixels: np.ndarray) -> None:
+    """Add a tile's POV-Ray seconds and camera rays (per pixel, or None: unknown) to ``spent``."""
+    spent["povray"] += seconds
+    spent["rays"] += float("nan") if rays is None else rays * pixels.shape[0] * pixels.shape[1]
 
 
 #: The finished tiles of a still wait beside it, in ``.NAME.tiles``, until the image is
@@ -329,8 +337,9 @@ def trace_tile(job: TileJob) -> tuple[np.ndarray, float | None, float]:
     progress = None if job.channel is None else (lambda message: job.channel.put((job.number, message)))
     with workers.working(), temporary_folder("tile") as work:
         for name, data in job.files.items():
+            if name == SCENE:  # its includes named where it is now
+                data = point_at_copy(data, job.written_in, work, source=job.source)
             (work / Path(name).name).write_bytes(data)
-        (work / SCENE).write_bytes(point_at_copy(job.files[SCENE], job.written_in, work, source=job.source))
         t0 = time.perf_counter()
         pixels, rays = trace(find_povray(), work / SCENE, job.options, source=job.source, line_offset=HEADER_LINES,
                              progress=progress, region=job.region, threads=job.threads)
@@ -374,16 +383,6 @@ def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str |
         write_scene(work, groom, colors, setup, template=template, view=view, strands=options.strands,
                     head=head, simplify=options.simplify, keep=keep)
 
-    if scheduler is not None:
-        strips = _on_cluster(tiles, kept, write, store, spent, options, template, threads, jobs, scheduler,
-                             view.height, progress)
-        image = np.zeros((view.height, view.width, next(iter(strips.values())).shape[2]))
-        for tile in tiles:
-            image[:, tile.x0:tile.x1] = strips[tile.number]
-        write_image(output, image)
-        store.remove()
-        return {"emit": spent["emit"], "povray": spent["povray"], "rays_per_pixel": None, "tiles": float(len(tiles))}
-
     def one(tile: Tile, cancel: threading.Event) -> np.ndarray:
         if tile.number in kept:
             return kept.pop(tile.number)
@@ -399,13 +398,15 @@ def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str |
             t2 = time.perf_counter()
         with lock:
             spent["emit"] += t1 - t0
-            spent["povray"] += t2 - t1
-            spent["rays"] = spent["rays"] + rays * pixels.shape[0] * pixels.shape[1] if rays is not None \
-                else float("nan")
+            _traced(spent, t2 - t1, rays, pixels)
         store.record(tile, pixels)
         return pixels
 
-    image = in_tiles(tiles, jobs, one, view.height, view.width)
+    if scheduler is None:
+        image = in_tiles(tiles, jobs, one, view.height, view.width)
+    else:
+        image = side_by_side(tiles, _on_cluster(tiles, kept, write, store, spent, options, template, threads, jobs,
+                                                scheduler, view.height, progress), view.height, view.width)
     write_image(output, image)
     store.remove()
     rays = spent["rays"] / (view.width * view.height)
@@ -445,8 +446,8 @@ def _on_cluster(tiles, kept, write, store, spent, options, template, threads, jo
                     say(f"tile {number}/{len(tiles)}: {message}")
                 for future in finished:
                     tile = pending.pop(future)
-                    pixels, _, seconds = future.result()
-                    spent["povray"] += seconds
+                    pixels, rays, seconds = future.result()
+                    _traced(spent, seconds, rays, pixels)
                     store.record(tile, pixels)
                     strips[tile.number] = pixels
         except BaseException:
