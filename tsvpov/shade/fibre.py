@@ -48,6 +48,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tsvpov.shade.kernels import kernels
 from tsvpov.shade.lights import Light, per_sample, tangents, towards
 from tsvpov.shade.shadowmap import LightPaths
 from tsvpov.shade.sky import Sky
@@ -345,15 +346,15 @@ def _tables(beta_n: float, eta: float) -> _Tables:
 
 
 def _bilinear(table, gx, gy):
-    """``table`` (X, Y, …) at fractional node coordinates ``gx``, ``gy``."""
-    x0 = np.minimum(gx.astype(np.intp), table.shape[0] - 2)
-    y0 = np.minimum(gy.astype(np.intp), table.shape[1] - 2)
-    fx, fy = (gx - x0), (gy - y0)
-    if table.ndim == 3:
-        fx, fy = fx[..., None], fy[..., None]
-    a, b = table[x0, y0], table[x0 + 1, y0]
-    c, d = table[x0, y0 + 1], table[x0 + 1, y0 + 1]
-    return (a + fx * (b - a)) * (1 - fy) + (c + fx * (d - c)) * fy
+    """``table`` (X, Y) or (X, Y, C) at fractional node coordinates ``gx``, ``gy`` (≥ 0, of
+    one shape; beyond the last node, the last cell's slope) : ``gx.shape`` (+ (C,)), in
+    ``gx``'s precision."""
+    rows = table if table.ndim == 3 else table[..., None]
+    x = np.ascontiguousarray(gx).reshape(-1)
+    out = np.empty((len(x), rows.shape[2]), dtype=x.dtype)
+    kernels().table(np.ascontiguousarray(rows, dtype=np.float32), x, np.ascontiguousarray(gy, dtype=x.dtype).reshape(-1),
+                    out)
+    return out.reshape(gx.shape + rows.shape[2:]) if table.ndim == 3 else out.reshape(gx.shape)
 
 
 def lobes(t: ArrayLike, wi: ArrayLike, wo: ArrayLike, sigma_a: ArrayLike, constants: FibreConstants,

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.geometry.head import Mesh
+from tsvpov.shade.kernels import kernels
 from tsvpov.shade.lights import Light
 from tsvpov.util.progress import counter
 from tsvpov.util.threads import in_parallel
@@ -178,19 +179,6 @@ def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *
 STRANDS_PER_BLOCK = 8192
 
 
-def _blur(grid):
-    """A 1-2-1 filter along both map axes, keeping the sum (edges reflected)."""
-    for axis in (0, 1):
-        g = np.moveaxis(grid, axis, 0)
-        out = 0.5 * g
-        out[1:] += 0.25 * g[:-1]
-        out[:-1] += 0.25 * g[1:]
-        out[0] += 0.25 * g[0]
-        out[-1] += 0.25 * g[-1]
-        grid = np.moveaxis(out, 0, axis)
-    return grid
-
-
 class _View:
     """One light's view of the hair: map coordinates ``(x, y)`` on the plane at distance 1
     along the axis from the light to the hair's centre, ``depth`` along that axis and
@@ -206,17 +194,18 @@ class _View:
         a /= np.linalg.norm(a)
         self.axes = np.stack([a, np.cross(f, a), f]).astype(points.dtype)
         # the map's extent: over the samples in front of the light (all of them if none is)
-        lo, hi = np.full(2, np.inf, dtype=points.dtype), np.full(2, -np.inf, dtype=points.dtype)
+        lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
         any_lo, any_hi = lo.copy(), hi.copy()
         near, far = np.inf, -np.inf
         reach = []
-        for rows in blocks:
+        for rows in blocks:  # (min and max of each coordinate apart: contiguous, so fast)
             x, y, depth, dist = self.coordinates(points[rows])
-            xy = np.stack([x.ravel(), y.ravel()], axis=1)
-            front = depth.ravel() > 0.0
-            if front.any():
-                lo, hi = np.minimum(lo, xy[front].min(axis=0)), np.maximum(hi, xy[front].max(axis=0))
-            any_lo, any_hi = np.minimum(any_lo, xy.min(axis=0)), np.maximum(any_hi, xy.max(axis=0))
+            front = depth > 0.0
+            for axis, c in enumerate((x, y)):
+                any_lo[axis], any_hi[axis] = min(any_lo[axis], c.min()), max(any_hi[axis], c.max())
+                if front.any():
+                    seen = c[front]
+                    lo[axis], hi[axis] = min(lo[axis], seen.min()), max(hi[axis], seen.max())
             near, far = min(near, float(dist.min())), max(far, float(dist.max()))
             reach.append(np.hypot(np.diff(x, axis=1), np.diff(y, axis=1)))
             done(len(x))
@@ -258,24 +247,6 @@ class _View:
         safe = np.where(depth > 1e-12, depth, 1e-12)
         return v[0] / safe, v[1] / safe, depth, np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
-    def _cells(self, x, y, size):
-        """The cell of each map point in a grid of ``size + 1`` nodes a side and its place in
-        it : flat index of the cell's first node (``ix · (size + 1) + iy``), ``fx``, ``fy``."""
-        cell = self.cell * self.size / size
-        gx = np.clip((x - self.lo[0]) / cell, 0.0, size - 1e-9)
-        gy = np.clip((y - self.lo[1]) / cell, 0.0, size - 1e-9)
-        ix = np.minimum(gx.astype(np.intp), size - 1)  # float32 may round size - 1e-9 up to size
-        iy = np.minimum(gy.astype(np.intp), size - 1)
-        return ix * (size + 1) + iy, gx - ix, gy - iy
-
-    @staticmethod
-    def _bilinear(values, first, fx, fy, step_x, step_y):
-        """Bilinear interpolation of a flattened grid ``values`` from each cell's first node
-        index ``first``, a node's neighbour in x being ``step_x`` along, in y ``step_y``."""
-        a, b = np.take(values, first), np.take(values, first + step_x)
-        c, d = np.take(values, first + step_y), np.take(values, first + step_x + step_y)
-        return (a + fx * (b - a)) * (1 - fy) + (c + fx * (d - c)) * fy
-
     def splat(self, grid, coordinates, area):
         """Add to the flat ``grid`` (nodes, nodes, slices) the crossings of a block's segments
         of projected ``area``: each laid down as :attr:`pieces` points along it, each on its
@@ -283,18 +254,10 @@ class _View:
         x, y, depth, dist = coordinates
         gx, gy = (x - self.lo[0]) / self.cell, (y - self.lo[1]) / self.cell
         gz = (dist - self.near) / self.slab
-        pieces = self.pieces
         # a node stands for one cell of the map, (cell · depth)² in world units there
         mid_depth = 0.5 * (depth[:, 1:] + depth[:, :-1])
-        per_cell = np.where(mid_depth > 0.0, area / (pieces * (self.cell * np.maximum(mid_depth, 1e-12)) ** 2), 0.0)
-        nodes = self.size + 1
-        for piece in range(pieces):
-            f = (piece + 0.5) / pieces
-            ix = np.clip(np.rint(gx[:, :-1] + f * (gx[:, 1:] - gx[:, :-1])), 0, self.size).astype(np.intp)
-            iy = np.clip(np.rint(gy[:, :-1] + f * (gy[:, 1:] - gy[:, :-1])), 0, self.size).astype(np.intp)
-            k = np.clip((gz[:, :-1] + f * (gz[:, 1:] - gz[:, :-1])).astype(np.intp), 0, self.slices - 1)
-            grid += np.bincount(((ix * nodes + iy) * self.slices + k).ravel(), weights=per_cell.ravel(),
-                                minlength=grid.size)
+        per_cell = np.where(mid_depth > 0.0, area / (self.pieces * (self.cell * np.maximum(mid_depth, 1e-12)) ** 2), 0.0)
+        kernels().splat(gx, gy, gz, per_cell, self.pieces, self.size, self.slices, grid)
 
     def crossings(self, grid):
         """The expected crossings a ray from the light meets before each map node and depth
@@ -304,9 +267,8 @@ class _View:
         cell shadow evenly rather than in stripes, then summed along the slices.
         """
         nodes = self.size + 1
-        grid = _blur(grid.reshape(nodes, nodes, self.slices))
-        counts = np.zeros((nodes, nodes, self.slices + 1))
-        np.cumsum(grid, axis=2, out=counts[..., 1:])
+        counts = np.empty((nodes, nodes, self.slices + 1))
+        kernels().crossings(grid.reshape(nodes, nodes, self.slices), counts)
         return counts
 
     def look_up(self, counts, coordinates, ahead=-1.0):
@@ -321,18 +283,12 @@ class _View:
         in front of them.
         """
         x, y, depth, dist = coordinates
-        z = np.clip((dist - self.near) / self.slab + ahead, 0.0, self.slices)
-        k = np.minimum(z.astype(np.intp), self.slices - 1)
-        fz = z - k
-        node, fx, fy = self._cells(x, y, self.size)
-        at = node * counts.shape[2] + k  # gathers from one flat array are cheaper
-        step_x, step_y = counts.shape[1] * counts.shape[2], counts.shape[2]
-        flat = counts.ravel()
-        near = self._bilinear(flat, at, fx, fy, step_x, step_y)
-        far = self._bilinear(flat, at + 1, fx, fy, step_x, step_y)
         on_map = (x >= self.lo[0]) & (x <= self.lo[0] + self.cell * self.size) & \
                  (y >= self.lo[1]) & (y <= self.lo[1] + self.cell * self.size)
-        return np.where((depth > 0.0) & on_map, near + fz * (far - near), 0.0)
+        out = np.empty(x.shape, dtype=np.float32)
+        kernels().look_up(counts, (x - self.lo[0]) / self.cell, (y - self.lo[1]) / self.cell,
+                          (dist - self.near) / self.slab + np.float32(ahead), (depth > 0.0) & on_map, out)
+        return out
 
     def head_surface(self, head, size):
         """The distance from the light to the head's nearest surface at the nodes of a grid
@@ -383,11 +339,8 @@ class _View:
         edge moves smoothly across a cell.
         """
         px, py, depth, dist = coordinates
-        node, fx, fy = self._cells(px, py, size)
-        nodes = size + 1
-        out = np.zeros(node.shape, dtype=np.float32)
-        for step, weight in ((0, (1 - fx) * (1 - fy)), (nodes, fx * (1 - fy)), (1, (1 - fx) * fy),
-                             (nodes + 1, fx * fy)):
-            at = np.take(surface, node + step)
-            out += weight * np.clip((dist - at - HEAD_BIAS) / HEAD_SOFTNESS, 0.0, 1.0)
-        return np.where(depth > 0.0, out, 0.0)
+        cell = self.cell * self.size / size
+        out = np.empty(px.shape, dtype=np.float32)
+        kernels().behind(surface.reshape(size + 1, size + 1), (px - self.lo[0]) / cell, (py - self.lo[1]) / cell,
+                         dist, depth, HEAD_BIAS, HEAD_SOFTNESS, out)
+        return out

@@ -41,7 +41,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.geometry.head import Mesh
+from tsvpov.shade.kernels import kernels
 from tsvpov.shade.lights import Light
+from tsvpov.util.arrays import bounds
 
 #: Nodes along the longest side of the grid over the skin the hair can shadow.
 SKIN_CELLS = 128
@@ -102,12 +104,13 @@ def skin_grid(head: Mesh, hair: ArrayLike, *, cells: int | None = None) -> SkinG
     """The grid over the part of ``head`` the hair (``hair``, (n, K, 3) strand samples) can
     shadow, the hair's extent widened by :data:`SKIN_REACH`, and the head's samples in it :
     SkinGrid, or None when no triangle is there."""
-    hair = np.asarray(hair, dtype=np.float64).reshape(-1, 3)
+    hair = np.asarray(hair).reshape(-1, 3)
     if not len(hair) or not len(head.faces):
         return None
-    reach = SKIN_REACH * float(np.max(hair.max(axis=0) - hair.min(axis=0)))
-    lo = np.maximum(hair.min(axis=0) - reach, head.vertices.min(axis=0))
-    hi = np.minimum(hair.max(axis=0) + reach, head.vertices.max(axis=0))
+    hair_lo, hair_hi = bounds(hair)
+    reach = SKIN_REACH * float(np.max(hair_hi - hair_lo))
+    lo = np.maximum(hair_lo - reach, head.vertices.min(axis=0))
+    hi = np.minimum(hair_hi + reach, head.vertices.max(axis=0))
     if np.any(hi <= lo):
         return None
     corners = head.vertices[head.faces]  # (f, 3, 3)
@@ -119,8 +122,9 @@ def skin_grid(head: Mesh, hair: ArrayLike, *, cells: int | None = None) -> SkinG
     points, normals = surface_samples(head, np.flatnonzero(near), 0.7 * cell)
     # a node and a half of margin below, more than one above: no sample reaches the nodes
     # on the grid's faces
-    lo = np.minimum(lo, points.min(axis=0)) - 1.5 * cell
-    shape = tuple(int(s) for s in np.floor((np.maximum(hi, points.max(axis=0)) - lo) / cell) + 3)
+    points_lo, points_hi = bounds(points)
+    lo = np.minimum(lo, points_lo) - 1.5 * cell
+    shape = tuple(int(s) for s in np.floor((np.maximum(hi, points_hi) - lo) / cell) + 3)
     return SkinGrid(lo, cell, (shape[0], shape[1], shape[2]), points, normals)
 
 
@@ -176,16 +180,11 @@ def skin_shadow(grid: SkinGrid, crossings: ArrayLike, head_shadow: ArrayLike, li
         left += direct * np.exp(-crossings[:, i, None] * loss)
     share = left / lit
     # the samples onto the nodes of their cells, by their trilinear weights
-    g = (grid.points - grid.lo) / grid.cell
-    first = np.floor(g).astype(np.intp)
-    corners = np.array(list(np.ndindex(2, 2, 2)))  # (8, 3)
-    weights = np.prod(np.where(corners[:, None, :], g - first, 1.0 - (g - first)), axis=2).ravel()  # (8 s,)
-    at = np.ravel_multi_index(tuple(np.moveaxis(first + corners[:, None, :], -1, 0)), grid.shape).ravel()
-    size = int(np.prod(grid.shape))
-    weight = np.bincount(at, weights=weights, minlength=size)
-    total = np.stack([np.bincount(at, weights=weights * np.tile(share[:, c], 8), minlength=size) for c in range(3)])
-    nodes = np.divide(total, weight, out=np.ones_like(total), where=weight > 1e-9)
-    nodes = np.moveaxis(nodes, 0, -1).reshape(*grid.shape, 3)
+    weight = np.zeros(grid.shape)
+    total = np.zeros((*grid.shape, 3))
+    kernels().spread(np.ascontiguousarray(grid.points, dtype=np.float64), np.asarray(grid.lo, dtype=np.float64),
+                     float(grid.cell), share, weight, total)
+    nodes = np.divide(total, weight[..., None], out=np.ones_like(total), where=weight[..., None] > 1e-9)
     # the grid cut down to the nodes the hair shadows, and one node of light round them
     dark = np.any(nodes < SHADOWED, axis=-1)
     if not dark.any():

@@ -30,6 +30,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tsvpov.geometry.head import Mesh, inside
+from tsvpov.shade.kernels import kernels
+from tsvpov.util.arrays import bounds
 
 #: Cells along the longest side of the grid over the hair and the head.
 SKY_CELLS = 48
@@ -88,27 +90,21 @@ def sky_visibility(points: ArrayLike, radius: ArrayLike, loss: ArrayLike, *, hea
     if n == 0 or K < 2:
         return Sky(np.ones((n, K, channels), dtype=np.float32), np.zeros((n, K, 3), dtype=np.float32),
                    np.zeros((n, K, channels), dtype=np.float32))
-    lo, hi = points.reshape(-1, 3).min(axis=0).astype(np.float64), points.reshape(-1, 3).max(axis=0).astype(np.float64)
+    lo, hi = bounds(points)
     if head is not None:
         lo, hi = np.minimum(lo, head.vertices.min(axis=0)), np.maximum(hi, head.vertices.max(axis=0))
     cell = float(max(hi - lo)) / cells * 1.001 + 1e-9
     shape = tuple(int(s) for s in np.maximum(np.ceil((hi - lo) / cell), 1))
-    # each segment: its midpoint's cell, its direction and its area; the loss at its middle
-    seg = points[:, 1:] - points[:, :-1]
-    length = np.sqrt(np.einsum("nkd,nkd->nk", seg, seg))
-    unit = seg / np.maximum(length, 1e-12)[..., None]
-    mid = 0.5 * (points[:, 1:] + points[:, :-1])
-    index = np.clip(((mid - lo) / cell).astype(np.intp), 0, np.array(shape) - 1)
-    flat = np.ravel_multi_index(tuple(np.moveaxis(index, -1, 0)), shape).ravel()
-    radius = np.asarray(radius, dtype=np.float32)
-    area = ((radius[:-1] + radius[1:]) * length).ravel()  # 2 r ℓ
-    per_loss = np.broadcast_to(loss, (n, K, channels))
-    seg_loss = (0.5 * (per_loss[:, 1:] + per_loss[:, :-1])).reshape(-1, channels)
-    size = int(np.prod(shape))
+    # each segment into its midpoint's cell: its area, its loss, its area across each axis
+    axes = np.array(AXES, dtype=np.float64)
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    crossed_all = np.zeros((len(AXES), *shape))
+    weight = np.zeros(shape)
+    mean_loss = np.zeros((channels, *shape))
+    kernels().sky_cells(points, np.asarray(radius, dtype=np.float32), np.broadcast_to(loss, (n, K, channels)),
+                        lo, cell, axes, crossed_all, weight, mean_loss)
     # the cell's mean loss per channel, weighted by the hair's area in it
-    weight = np.bincount(flat, weights=area, minlength=size)
-    mean_loss = np.stack([np.bincount(flat, weights=area * seg_loss[:, c], minlength=size) for c in range(channels)])
-    mean_loss = np.divide(mean_loss, weight, out=np.zeros_like(mean_loss), where=weight > 0).reshape(channels, *shape)
+    mean_loss = np.divide(mean_loss, weight, out=np.zeros_like(mean_loss), where=weight > 0)
     solid = np.zeros(shape, dtype=bool)
     if head is not None:
         centres = lo + cell * (np.stack(np.meshgrid(*(np.arange(s) for s in shape), indexing="ij"), axis=-1) + 0.5)
@@ -117,12 +113,9 @@ def sky_visibility(points: ArrayLike, radius: ArrayLike, loss: ArrayLike, *, hea
     opening = np.zeros((3, *shape))  # Σ over directions of what they let through, times the direction
     skin = np.zeros((channels, *shape))
     done = 0
-    for axis in AXES:
-        d = np.asarray(axis, dtype=np.float32)
-        step_length = float(np.linalg.norm(d))
-        d /= step_length
-        across = np.sqrt(np.clip(1.0 - np.einsum("nkd,d->nk", unit, d) ** 2, 0.0, 1.0)).ravel()
-        crossed = np.bincount(flat, weights=area * across, minlength=size).reshape(shape) / (cell * cell)
+    for axis, d, crossed in zip(AXES, axes, crossed_all):
+        step_length = float(np.linalg.norm(axis))
+        crossed /= cell * cell
         for sign in (1, -1):
             direction = tuple(sign * a for a in axis)
             through = np.zeros(shape)
@@ -192,19 +185,8 @@ def _shifted(a, p, q):
 def _trilinear(grid, g):
     """``grid`` (C, X, Y, Z) at fractional cell coordinates ``g`` (…, 3) : (…, C), held at
     the edge cells' values beyond them."""
-    channels, shape = grid.shape[0], np.array(grid.shape[1:])
-    # one cell more on each high side, a copy of the last: every corner then exists
-    padded = np.pad(grid, ((0, 0), (0, 1), (0, 1), (0, 1)), mode="edge")
-    rows = np.ascontiguousarray(padded.reshape(channels, -1).T)  # (cells, C): a corner is one row
-    strides = np.array([(shape[1] + 1) * (shape[2] + 1), shape[2] + 1, 1])
-    g = np.clip(g, 0.0, shape - 1).astype(np.float32)
-    i0 = g.astype(np.intp)
-    f = g - i0
-    first = i0 @ strides
-    out = np.zeros(g.shape[:-1] + (channels,), dtype=np.float32)
-    for corner in itertools.product((0, 1), repeat=3):
-        w = np.ones(g.shape[:-1], dtype=np.float32)
-        for axis, c in enumerate(corner):
-            w *= f[..., axis] if c else 1.0 - f[..., axis]
-        out += w[..., None] * rows[first + int(np.dot(corner, strides))]
-    return out
+    rows = np.ascontiguousarray(np.moveaxis(grid, 0, -1), dtype=np.float32)  # (X, Y, Z, C): a corner is one row
+    at = np.ascontiguousarray(g, dtype=np.float32).reshape(-1, 3)
+    out = np.empty((len(at), grid.shape[0]), dtype=np.float32)
+    kernels().trilinear(rows, at, out)
+    return out.reshape(g.shape[:-1] + (grid.shape[0],))

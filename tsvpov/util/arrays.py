@@ -1,5 +1,6 @@
-"""NumPy ``.npz`` archives: written with the same bytes for the same arrays, and read back
-from files that may come from anyone (checkpoints) without trusting them."""
+"""NumPy helpers: ``.npz`` archives, written with the same bytes for the same arrays and read
+back from files that may come from anyone (checkpoints) without trusting them, and the
+bounds of a cloud of points."""
 
 import io
 import math
@@ -13,6 +14,18 @@ from numpy.typing import ArrayLike, DTypeLike
 
 from tsvpov.util.errors import shown
 from tsvpov.util.files import atomic_output
+
+
+def bounds(points: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The smallest and largest coordinates of ``points`` (…, 3) : (3,) float64 each.
+
+    A column at a time: NumPy's reduction over the first axis of an (N, 3) array walks it
+    three values at a time, several times slower.
+    """
+    flat = np.asarray(points).reshape(-1, 3)
+    lo = np.array([flat[:, c].min() for c in range(3)], dtype=np.float64)
+    hi = np.array([flat[:, c].max() for c in range(3)], dtype=np.float64)
+    return lo, hi
 
 
 def write_arrays(path: str | os.PathLike[str], arrays: Mapping[str, ArrayLike]) -> None:

@@ -1,8 +1,8 @@
 """Optional dependencies, each imported through one helper that names the extra to install.
 
-The model (``tsvpov build``) needs only NumPy and click. Rendering needs OpenImageIO (images)
-and trimesh (head meshes), videos need imageio-ffmpeg, Dask renders frames on a cluster, and
-USD export needs usd-core; each is a ``pip install 'tsvpov[...]'`` extra (``[all]`` has every
+The model (``tsvpov build``) needs only NumPy and click. Rendering needs OpenImageIO (images),
+trimesh (head meshes) and Numba (the light maps' loops), videos need imageio-ffmpeg, Dask
+renders frames on a cluster, and USD export needs usd-core; each is a ``pip install 'tsvpov[...]'`` extra (``[all]`` has every
 one, and ``make setup`` installs that).
 """
 
@@ -16,6 +16,7 @@ from tsvpov.util.interrupts import deferred
 EXTRAS = {
     "OpenImageIO": ("render", "reading and writing images", "openimageio"),
     "trimesh": ("render", "head meshes", "trimesh"),
+    "numba": ("render", "the light-aware shadow's compiled loops", "numba"),
     "imageio_ffmpeg": ("video", "MP4 video", "imageio-ffmpeg"),
     "distributed": ("dask", "rendering on Dask", "dask[distributed]"),
     "pxr": ("usd", "USD export", "usd-core"),

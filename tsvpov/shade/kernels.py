@@ -1,0 +1,248 @@
+"""The loops of the light maps, compiled with Numba (the ``[render]`` extra).
+
+:mod:`tsvpov.shade.shadowmap` and :mod:`tsvpov.shade.sky` describe what is computed; the
+parts of it that visit every segment or sample once each, with a few scattered reads and
+writes per visit, run here as plain loops: laying the segments onto a map, reading a map
+(or the head's depth map, or the sky's grid) at the samples. In NumPy each of these was a
+dozen passes over arrays the size of the groom; compiled, one pass and no temporaries
+(``bench/bench_shading.py`` measures the stage both ways).
+
+Every kernel is serial and visits its input in order, so its sums come out the same on
+every run; the callers run one kernel per light on threads (``nogil``). Compiled code is
+cached beside this file (or in the user's cache when this folder is read-only), so only the
+first run after an install pays the compilation.
+"""
+
+from types import ModuleType
+
+import numpy as np
+
+from tsvpov.util.extras import require
+
+_compiled: dict[str, object] = {}
+
+
+def kernels() -> "Kernels":
+    """The compiled kernels (compiled, or loaded from the cache, on first use) : Kernels,
+    or :class:`~tsvpov.util.extras.MissingExtra` naming the extra to install."""
+    if "k" not in _compiled:
+        _compiled["k"] = Kernels(require("numba"))
+    return _compiled["k"]  # type: ignore[return-value]
+
+
+class Kernels:
+    """The kernels, compiled by ``numba``; each is documented where it is defined."""
+
+    def __init__(self, numba: ModuleType):
+        jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+        self.splat = jit(_splat)
+        self.crossings = jit(_crossings)
+        self.look_up = jit(_look_up)
+        self.behind = jit(_behind)
+        self.trilinear = jit(_trilinear)
+        self.sky_cells = jit(_sky_cells)
+        self.spread = jit(_spread)
+        self.table = jit(_table)
+
+
+def _splat(gx, gy, gz, weight, pieces, size, slices, grid):
+    """Add to the flat ``grid`` ((size + 1)² nodes × ``slices``) ``weight[i, j]`` for each
+    of ``pieces`` points along each segment ``j`` of strand ``i``, at its nearest node
+    across the map and its slice in depth.
+
+    gx, gy, gz : (b, K) float32 — map coordinates in cells and slices of the samples;
+    weight : (b, K − 1) float — what each piece of a segment adds.
+    """
+    nodes = size + 1
+    b, segments = weight.shape
+    for i in range(b):
+        for j in range(segments):
+            w = weight[i, j]
+            if w == 0.0:
+                continue
+            x0, y0, z0 = gx[i, j], gy[i, j], gz[i, j]
+            dx, dy, dz = gx[i, j + 1] - x0, gy[i, j + 1] - y0, gz[i, j + 1] - z0
+            for piece in range(pieces):
+                f = (piece + 0.5) / pieces
+                ix = min(max(int(np.rint(x0 + f * dx)), 0), size)
+                iy = min(max(int(np.rint(y0 + f * dy)), 0), size)
+                z = z0 + f * dz
+                k = min(max(int(z) if z > 0.0 else 0, 0), slices - 1)
+                grid[(ix * nodes + iy) * slices + k] += w
+
+
+def _crossings(grid, counts):
+    """``counts[i, j, k]``: the sum of ``grid`` ((nodes, nodes, slices) float64) over the
+    slices before ``k``, after a 1-2-1 filter along both map axes that keeps the sum (the
+    edge nodes reflected): ``counts`` is (nodes, nodes, slices + 1) float64."""
+    nx, ny, slices = grid.shape
+    across = np.empty_like(grid)
+    for i in range(nx):
+        before, after = max(i - 1, 0), min(i + 1, nx - 1)
+        for j in range(ny):
+            for k in range(slices):
+                across[i, j, k] = 0.5 * grid[i, j, k] + 0.25 * grid[before, j, k] + 0.25 * grid[after, j, k]
+    for i in range(nx):
+        for j in range(ny):
+            before, after = max(j - 1, 0), min(j + 1, ny - 1)
+            total = 0.0
+            counts[i, j, 0] = 0.0
+            for k in range(slices):
+                total += 0.5 * across[i, j, k] + 0.25 * across[i, before, k] + 0.25 * across[i, after, k]
+                counts[i, j, k + 1] = total
+
+
+def _look_up(counts, gx, gy, gz, on, out):
+    """``out[i, j]``: ``counts`` ((nodes, nodes, slices + 1) float64) read bilinearly across
+    the map at cell coordinates ``gx, gy`` and linearly in depth at slice ``gz`` (clipped to
+    the map and its slices), for the samples where ``on``; 0 elsewhere.
+
+    gx, gy, gz : (b, K) float32; on : (b, K) bool; out : (b, K) float32.
+    """
+    nodes, depths = counts.shape[0], counts.shape[2]
+    size, slices = nodes - 1, depths - 1
+    b, k_ = gx.shape
+    for i in range(b):
+        for j in range(k_):
+            if not on[i, j]:
+                out[i, j] = 0.0
+                continue
+            x = min(max(gx[i, j], 0.0), size - 1e-9)
+            y = min(max(gy[i, j], 0.0), size - 1e-9)
+            z = min(max(gz[i, j], 0.0), slices)
+            ix, iy = min(int(x), size - 1), min(int(y), size - 1)
+            k = min(int(z), slices - 1)
+            fx, fy, fz = x - ix, y - iy, z - k
+            total = 0.0
+            for dk, wz in ((0, 1.0 - fz), (1, fz)):
+                a, c = counts[ix, iy, k + dk], counts[ix + 1, iy, k + dk]
+                d, e = counts[ix, iy + 1, k + dk], counts[ix + 1, iy + 1, k + dk]
+                total += wz * ((a + fx * (c - a)) * (1.0 - fy) + (d + fx * (e - d)) * fy)
+            out[i, j] = total
+
+
+def _behind(surface, gx, gy, dist, depth, bias, softness, out):
+    """``out[i, j]``: how far each sample is in the shadow of the surface whose distance
+    from the light ``surface`` ((nodes, nodes) float64, ``inf`` where there is none) holds:
+    compared at the four nodes around its cell coordinates ``gx, gy``, each answer
+    ``clip((dist − surface − bias) / softness, 0, 1)``, blended bilinearly; 0 for samples
+    behind the light (``depth ≤ 0``).
+
+    gx, gy, dist, depth : (b, K) float32; out : (b, K) float32.
+    """
+    size = surface.shape[0] - 1
+    b, k_ = gx.shape
+    for i in range(b):
+        for j in range(k_):
+            if not depth[i, j] > 0.0:
+                out[i, j] = 0.0
+                continue
+            x = min(max(gx[i, j], 0.0), size - 1e-9)
+            y = min(max(gy[i, j], 0.0), size - 1e-9)
+            ix, iy = min(int(x), size - 1), min(int(y), size - 1)
+            fx, fy = x - ix, y - iy
+            d = dist[i, j] - bias
+            total = 0.0
+            for px, py, w in ((0, 0, (1.0 - fx) * (1.0 - fy)), (1, 0, fx * (1.0 - fy)),
+                              (0, 1, (1.0 - fx) * fy), (1, 1, fx * fy)):
+                total += w * min(max((d - surface[ix + px, iy + py]) / softness, 0.0), 1.0)
+            out[i, j] = total
+
+
+def _trilinear(grid, g, out):
+    """``out[p]``: ``grid`` ((X, Y, Z, C) float32) read trilinearly at the fractional cell
+    coordinates ``g[p]`` ((P, 3) float32), held at the edge cells' values beyond them.
+
+    out : (P, C) float32.
+    """
+    shape_x, shape_y, shape_z, channels = grid.shape
+    for p in range(g.shape[0]):
+        x = min(max(g[p, 0], 0.0), shape_x - 1.0)
+        y = min(max(g[p, 1], 0.0), shape_y - 1.0)
+        z = min(max(g[p, 2], 0.0), shape_z - 1.0)
+        ix, iy, iz = int(x), int(y), int(z)
+        fx, fy, fz = x - ix, y - iy, z - iz
+        jx, jy, jz = min(ix + 1, shape_x - 1), min(iy + 1, shape_y - 1), min(iz + 1, shape_z - 1)
+        for c in range(channels):
+            out[p, c] = ((grid[ix, iy, iz, c] * (1 - fz) + grid[ix, iy, jz, c] * fz) * (1 - fy)
+                         + (grid[ix, jy, iz, c] * (1 - fz) + grid[ix, jy, jz, c] * fz) * fy) * (1 - fx) \
+                + ((grid[jx, iy, iz, c] * (1 - fz) + grid[jx, iy, jz, c] * fz) * (1 - fy)
+                   + (grid[jx, jy, iz, c] * (1 - fz) + grid[jx, jy, jz, c] * fz) * fy) * fx
+
+
+def _sky_cells(points, radius, loss, lo, cell, axes, crossed, weight, lost):
+    """Lay each segment into the cell of its midpoint in a grid from ``lo`` of cubes of side
+    ``cell`` (``crossed.shape[1:]`` cells, the outer ones holding what lies beyond): add its
+    area ``a = 2 r ℓ`` to ``weight``, ``a`` times its mean loss per channel to ``lost`` and,
+    for each unit direction ``axes[d]``, its area across it ``a · sin(segment, axes[d])`` to
+    ``crossed[d]``.
+
+    points : (n, K, 3) float32; radius : (K,) float32; loss : (n, K, C) float32 (broadcast
+    or not); lo : (3,) float64; axes : (D, 3) float64; crossed : (D, X, Y, Z) float64;
+    weight : (X, Y, Z) float64; lost : (C, X, Y, Z) float64.
+    """
+    n, K = points.shape[0], points.shape[1]
+    shape = weight.shape
+    for i in range(n):
+        for j in range(K - 1):
+            sx = points[i, j + 1, 0] - points[i, j, 0]
+            sy = points[i, j + 1, 1] - points[i, j, 1]
+            sz = points[i, j + 1, 2] - points[i, j, 2]
+            length = np.sqrt(sx * sx + sy * sy + sz * sz)
+            scale = 1.0 / max(length, 1e-12)
+            ux, uy, uz = sx * scale, sy * scale, sz * scale
+            cx = min(max(int((0.5 * (points[i, j + 1, 0] + points[i, j, 0]) - lo[0]) / cell), 0), shape[0] - 1)
+            cy = min(max(int((0.5 * (points[i, j + 1, 1] + points[i, j, 1]) - lo[1]) / cell), 0), shape[1] - 1)
+            cz = min(max(int((0.5 * (points[i, j + 1, 2] + points[i, j, 2]) - lo[2]) / cell), 0), shape[2] - 1)
+            area = (radius[j] + radius[j + 1]) * length
+            weight[cx, cy, cz] += area
+            for ch in range(lost.shape[0]):
+                lost[ch, cx, cy, cz] += area * 0.5 * (loss[i, j, ch] + loss[i, j + 1, ch])
+            for d in range(axes.shape[0]):
+                cos = ux * axes[d, 0] + uy * axes[d, 1] + uz * axes[d, 2]
+                crossed[d, cx, cy, cz] += area * np.sqrt(min(max(1.0 - cos * cos, 0.0), 1.0))
+
+
+def _spread(points, lo, cell, values, weight, total):
+    """Spread each point's ``values`` onto the eight nodes of its cell in a grid of nodes
+    ``cell`` apart from ``lo``, by its trilinear weights: ``weight`` gets the weights,
+    ``total`` the weighted values; a point beyond the grid's last cells counts as on them.
+
+    points : (s, 3) float64; lo : (3,) float64; values : (s, C) float64;
+    weight : (X, Y, Z) float64; total : (X, Y, Z, C) float64.
+    """
+    last_x, last_y, last_z = weight.shape[0] - 2, weight.shape[1] - 2, weight.shape[2] - 2
+    for p in range(points.shape[0]):
+        gx, gy, gz = (points[p, 0] - lo[0]) / cell, (points[p, 1] - lo[1]) / cell, (points[p, 2] - lo[2]) / cell
+        # (held inside the grid all the same: no write may land outside it)
+        ix = min(max(int(np.floor(gx)), 0), last_x)
+        iy = min(max(int(np.floor(gy)), 0), last_y)
+        iz = min(max(int(np.floor(gz)), 0), last_z)
+        fx = min(max(gx - ix, 0.0), 1.0)
+        fy = min(max(gy - iy, 0.0), 1.0)
+        fz = min(max(gz - iz, 0.0), 1.0)
+        for dx in range(2):
+            wx = fx if dx else 1.0 - fx
+            for dy in range(2):
+                wy = fy if dy else 1.0 - fy
+                for dz in range(2):
+                    w = wx * wy * (fz if dz else 1.0 - fz)
+                    weight[ix + dx, iy + dy, iz + dz] += w
+                    for c in range(values.shape[1]):
+                        total[ix + dx, iy + dy, iz + dz, c] += w * values[p, c]
+
+
+def _table(table, gx, gy, out):
+    """``out[p]``: the rows of ``table`` ((X, Y, C) float32) read bilinearly at the
+    fractional node coordinates ``gx[p], gy[p]`` (≥ 0; the last cell's beyond it).
+
+    gx, gy : (P,) float; out : (P, C) float.
+    """
+    last_x, last_y = table.shape[0] - 2, table.shape[1] - 2
+    for p in range(gx.shape[0]):
+        ix, iy = min(int(gx[p]), last_x), min(int(gy[p]), last_y)
+        fx, fy = gx[p] - ix, gy[p] - iy
+        for c in range(table.shape[2]):
+            a, b = table[ix, iy, c], table[ix + 1, iy, c]
+            d, e = table[ix, iy + 1, c], table[ix + 1, iy + 1, c]
+            out[p, c] = (a + fx * (b - a)) * (1 - fy) + (d + fx * (e - d)) * fy
