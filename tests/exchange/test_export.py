@@ -1,6 +1,7 @@
 import errno
 import shutil
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -30,6 +31,21 @@ def test_npz_holds_the_documented_arrays(groom, tmp_path):
         np.testing.assert_array_equal(d["resolution"], [10, 8, 5])
         assert d["patch_names"].tolist() == ["sheet"] and int(d["seed"]) == 7
         np.testing.assert_array_equal(d["points"], groom.points)
+        assert d["thickness"].shape == (n,) and np.all(d["thickness"] == 1.0)  # no hairline in this groom
+
+
+def test_npz_carries_each_strands_thickness_and_an_older_file_reads_as_whole(groom, tmp_path):
+    from tsvpov.exchange.npz import npz_arrays, read_npz
+    from tsvpov.util.arrays import write_arrays
+
+    fine = replace(groom, thickness=np.linspace(0.5, 1.0, groom.n_strands))
+    export.write(fine, tmp_path / "fine.npz")
+    back = read_npz(tmp_path / "fine.npz")
+    np.testing.assert_array_equal(back.thickness, fine.thickness)
+    np.testing.assert_array_equal(back.radii(), fine.thickness[:, None] * fine.radius)
+    older = {k: v for k, v in npz_arrays(fine).items() if k != "thickness"}  # before hairlines were fine
+    write_arrays(tmp_path / "older.npz", older)
+    assert np.all(read_npz(tmp_path / "older.npz").thickness == 1.0)
 
 
 @pytest.mark.parametrize("ext", export.FORMATS)
@@ -45,6 +61,8 @@ def test_same_seed_same_bytes(ext, tmp_path, small_text):
 
 
 def test_hair_file_round_trip(groom, tmp_path):
+    # some strands finer, as at a hairline: their own thickness in the file
+    groom = replace(groom, thickness=np.linspace(0.5, 1.0, groom.n_strands))
     path = tmp_path / "hair.hair"
     export.write(groom, path)
     data = path.read_bytes()
@@ -56,7 +74,8 @@ def test_hair_file_round_trip(groom, tmp_path):
     strands = back.strands()
     assert len(strands) == n
     np.testing.assert_array_equal(np.stack(strands), groom.points.astype(np.float32))
-    np.testing.assert_array_equal(back.thickness.reshape(n, K), np.broadcast_to(2 * groom.radius, (n, K)).astype(np.float32))
+    np.testing.assert_array_equal(back.thickness.reshape(n, K),
+                                  (2 * groom.thickness[:, None] * groom.radius).astype(np.float32))
     np.testing.assert_allclose(back.color.reshape(n, K, 3), groom.color[:, None] * groom.shadow[..., None], rtol=1e-6)
     assert back.transparency is None and back.info.startswith("tsvpov")
 

@@ -168,12 +168,18 @@ def test_a_parting_shows_scalp_and_a_hairline_thins_out(long_hair):
     # strand that leaves the parting slantwise moves less across it)
     assert np.abs(roots[:, 0]).min() > 0.4 * 0.012 and np.percentile(np.abs(roots[:, 0]), 5) > 0.5 * 0.012
     # towards the front hairline (s = 0 of left_front1) roots thin out and strands shorten
+    # and grow finer, the short ones the fine ones; elsewhere every strand is whole
     i = [p.name for p in style.patches].index("left_front1")
     mine = (groom.patch == i) & ~groom.free
     s = groom.stu[mine, 0, 0]
     edge, inner = s < 0.03, (s > 0.3) & (s < 0.33)
     assert edge.sum() < 0.6 * inner.sum()
     assert groom.length[mine][edge].mean() < 0.85 * groom.length[mine][inner].mean()
+    thick = groom.thickness[mine]
+    assert thick[edge].mean() < 0.9 and thick[edge].min() >= 0.5 and np.all(thick[inner] == 1.0)
+    assert np.corrcoef(thick[edge], groom.length[mine][edge])[0, 1] > 0.9
+    hairless = [i for i, p in enumerate(style.patches) if p.hairline == "none"]
+    assert np.all(groom.thickness[np.isin(groom.patch, hairless) | groom.free] == 1.0)
 
 
 def test_lie_and_root_gap_need_scalp_roots(small_text):

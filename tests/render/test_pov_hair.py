@@ -239,3 +239,23 @@ def test_templates_say_whether_they_keep_hidden_hair():
 
     assert resolve_template("studio").keeps_hidden_hair
     assert not resolve_template("default").keeps_hidden_hair
+
+
+@pytest.mark.parametrize("form", ["segments", "pieces", "smooth"])
+def test_each_strand_is_written_with_its_own_radius(tmp_path, form):
+    points, radius, colors = strands()
+    thickness = np.array([1.0, 0.5, 0.8, 1.0])
+    path = tmp_path / "hair.inc"
+    write_hair(path, points, thickness[:, None] * radius, colors, baked=True, strands=form)
+    text = path.read_text()
+    if form == "smooth":  # one b_spline a strand, its ends repeated: radii in strand order
+        written = [np.array([float(r) for r in re.findall(r">,([-\d.e]+)", line)])
+                   for line in text.split("sphere_sweep")[1:]]
+        for s, r in enumerate(written):
+            np.testing.assert_allclose(r[1:-1], thickness[s] * radius, rtol=1e-3)
+        return
+    for sweeps, _ in objects(path):
+        for pts in sweeps:
+            for p in pts:
+                s, k = np.argwhere(np.all(np.abs(points - p[:3]) < 2e-5, axis=-1))[0]
+                assert p[3] == pytest.approx(thickness[s] * radius[k], abs=5.1e-6)  # 5 decimals

@@ -53,6 +53,18 @@ def test_each_sheet_of_hair_in_front_dims_the_light_by_its_crossings():
     assert np.all(transmittance(points, radius, [light], opacity=0.0) == 1.0)
 
 
+def test_a_finer_hair_stops_less_light():
+    points = sheets(layers=2)
+    radius = np.full(points.shape[1], 0.0004)
+    light = [Light((0.0, 0.0, 500.0), WHITE)]
+    front = np.arange(len(points)) < 300
+    behind = ~front[:, None] & (np.abs(points[..., 0]) < 0.3) & (np.abs(points[..., 1]) < 0.3)
+    whole = light_paths(points, radius, light).crossings[..., 0][behind].mean()
+    # the front sheet's hairs at half their radius: half the crossings behind them
+    fine = light_paths(points, radius, light, thickness=np.where(front, 0.5, 1.0)).crossings[..., 0][behind].mean()
+    assert fine == pytest.approx(0.5 * whole, rel=0.02)
+
+
 @pytest.mark.slow
 def test_the_head_shadows_what_it_hides_from_the_light():
     head = default_head()

@@ -82,7 +82,7 @@ def write_hair(groom: Groom, path: str | os.PathLike[str]) -> None:
         b"HAIR", n, n * K, flags, K - 1, float(2 * groom.radius[0]), 0.0,
         *(float(c) for c in groom.color[0]) if n else (0.0, 0.0, 0.0), info,
     )
-    thickness = np.broadcast_to(2.0 * groom.radius, (n, K))
+    thickness = 2.0 * groom.radii()
     color = groom.base_colors() * groom.shadow[..., None]
     with atomic_output(path) as f:
         f.write(header)

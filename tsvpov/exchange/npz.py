@@ -14,16 +14,16 @@ from tsvpov.util.errors import TsvpovError
 
 #: The arrays of a ``.npz``, by name; each is a field of :class:`~tsvpov.model.build.Groom`.
 NPZ_ARRAYS = ("stu_initial", "stu", "patch", "points", "shadow", "resolution", "t", "radius", "color", "combed",
-              "patch_names", "seed", "length", "tip_color", "tip_blend", "free")
+              "patch_names", "seed", "length", "tip_color", "tip_blend", "free", "thickness")
 #: Arrays older ``.npz`` files may lack; the groom's defaults stand in for them.
-NPZ_OPTIONAL = ("length", "tip_color", "tip_blend", "free")
+NPZ_OPTIONAL = ("length", "tip_color", "tip_blend", "free", "thickness")
 
 
 def npz_arrays(groom: Groom) -> dict[str, np.ndarray]:
     """The arrays of the ``.npz`` output, by name (documented in docs/outputs.md)."""
     # Groom.__post_init__ has filled in the arrays that may be given as None
     assert groom.length is not None and groom.tip_color is not None
-    assert groom.tip_blend is not None and groom.free is not None
+    assert groom.tip_blend is not None and groom.free is not None and groom.thickness is not None
     return {
         "stu_initial": groom.stu_initial,
         "stu": groom.stu,
@@ -41,6 +41,7 @@ def npz_arrays(groom: Groom) -> dict[str, np.ndarray]:
         "tip_color": groom.tip_color,
         "tip_blend": groom.tip_blend,
         "free": groom.free,
+        "thickness": groom.thickness,
     }
 
 

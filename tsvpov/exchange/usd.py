@@ -205,12 +205,12 @@ class UsdAnimation:
         if (groom.points.shape, tuple(groom.patch_names), groom.stu.shape) != self._groom_shape:
             raise ValueError("every frame of a USD animation must have the same strands, patches and samples")
         time = Usd.TimeCode.Default() if frame is None else Usd.TimeCode(frame)
-        widths = (2.0 * groom.radius).astype(np.float32)  # USD's widths are diameters
+        widths = (2.0 * groom.radii()).astype(np.float32)  # USD's widths are diameters
         colors = groom.base_colors()
         for curves, rows in self._curves:
             points = np.ascontiguousarray(groom.points[rows].reshape(-1, 3), dtype=np.float32)
             curves.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(points), time)
-            curves.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(np.tile(widths, rows.size)), time)
+            curves.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(widths[rows].ravel())), time)
             api = UsdGeom.PrimvarsAPI(curves)
             api.GetPrimvar("displayColor").Set(
                 Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(colors[rows].reshape(-1, 3), dtype=np.float32)), time)

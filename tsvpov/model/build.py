@@ -15,7 +15,7 @@ from tsvpov.model.comb import comb_particles
 from tsvpov.model.hug import patch_shell
 from tsvpov.model.particles import initial_strands
 from tsvpov.model.reconstruct import along_strands, particle_knots, reconstruct
-from tsvpov.model.rooting import (hairline_density, hairline_lengths, hairline_lie, push_out, ROOT_CLEARANCE,
+from tsvpov.model.rooting import (hairline_density, hairline_hairs, hairline_lie, push_out, ROOT_CLEARANCE,
                                   root_on_scalp)
 from tsvpov.model.shadow import attenuation, particle_shadow
 from tsvpov.model.shell import Grid, Shell
@@ -64,6 +64,9 @@ class Groom:
         How much of ``tip_color`` each sample has, 0 at the root.
     free : (n_strands,) bool
         The free hairs (§5; ``patch.free_hairs``): each patch's come after its TSV strands.
+    thickness : (n_strands,) float64
+        Each strand's radius as a share of ``radius``: below 1 for the fine hairs at a
+        hairline edge, 1 elsewhere (:meth:`radii` has both together).
     """
 
     stu_initial: NDArray[np.float64]
@@ -83,6 +86,7 @@ class Groom:
     tip_color: NDArray[np.float64] | None = None
     tip_blend: NDArray[np.float64] | None = None
     free: NDArray[np.bool_] | None = None
+    thickness: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         if self.length is None:
@@ -93,6 +97,17 @@ class Groom:
             object.__setattr__(self, "tip_blend", np.zeros(self.t.shape))
         if self.free is None:
             object.__setattr__(self, "free", np.zeros(self.points.shape[0], dtype=bool))
+        if self.thickness is None:
+            object.__setattr__(self, "thickness", np.ones(self.points.shape[0]))
+
+    def radii(self) -> NDArray[np.float64]:
+        """The radius of every sample, ``thickness`` times ``radius`` : (n, K) float64 (a
+        read-only broadcast of ``radius`` when every strand has its full thickness)."""
+        assert self.thickness is not None  # __post_init__ filled it in
+        n, K = self.points.shape[:2]
+        if np.all(self.thickness == 1.0):
+            return np.broadcast_to(self.radius, (n, K))
+        return self.thickness[:, None] * self.radius[None, :]
 
     def base_colors(self) -> NDArray[np.float64]:
         """The base colour of every sample, root colour to tip colour : (n, K, 3) float64."""
@@ -107,10 +122,11 @@ class Groom:
     def without_strands(self) -> "Groom":
         """The same groom with no strands (for figures of the surfaces alone)."""
         assert self.length is not None and self.tip_color is not None and self.free is not None  # __post_init__
+        assert self.thickness is not None
         return replace(self, stu_initial=self.stu_initial[:0], stu=self.stu[:0], patch=self.patch[:0],
                        points=self.points[:0], shadow=self.shadow[:0], color=self.color[:0],
                        combed=self.combed[:0], length=self.length[:0], tip_color=self.tip_color[:0],
-                       free=self.free[:0])
+                       free=self.free[:0], thickness=self.thickness[:0])
 
 
 def stage_rng(seed: int, *key: int) -> np.random.Generator:
@@ -253,10 +269,10 @@ def build_from_particles(hairstyle: "Hairstyle", particles: Sequence[Combed], *,
         t, points, lit = patch_strands(shell, i, hairstyle, c.stu)
         points = _rooted(patch, points, t, c.stu, shell, head)
         color = _base_colors(patch, patch.hairs)
-        ends = np.ones(patch.hairs)
-        if patch.hairline != "none":  # shorter hairs towards a hairline edge
-            ends = hairline_lengths(c.stu[:, 0, 0], patch.hairline, patch.hairline_band,
-                                    stage_rng(hairstyle.seed, i, STREAM_HAIRLINE))
+        ends, thickness = np.ones(patch.hairs), np.ones(patch.hairs)
+        if patch.hairline != "none":  # shorter, finer hairs towards a hairline edge
+            ends, thickness = hairline_hairs(c.stu[:, 0, 0], patch.hairline, patch.hairline_band,
+                                             stage_rng(hairstyle.seed, i, STREAM_HAIRLINE))
             points = cut_strands(points, t, ends)
         if variation.any:  # the paper's hair draws nothing here: its bytes stay the same
             rng = stage_rng(hairstyle.seed, i, STREAM_VARIATION)
@@ -282,13 +298,14 @@ def build_from_particles(hairstyle: "Hairstyle", particles: Sequence[Combed], *,
             lit = np.concatenate([lit, np.ones(loose.shape[:2])])  # local illumination: no TSV shadow
             color = np.concatenate([color, loose_color])
             ends = np.concatenate([ends, np.ones(patch.free_hairs)])
+            thickness = np.concatenate([thickness, np.ones(patch.free_hairs)])
         if look.push_out:
             points, _ = push_out(points, head, ROOT_CLEARANCE + look.root_radius)
-        return (t, points, lit), color, ends, free_stu
+        return (t, points, lit), color, ends, free_stu, thickness
 
     # patches are independent (each draws from its own streams): built side by side, kept in order
     done = in_parallel(one, range(len(hairstyle.patches)))
-    parts, colors, lengths, free_stu = ([d[j] for d in done] for j in range(4))
+    parts, colors, lengths, free_stu, thickness = ([d[j] for d in done] for j in range(5))
     t = parts[0][0]
     frac = (t - t[0]) / (t[-1] - t[0]) if t.size > 1 else np.zeros_like(t)
     x = np.clip((frac - look.tip_start) / (1.0 - look.tip_start), 0.0, 1.0)
@@ -313,6 +330,7 @@ def build_from_particles(hairstyle: "Hairstyle", particles: Sequence[Combed], *,
         tip_color=root_tip[:, 1],
         tip_blend=x * x * (3.0 - 2.0 * x),
         free=np.concatenate(free_flag),
+        thickness=np.concatenate(thickness),
     )
 
 

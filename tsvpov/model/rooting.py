@@ -15,8 +15,8 @@ strand onto the scalp, its height above the skin rising from the root's with no 
 root, so that the hair leaves the skin at a shallow angle and lies on it before it rises
 into its combed path. At a hairline edge of a patch (``hairline``, its side ``s = 0`` or
 ``s = 1``) the roots thin out over a band of ``hairline_band`` in ``s``, and the strands
-there are shorter and lie on the skin farther (:func:`hairline_density`,
-:func:`hairline_lengths`, :func:`hairline_lie`).
+there are shorter and finer and lie on the skin farther (:func:`hairline_density`,
+:func:`hairline_hairs`, :func:`hairline_lie`).
 
 A hairstyle with ``strands.push_out = true`` has every strand sample that ends up inside
 the head moved out of it (:func:`push_out`): through the nearest face plane to a clearance
@@ -40,9 +40,11 @@ ROOT_SAMPLES = 129
 #: Patch edges that can be hairlines: none, the side at ``s = 0``, at ``s = 1``, or both.
 HAIRLINES = ("none", "s0", "s1", "both")
 #: At a hairline edge the roots are this dense (against the rest of the patch), and the
-#: strands this long (the shortest, at random down to it).
+#: strands this long and this fine (the shortest and finest, at random down to it: the
+#: shorter a hair there, the finer).
 EDGE_DENSITY = 0.2
 EDGE_LENGTH = 0.3
+EDGE_THICKNESS = 0.5
 #: And there the strands lie on the skin this many times as far (``lie``).
 EDGE_LIE = 3.0
 #: The local radius of the head under the roots is taken in this range, in units of the
@@ -262,12 +264,15 @@ def hairline_lie(s: NDArray[np.float64], hairline: str, band: float, lie: float)
     return lie * (1.0 + (EDGE_LIE - 1.0) * _near_edge(s, hairline, band))
 
 
-def hairline_lengths(s: NDArray[np.float64], hairline: str, band: float, rng: np.random.Generator) -> NDArray[np.float64]:
-    """How long each strand is kept (a fraction of it) for roots at ``s``: 1 away from a
-    ``hairline`` edge, down to between :data:`EDGE_LENGTH` and 1 at random at the edge :
-    (n,) float64."""
+def hairline_hairs(s: NDArray[np.float64], hairline: str, band: float,
+                   rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """How long each strand is kept (a fraction of it) and how thick it is (a fraction of
+    the strands' radius) for roots at ``s``: 1 away from a ``hairline`` edge; at the edge,
+    at random, down to :data:`EDGE_LENGTH` and :data:`EDGE_THICKNESS`, one draw for both,
+    so that the short hairs there are the fine ones : (n,) float64 each."""
     draw = rng.random(np.shape(s))
-    return 1.0 - _near_edge(s, hairline, band) * (1.0 - EDGE_LENGTH) * draw
+    near = _near_edge(s, hairline, band)
+    return 1.0 - near * (1.0 - EDGE_LENGTH) * draw, 1.0 - near * (1.0 - EDGE_THICKNESS) * draw
 
 
 #: Rounds of "push out, then restore the segment lengths" before the last push.

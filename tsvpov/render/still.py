@@ -76,8 +76,9 @@ def shade_groom(groom: Groom, settings: RenderSettings, mode: str | None = None,
         # maps leave a core idle when the lights do not share out evenly
         with ThreadPoolExecutor(max_workers=1) as pool:
             sky_job = pool.submit(sky_visibility, groom.points, groom.radius, loss, head=head,
-                                  progress=meter(progress, "sky"))
+                                  thickness=groom.thickness, progress=meter(progress, "sky"))
             paths = light_paths(groom.points, groom.radius, settings.lights, head=head, hair=hair,
+                                thickness=groom.thickness,
                                 probes=None if grid is None else grid.points,
                                 progress=meter(progress, "shadow maps"))
             sky = sky_job.result()

@@ -231,7 +231,8 @@ def run_key(groom: Groom, colors: StrandColors, setup: Setup, options: RenderOpt
     colours, the hair's shadow on the skin, the camera and lights, the options that change
     the image, the template, the head, the tiles, and the versions of tsvpov and POV-Ray."""
     h = hashlib.sha256()
-    arrays: list[np.ndarray] = [groom.points, groom.radius, colors.rgb]
+    assert groom.thickness is not None  # Groom.__post_init__ filled it in
+    arrays: list[np.ndarray] = [groom.points, groom.radius, groom.thickness, colors.rgb]
     if colors.on_skin is not None:
         arrays += [colors.on_skin.share, colors.on_skin.lo, np.asarray(colors.on_skin.cell)]
     if head is not None:

@@ -1,18 +1,22 @@
-"""The loops of the light maps, compiled with Numba (the ``[render]`` extra).
+"""The shading's loops, compiled with Numba (the ``[render]`` extra).
 
-:mod:`tsvpov.shade.shadowmap` and :mod:`tsvpov.shade.sky` describe what is computed; the
-parts of it that visit every segment or sample once each, with a few scattered reads and
-writes per visit, run here as plain loops: laying the segments onto a map, reading a map
-(or the head's depth map, or the sky's grid) at the samples. In NumPy each of these was a
-dozen passes over arrays the size of the groom; compiled, one pass and no temporaries
-(``bench/bench_shading.py`` measures the stage both ways).
+:mod:`tsvpov.shade.shadowmap`, :mod:`~tsvpov.shade.sky`, :mod:`~tsvpov.shade.skin` and
+:mod:`~tsvpov.shade.fibre` describe what is computed; the parts of it that visit every
+segment or sample once each, with a few scattered reads and writes per visit, run here as
+plain loops: laying the segments onto a light's map or into the sky's cells, reading a map
+(or the head's depth map, the sky's grid, the fibre's tables) at the samples, spreading the
+skin's samples onto its grid. In NumPy each of these was a dozen passes over arrays the size
+of the groom; compiled, one pass and no temporaries (``bench/bench_shading.py`` measures the
+stage both ways).
 
 Every kernel is serial and visits its input in order, so its sums come out the same on
 every run; the callers run one kernel per light on threads (``nogil``). Compiled code is
-cached beside this file (or in the user's cache when this folder is read-only), so only the
-first run after an install pays the compilation.
+cached beside this file (or in the user's cache when this folder is read-only; compiled in
+every run when neither can be written), so only the first run after an install pays the
+compilation, about a second; later runs load the kernels in about a fifth of that.
 """
 
+import threading
 from types import ModuleType
 
 import numpy as np
@@ -20,21 +24,29 @@ import numpy as np
 from tsvpov.util.extras import require
 
 _compiled: dict[str, object] = {}
+_compiling = threading.Lock()
 
 
 def kernels() -> "Kernels":
-    """The compiled kernels (compiled, or loaded from the cache, on first use) : Kernels,
-    or :class:`~tsvpov.util.extras.MissingExtra` naming the extra to install."""
-    if "k" not in _compiled:
-        _compiled["k"] = Kernels(require("numba"))
-    return _compiled["k"]  # type: ignore[return-value]
+    """The compiled kernels (compiled, or loaded from the cache, on first use, once for all
+    threads) : Kernels, or :class:`~tsvpov.util.extras.MissingExtra` naming the extra to
+    install."""
+    with _compiling:
+        if "k" not in _compiled:
+            _compiled["k"] = Kernels(require("numba"))
+        return _compiled["k"]  # type: ignore[return-value]
 
 
 class Kernels:
     """The kernels, compiled by ``numba``; each is documented where it is defined."""
 
     def __init__(self, numba: ModuleType):
-        jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+        def jit(function):
+            try:
+                return numba.njit(cache=True, nogil=True, error_model="numpy")(function)
+            except RuntimeError:  # nowhere to cache (this folder and the user's cache read-only)
+                return numba.njit(cache=False, nogil=True, error_model="numpy")(function)
+
         self.splat = jit(_splat)
         self.crossings = jit(_crossings)
         self.look_up = jit(_look_up)
@@ -170,14 +182,14 @@ def _trilinear(grid, g, out):
                    + (grid[jx, jy, iz, c] * (1 - fz) + grid[jx, jy, jz, c] * fz) * fy) * fx
 
 
-def _sky_cells(points, radius, loss, lo, cell, axes, crossed, weight, lost):
+def _sky_cells(points, radius, thickness, loss, lo, cell, axes, crossed, weight, lost):
     """Lay each segment into the cell of its midpoint in a grid from ``lo`` of cubes of side
     ``cell`` (``crossed.shape[1:]`` cells, the outer ones holding what lies beyond): add its
-    area ``a = 2 r ℓ`` to ``weight``, ``a`` times its mean loss per channel to ``lost`` and,
+    area ``a = 2 r ℓ`` (``r`` the radius times the strand's thickness) to ``weight``, ``a`` times its mean loss per channel to ``lost`` and,
     for each unit direction ``axes[d]``, its area across it ``a · sin(segment, axes[d])`` to
     ``crossed[d]``.
 
-    points : (n, K, 3) float32; radius : (K,) float32; loss : (n, K, C) float32 (broadcast
+    points : (n, K, 3) float32; radius : (K,) float32; thickness : (n,) float32; loss : (n, K, C) float32 (broadcast
     or not); lo : (3,) float64; axes : (D, 3) float64; crossed : (D, X, Y, Z) float64;
     weight : (X, Y, Z) float64; lost : (C, X, Y, Z) float64.
     """
@@ -194,7 +206,7 @@ def _sky_cells(points, radius, loss, lo, cell, axes, crossed, weight, lost):
             cx = min(max(int((0.5 * (points[i, j + 1, 0] + points[i, j, 0]) - lo[0]) / cell), 0), shape[0] - 1)
             cy = min(max(int((0.5 * (points[i, j + 1, 1] + points[i, j, 1]) - lo[1]) / cell), 0), shape[1] - 1)
             cz = min(max(int((0.5 * (points[i, j + 1, 2] + points[i, j, 2]) - lo[2]) / cell), 0), shape[2] - 1)
-            area = (radius[j] + radius[j + 1]) * length
+            area = (radius[j] + radius[j + 1]) * thickness[i] * length
             weight[cx, cy, cz] += area
             for ch in range(lost.shape[0]):
                 lost[ch, cx, cy, cz] += area * 0.5 * (loss[i, j, ch] + loss[i, j + 1, ch])

@@ -88,7 +88,7 @@ class LightPaths:
 
 def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *, head: Mesh | None = None,
                 size: int = SHADOW_MAP_SIZE, slices: int = SHADOW_SLICES, head_size: int = HEAD_MAP_SIZE,
-                hair: bool = True, probes: ArrayLike | None = None,
+                hair: bool = True, probes: ArrayLike | None = None, thickness: ArrayLike | None = None,
                 progress: Callable[[int, int], object] | None = None) -> LightPaths:
     """The hair and head between each strand sample and each light : LightPaths.
 
@@ -99,6 +99,8 @@ def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *
     radius : (K,) float64
         Strand radius per sample.
     lights : sequence of objects with ``position`` (3,)
+    thickness : (n,) float64 or None
+        Each strand's radius as a share of ``radius`` (None: all 1).
     head : Mesh or None
         The occluding head.
     size, slices, head_size : int
@@ -129,6 +131,7 @@ def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *
     if n == 0:
         return LightPaths(crossings, shown, probed)
     width = radius[:-1] + radius[1:]  # 2 r at each segment's midpoint
+    share = None if thickness is None else np.asarray(thickness, dtype=np.float32)
     # strands a block at a time: a light's work holds a few arrays of one block, not of the groom
     blocks = [slice(a, a + STRANDS_PER_BLOCK) for a in range(0, n, STRANDS_PER_BLOCK)]
     passes = 1 + (2 if hair else 0) + (1 if head is not None else 0)
@@ -159,6 +162,8 @@ def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *
                 along = np.divide(seg_mid - seg @ origin, length * dist_mid, out=np.zeros_like(dist_mid),
                                   where=length > 0)
                 area = width * length * np.sqrt(np.clip(1.0 - along * along, 0.0, 1.0))
+                if share is not None:
+                    area *= share[rows, None]
                 view.splat(grid, (x, y, depth, dist), area)
                 if fine is not None:  # the hair in front of the head's first surface
                     front = 0.5 * (shown[rows, 1:, i] + shown[rows, :-1, i])

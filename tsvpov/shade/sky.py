@@ -65,7 +65,8 @@ class Sky:
 
 
 def sky_visibility(points: ArrayLike, radius: ArrayLike, loss: ArrayLike, *, head: Mesh | None = None,
-                   cells: int = SKY_CELLS, progress: Callable[[int, int], object] | None = None) -> Sky:
+                   thickness: ArrayLike | None = None, cells: int = SKY_CELLS,
+                   progress: Callable[[int, int], object] | None = None) -> Sky:
     """The share of the sky each strand sample sees, per channel, and where it is most open.
 
     Parameters
@@ -78,6 +79,8 @@ def sky_visibility(points: ArrayLike, radius: ArrayLike, loss: ArrayLike, *, hea
         The share of the light one hair crossed stops, per channel (per sample, or for all).
     head : Mesh or None
         The occluding head.
+    thickness : (n,) float64 or None
+        Each strand's radius as a share of ``radius`` (None: all 1).
     cells : int
         Cells along the grid's longest side.
     progress : callable(done, total) or None
@@ -101,7 +104,8 @@ def sky_visibility(points: ArrayLike, radius: ArrayLike, loss: ArrayLike, *, hea
     crossed_all = np.zeros((len(AXES), *shape))
     weight = np.zeros(shape)
     mean_loss = np.zeros((channels, *shape))
-    kernels().sky_cells(points, np.asarray(radius, dtype=np.float32), np.broadcast_to(loss, (n, K, channels)),
+    share = np.ones(n, dtype=np.float32) if thickness is None else np.asarray(thickness, dtype=np.float32)
+    kernels().sky_cells(points, np.asarray(radius, dtype=np.float32), share, np.broadcast_to(loss, (n, K, channels)),
                         lo, cell, axes, crossed_all, weight, mean_loss)
     # the cell's mean loss per channel, weighted by the hair's area in it
     mean_loss = np.divide(mean_loss, weight, out=np.zeros_like(mean_loss), where=weight > 0)

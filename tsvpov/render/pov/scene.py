@@ -166,13 +166,13 @@ def write_scene(directory: str | os.PathLike[str], groom: Groom, colors: StrandC
         d = np.linalg.norm(groom.points - np.asarray(setup.camera.location, dtype=np.float64), axis=-1)
         tolerance = simplify * 2.0 * d * np.tan(np.radians(setup.camera.angle) / 2.0) / view.width
     shown = seen_samples(groom, colors, setup, view, template=template, head=head, strands=strands) if cull else None
-    points, rgb = groom.points, colors.rgb
+    points, radii, rgb = groom.points, groom.radii(), colors.rgb
     if keep is not None and strands != "smooth":
         shown = keep if shown is None else shown & keep
         rows = np.flatnonzero(shown.any(axis=1))
-        points, rgb, shown = points[rows], rgb[rows], shown[rows]
+        points, radii, rgb, shown = points[rows], radii[rows], rgb[rows], shown[rows]
         tolerance = None if tolerance is None else tolerance[rows]
-    write_hair(directory / HAIR, points, groom.radius, rgb, baked=colors.baked, strands=strands,
+    write_hair(directory / HAIR, points, radii, rgb, baked=colors.baked, strands=strands,
                every=max(1, every), tolerance=tolerance, shown=shown, shadow=skin is None)
     if overlay is not None:
         write_overlay(directory / HAIR, overlay)
