@@ -31,6 +31,9 @@ $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || { \
 	  echo "error: '$(PYTHON) -m venv' failed; install Python 3.11+ with its venv module (Debian: apt-get install python3-venv)." >&2; exit 1; }
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[all,test]'
+	@# one small scene shaded from its lights: Numba compiles the shading's loops into its cache now,
+	@# not in the first render
+	@rm -rf $(VENV)/warm && $(BIN)/tsvpov scene scenes/long.toml --hairs 60 --width 32 --height 32 -q -o $(VENV)/warm >/dev/null && rm -rf $(VENV)/warm
 	@touch $@
 
 demo: setup
