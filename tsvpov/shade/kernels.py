@@ -47,7 +47,8 @@ class Kernels:
             except RuntimeError:  # nowhere to cache (this folder and the user's cache read-only)
                 return numba.njit(cache=False, nogil=True, error_model="numpy")(function)
 
-        self.splat = jit(_splat)
+        self.extent = jit(_extent)
+        self.lay = jit(_lay)
         self.crossings = jit(_crossings)
         self.look_up = jit(_look_up)
         self.behind = jit(_behind)
@@ -57,30 +58,96 @@ class Kernels:
         self.table = jit(_table)
 
 
-def _splat(gx, gy, gz, weight, pieces, size, slices, grid):
-    """Add to the flat ``grid`` ((size + 1)² nodes × ``slices``) ``weight[i, j]`` for each
-    of ``pieces`` points along each segment ``j`` of strand ``i``, at its nearest node
-    across the map and its slice in depth.
+# The light's view of a point p, in the kernels below: v = A (p − o) for the view's axes A
+# (rows) and the light o; its map coordinates x = v0 / v2, y = v1 / v2 (v2 held above 1e-12),
+# its depth v2 along the view and its distance |v| from the light. ``frame`` holds A row by
+# row, o, the map's corner (x, y), the cell, the nearest distance and the depth of a slice:
+# (17,) float64. Written out in each kernel: a helper would have to be compiled before them.
 
-    gx, gy, gz : (b, K) float32 — map coordinates in cells and slices of the samples;
-    weight : (b, K − 1) float — what each piece of a segment adds.
+
+def _extent(points, frame, extent, reach):
+    """The map's extent over a block of strands, into ``extent`` (10,) float64, which it
+    widens: the smallest and largest x and y of the samples in front of the light (depth >
+    0), the same of all samples, the nearest and farthest distance; and ``reach[i, j]``, how
+    far segment ``j`` of strand ``i`` reaches across the map (in map units).
+
+    points : (b, K, 3) float32; frame : (12,) float64 (the axes and the light); reach :
+    (b, K − 1) float32.
     """
-    nodes = size + 1
-    b, segments = weight.shape
-    for i in range(b):
-        for j in range(segments):
-            w = weight[i, j]
-            if w == 0.0:
-                continue
-            x0, y0, z0 = gx[i, j], gy[i, j], gz[i, j]
-            dx, dy, dz = gx[i, j + 1] - x0, gy[i, j + 1] - y0, gz[i, j + 1] - z0
-            for piece in range(pieces):
-                f = (piece + 0.5) / pieces
-                ix = min(max(int(np.rint(x0 + f * dx)), 0), size)
-                iy = min(max(int(np.rint(y0 + f * dy)), 0), size)
-                z = z0 + f * dz
-                k = min(max(int(z) if z > 0.0 else 0, 0), slices - 1)
-                grid[(ix * nodes + iy) * slices + k] += w
+    for i in range(points.shape[0]):
+        px, py = 0.0, 0.0
+        for j in range(points.shape[1]):
+            dx, dy, dz = points[i, j, 0] - frame[9], points[i, j, 1] - frame[10], points[i, j, 2] - frame[11]
+            vx = frame[0] * dx + frame[1] * dy + frame[2] * dz
+            vy = frame[3] * dx + frame[4] * dy + frame[5] * dz
+            vz = frame[6] * dx + frame[7] * dy + frame[8] * dz
+            safe = vz if vz > 1e-12 else 1e-12
+            x, y, dist = vx / safe, vy / safe, np.sqrt(vx * vx + vy * vy + vz * vz)
+            if vz > 0.0:
+                extent[0], extent[1] = min(extent[0], x), min(extent[1], y)
+                extent[2], extent[3] = max(extent[2], x), max(extent[3], y)
+            extent[4], extent[5] = min(extent[4], x), min(extent[5], y)
+            extent[6], extent[7] = max(extent[6], x), max(extent[7], y)
+            extent[8], extent[9] = min(extent[8], dist), max(extent[9], dist)
+            if j > 0:
+                reach[i, j - 1] = np.sqrt((x - px) ** 2 + (y - py) ** 2)
+            px, py = x, y
+
+
+def _lay(points, width, share, frame, pieces, size, slices, grid, front, fine_cell, fine_pieces, fine_size,
+         fine_grid):
+    """Lay each segment of a block of strands onto a light's map: its area across the ray
+    from the light to its middle, ``a = width[j] · share[i] · ℓ · sin(segment, ray)``, over
+    the area of a cell at its depth, added to the flat ``grid`` ((size + 1)² nodes ×
+    ``slices``) at ``pieces`` points along it, each on its nearest node and in its slice.
+    With ``fine_size`` > 0, also onto ``fine_grid`` ((fine_size + 1)² nodes, one slice, cells
+    of ``fine_cell``) at ``fine_pieces`` points, ``a`` times the mean of ``front`` (b, K) at
+    the segment's ends: the hair in front of the head.
+
+    points : (b, K, 3) float32; width : (K − 1,) float32; share : (b,) float32.
+    """
+    lo_x, lo_y, cell, near, slab = frame[12], frame[13], frame[14], frame[15], frame[16]
+    nodes, fine_nodes = size + 1, fine_size + 1
+    for i in range(points.shape[0]):
+        ux = uy = uz = 0.0
+        for j in range(points.shape[1]):
+            dx, dy, dz = points[i, j, 0] - frame[9], points[i, j, 1] - frame[10], points[i, j, 2] - frame[11]
+            vx = frame[0] * dx + frame[1] * dy + frame[2] * dz
+            vy = frame[3] * dx + frame[4] * dy + frame[5] * dz
+            vz = frame[6] * dx + frame[7] * dy + frame[8] * dz
+            if j > 0:
+                sx, sy, sz = vx - ux, vy - uy, vz - uz
+                mx, my, mz = 0.5 * (vx + ux), 0.5 * (vy + uy), 0.5 * (vz + uz)
+                length = np.sqrt(sx * sx + sy * sy + sz * sz)
+                along = (sx * mx + sy * my + sz * mz) / (length * np.sqrt(mx * mx + my * my + mz * mz)) \
+                    if length > 0.0 else 0.0
+                area = width[j - 1] * share[i] * length * np.sqrt(min(max(1.0 - along * along, 0.0), 1.0))
+                if mz > 0.0 and area != 0.0:
+                    s0, s1 = (uz if uz > 1e-12 else 1e-12), (vz if vz > 1e-12 else 1e-12)
+                    x0, y0, x1, y1 = ux / s0, uy / s0, vx / s1, vy / s1
+                    d0 = np.sqrt(ux * ux + uy * uy + uz * uz)
+                    d1 = np.sqrt(vx * vx + vy * vy + vz * vz)
+                    gx0, gy0, gx1, gy1 = (x0 - lo_x) / cell, (y0 - lo_y) / cell, (x1 - lo_x) / cell, (y1 - lo_y) / cell
+                    gz0, gz1 = (d0 - near) / slab, (d1 - near) / slab
+                    w = area / (pieces * (cell * mz) ** 2)
+                    for piece in range(pieces):
+                        f = (piece + 0.5) / pieces
+                        ix = min(max(int(np.rint(gx0 + f * (gx1 - gx0))), 0), size)
+                        iy = min(max(int(np.rint(gy0 + f * (gy1 - gy0))), 0), size)
+                        z = gz0 + f * (gz1 - gz0)
+                        k = min(int(z) if z > 0.0 else 0, slices - 1)
+                        grid[(ix * nodes + iy) * slices + k] += w
+                    if fine_size > 0:
+                        wf = area * 0.5 * (front[i, j - 1] + front[i, j]) / (fine_pieces * (fine_cell * mz) ** 2)
+                        if wf != 0.0:
+                            fx0, fy0 = (x0 - lo_x) / fine_cell, (y0 - lo_y) / fine_cell
+                            fx1, fy1 = (x1 - lo_x) / fine_cell, (y1 - lo_y) / fine_cell
+                            for piece in range(fine_pieces):
+                                f = (piece + 0.5) / fine_pieces
+                                ix = min(max(int(np.rint(fx0 + f * (fx1 - fx0))), 0), fine_size)
+                                iy = min(max(int(np.rint(fy0 + f * (fy1 - fy0))), 0), fine_size)
+                                fine_grid[ix * fine_nodes + iy] += wf
+            ux, uy, uz = vx, vy, vz
 
 
 def _crossings(grid, counts):
@@ -104,27 +171,34 @@ def _crossings(grid, counts):
                 counts[i, j, k + 1] = total
 
 
-def _look_up(counts, gx, gy, gz, on, out):
-    """``out[i, j]``: ``counts`` ((nodes, nodes, slices + 1) float64) read bilinearly across
-    the map at cell coordinates ``gx, gy`` and linearly in depth at slice ``gz`` (clipped to
-    the map and its slices), for the samples where ``on``; 0 elsewhere.
+def _look_up(counts, points, frame, ahead, out):
+    """``out[i, j]``: the crossings in front of each sample, ``counts`` ((nodes, nodes,
+    slices + 1) float64) read bilinearly across the map and linearly in depth, ``ahead``
+    slices farther from the light than the sample; 0 off the map or behind the light.
 
-    gx, gy, gz : (b, K) float32; on : (b, K) bool; out : (b, K) float32.
+    points : (b, K, 3) float32; out : (b, K) float32.
     """
     nodes, depths = counts.shape[0], counts.shape[2]
     size, slices = nodes - 1, depths - 1
-    b, k_ = gx.shape
-    for i in range(b):
-        for j in range(k_):
-            if not on[i, j]:
+    lo_x, lo_y, cell, near, slab = frame[12], frame[13], frame[14], frame[15], frame[16]
+    hi_x, hi_y = lo_x + cell * size, lo_y + cell * size
+    for i in range(points.shape[0]):
+        for j in range(points.shape[1]):
+            dx, dy, dz = points[i, j, 0] - frame[9], points[i, j, 1] - frame[10], points[i, j, 2] - frame[11]
+            vx = frame[0] * dx + frame[1] * dy + frame[2] * dz
+            vy = frame[3] * dx + frame[4] * dy + frame[5] * dz
+            vz = frame[6] * dx + frame[7] * dy + frame[8] * dz
+            safe = vz if vz > 1e-12 else 1e-12
+            x, y = vx / safe, vy / safe
+            if not (vz > 0.0 and lo_x <= x <= hi_x and lo_y <= y <= hi_y):
                 out[i, j] = 0.0
                 continue
-            x = min(max(gx[i, j], 0.0), size - 1e-9)
-            y = min(max(gy[i, j], 0.0), size - 1e-9)
-            z = min(max(gz[i, j], 0.0), slices)
-            ix, iy = min(int(x), size - 1), min(int(y), size - 1)
+            gx = min(max((x - lo_x) / cell, 0.0), size - 1e-9)
+            gy = min(max((y - lo_y) / cell, 0.0), size - 1e-9)
+            z = min(max((np.sqrt(vx * vx + vy * vy + vz * vz) - near) / slab + ahead, 0.0), slices)
+            ix, iy = min(int(gx), size - 1), min(int(gy), size - 1)
             k = min(int(z), slices - 1)
-            fx, fy, fz = x - ix, y - iy, z - k
+            fx, fy, fz = gx - ix, gy - iy, z - k
             total = 0.0
             for dk, wz in ((0, 1.0 - fz), (1, fz)):
                 a, c = counts[ix, iy, k + dk], counts[ix + 1, iy, k + dk]
@@ -133,27 +207,31 @@ def _look_up(counts, gx, gy, gz, on, out):
             out[i, j] = total
 
 
-def _behind(surface, gx, gy, dist, depth, bias, softness, out):
+def _behind(surface, points, frame, bias, softness, out):
     """``out[i, j]``: how far each sample is in the shadow of the surface whose distance
-    from the light ``surface`` ((nodes, nodes) float64, ``inf`` where there is none) holds:
-    compared at the four nodes around its cell coordinates ``gx, gy``, each answer
-    ``clip((dist − surface − bias) / softness, 0, 1)``, blended bilinearly; 0 for samples
-    behind the light (``depth ≤ 0``).
+    from the light ``surface`` ((nodes, nodes) float64 over the map, cells of the frame's
+    cell; ``inf`` where there is none) holds: compared at the four nodes around it, each
+    answer ``clip((dist − surface − bias) / softness, 0, 1)``, blended bilinearly; 0 behind
+    the light.
 
-    gx, gy, dist, depth : (b, K) float32; out : (b, K) float32.
+    points : (b, K, 3) float32; out : (b, K) float32.
     """
     size = surface.shape[0] - 1
-    b, k_ = gx.shape
-    for i in range(b):
-        for j in range(k_):
-            if not depth[i, j] > 0.0:
+    lo_x, lo_y, cell = frame[12], frame[13], frame[14]
+    for i in range(points.shape[0]):
+        for j in range(points.shape[1]):
+            dx, dy, dz = points[i, j, 0] - frame[9], points[i, j, 1] - frame[10], points[i, j, 2] - frame[11]
+            vx = frame[0] * dx + frame[1] * dy + frame[2] * dz
+            vy = frame[3] * dx + frame[4] * dy + frame[5] * dz
+            vz = frame[6] * dx + frame[7] * dy + frame[8] * dz
+            if not vz > 0.0:
                 out[i, j] = 0.0
                 continue
-            x = min(max(gx[i, j], 0.0), size - 1e-9)
-            y = min(max(gy[i, j], 0.0), size - 1e-9)
-            ix, iy = min(int(x), size - 1), min(int(y), size - 1)
-            fx, fy = x - ix, y - iy
-            d = dist[i, j] - bias
+            gx = min(max((vx / vz - lo_x) / cell, 0.0), size - 1e-9)
+            gy = min(max((vy / vz - lo_y) / cell, 0.0), size - 1e-9)
+            ix, iy = min(int(gx), size - 1), min(int(gy), size - 1)
+            fx, fy = gx - ix, gy - iy
+            d = np.sqrt(vx * vx + vy * vy + vz * vz) - bias
             total = 0.0
             for px, py, w in ((0, 0, (1.0 - fx) * (1.0 - fy)), (1, 0, fx * (1.0 - fy)),
                               (0, 1, (1.0 - fx) * fy), (1, 1, fx * fy)):

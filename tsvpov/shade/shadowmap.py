@@ -132,6 +132,7 @@ def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *
         return LightPaths(crossings, shown, probed)
     width = radius[:-1] + radius[1:]  # 2 r at each segment's midpoint
     share = None if thickness is None else np.asarray(thickness, dtype=np.float32)
+    ones = np.ones(n, dtype=np.float32)
     # strands a block at a time: a light's work holds a few arrays of one block, not of the groom
     blocks = [slice(a, a + STRANDS_PER_BLOCK) for a in range(0, n, STRANDS_PER_BLOCK)]
     passes = 1 + (2 if hair else 0) + (1 if head is not None else 0)
@@ -144,37 +145,25 @@ def light_paths(points: ArrayLike, radius: ArrayLike, lights: Sequence[Light], *
         if head is not None:  # first: the skin's map counts only the hair in front of the head
             surface = view.head_surface(head, head_size)
             for rows in blocks:
-                shown[rows, :, i] = 1.0 - view.behind(surface, head_size, view.coordinates(points[rows]))
+                shown[rows, :, i] = 1.0 - view.behind(surface, head_size, points[rows])
                 done(len(shown[rows]))
             if probed is not None:
-                probed.head[:, :, i] = 1.0 - view.behind(surface, head_size, view.coordinates(at))
+                probed.head[:, :, i] = 1.0 - view.behind(surface, head_size, at)
         if hair:
             grid = np.zeros((size + 1) * (size + 1) * slices)
             fine = None if probed is None else view.finer(SKIN_MAP_SIZE)
             skin = None if fine is None else np.zeros((SKIN_MAP_SIZE + 1) ** 2)
             for rows in blocks:
-                p = points[rows]
-                seg = p[:, 1:] - p[:, :-1]
-                length = np.sqrt(np.einsum("nkd,nkd->nk", seg, seg))
-                seg_mid = np.einsum("nkd,nkd->nk", seg, 0.5 * (p[:, 1:] + p[:, :-1]))
-                # the segment's area across the ray from the light: 2 r ℓ sin(segment, ray)
-                x, y, depth, dist, dist_mid = view.coordinates(p, mids=True)
-                along = np.divide(seg_mid - seg @ origin, length * dist_mid, out=np.zeros_like(dist_mid),
-                                  where=length > 0)
-                area = width * length * np.sqrt(np.clip(1.0 - along * along, 0.0, 1.0))
-                if share is not None:
-                    area *= share[rows, None]
-                view.splat(grid, (x, y, depth, dist), area)
-                if fine is not None:  # the hair in front of the head's first surface
-                    front = 0.5 * (shown[rows, 1:, i] + shown[rows, :-1, i])
-                    fine.splat(skin, (x, y, depth, dist), area * front)
-                done(len(p))
+                # the hair in front of the head's first surface, for the skin's map
+                front = None if fine is None else np.ascontiguousarray(shown[rows, :, i])
+                view.lay(grid, points[rows], width, ones[rows] if share is None else share[rows], fine, skin, front)
+                done(len(points[rows]))
             counts = view.crossings(grid)
             for rows in blocks:
-                crossings[rows, :, i] = view.look_up(counts, view.coordinates(points[rows]))
+                crossings[rows, :, i] = view.look_up(counts, points[rows])
                 done(len(crossings[rows]))
             if fine is not None:
-                probed.crossings[:, :, i] = fine.look_up(fine.crossings(skin), view.coordinates(at), ahead=1.0)
+                probed.crossings[:, :, i] = fine.look_up(fine.crossings(skin), at, ahead=1.0)
 
     in_parallel(one, range(len(lights)))
     return LightPaths(crossings, shown, probed)
@@ -199,21 +188,16 @@ class _View:
         a /= np.linalg.norm(a)
         self.axes = np.stack([a, np.cross(f, a), f]).astype(points.dtype)
         # the map's extent: over the samples in front of the light (all of them if none is)
-        lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
-        any_lo, any_hi = lo.copy(), hi.copy()
-        near, far = np.inf, -np.inf
+        # the map's extent, and how far each segment reaches across it, a block at a time
+        extent = np.array([np.inf, np.inf, -np.inf, -np.inf] * 2 + [np.inf, -np.inf])
         reach = []
-        for rows in blocks:  # (min and max of each coordinate apart: contiguous, so fast)
-            x, y, depth, dist = self.coordinates(points[rows])
-            front = depth > 0.0
-            for axis, c in enumerate((x, y)):
-                any_lo[axis], any_hi[axis] = min(any_lo[axis], c.min()), max(any_hi[axis], c.max())
-                if front.any():
-                    seen = c[front]
-                    lo[axis], hi[axis] = min(lo[axis], seen.min()), max(hi[axis], seen.max())
-            near, far = min(near, float(dist.min())), max(far, float(dist.max()))
-            reach.append(np.hypot(np.diff(x, axis=1), np.diff(y, axis=1)))
-            done(len(x))
+        for rows in blocks:
+            r = np.empty((len(points[rows]), points.shape[1] - 1), dtype=np.float32)
+            kernels().extent(points[rows], np.concatenate([self.axes.astype(np.float64).ravel(), self.origin]), extent, r)
+            reach.append(r)
+            done(len(r))
+        lo, hi, any_lo, any_hi = extent[0:2], extent[2:4], extent[4:6], extent[6:8]
+        near, far = float(extent[8]), float(extent[9])
         if not np.all(np.isfinite(lo)):
             lo, hi = any_lo, any_hi
         span = float(max(hi - lo)) * (1.0 + 2.0 * MARGIN) + 1e-12
@@ -225,7 +209,7 @@ class _View:
         self.slices = slices
         # a segment longer than a cell on the map is laid down as several points along it, as
         # many as the longest segments (95th percentile) need, at most MAX_PIECES
-        reach = np.concatenate([r.ravel() for r in reach]) / self.cell
+        reach = np.concatenate([r.ravel() for r in reach]) / np.float32(self.cell)
         self.pieces = int(np.clip(np.ceil(np.percentile(reach, 95)), 1, MAX_PIECES))
 
     def finer(self, size):
@@ -237,14 +221,11 @@ class _View:
         view.pieces = min(2 * MAX_PIECES, self.pieces * -(-size // self.size))
         return view
 
-    def coordinates(self, points, mids=False):
-        """``x, y, depth, dist`` of (b, K, 3) ``points``, and ``dist`` of the segments'
-        midpoints with ``mids``."""
-        # coordinates first, (3, b, K): NumPy then loops over each coordinate, not over threes
-        v = (self.axes @ points.reshape(-1, 3).T).reshape((3,) + points.shape[:-1])
-        v -= (self.axes @ self.origin)[:, None, None]
-        out = self._coordinates(v)
-        return (*out, self._coordinates(0.5 * (v[:, :, 1:] + v[:, :, :-1]))[3]) if mids else out
+    def _frame(self, cell):
+        """The view as the kernels take it : (17,) float64 — the axes (row by row), the
+        light, the map's corner, the cell ``cell``, the nearest distance and the slab."""
+        return np.concatenate([self.axes.astype(np.float64).ravel(), self.origin.astype(np.float64),
+                               [self.lo[0], self.lo[1], cell, self.near, self.slab]])
 
     @staticmethod
     def _coordinates(v):
@@ -252,17 +233,18 @@ class _View:
         safe = np.where(depth > 1e-12, depth, 1e-12)
         return v[0] / safe, v[1] / safe, depth, np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
-    def splat(self, grid, coordinates, area):
-        """Add to the flat ``grid`` (nodes, nodes, slices) the crossings of a block's segments
-        of projected ``area``: each laid down as :attr:`pieces` points along it, each on its
-        nearest node."""
-        x, y, depth, dist = coordinates
-        gx, gy = (x - self.lo[0]) / self.cell, (y - self.lo[1]) / self.cell
-        gz = (dist - self.near) / self.slab
-        # a node stands for one cell of the map, (cell · depth)² in world units there
-        mid_depth = 0.5 * (depth[:, 1:] + depth[:, :-1])
-        per_cell = np.where(mid_depth > 0.0, area / (self.pieces * (self.cell * np.maximum(mid_depth, 1e-12)) ** 2), 0.0)
-        kernels().splat(gx, gy, gz, per_cell, self.pieces, self.size, self.slices, grid)
+    def lay(self, grid, points, width, share, fine=None, fine_grid=None, front=None):
+        """Add to the flat ``grid`` (nodes, nodes, slices) the crossings of a block of
+        strands' segments: each segment's area across the ray from the light, ``2 r ℓ
+        sin(segment, ray)`` (``width`` the 2 r of each segment, times the strand's
+        ``share``), laid down as :attr:`pieces` points along it, each on its nearest node.
+        With ``fine`` (a :meth:`finer` view), the same onto its ``fine_grid``, times how
+        much of each segment is ``front`` (b, K) of the head."""
+        kernels().lay(points, width, share, self._frame(self.cell), self.pieces, self.size, self.slices, grid,
+                      front if front is not None else np.zeros((0, 0), dtype=np.float32),
+                      fine.cell if fine is not None else 1.0, fine.pieces if fine is not None else 0,
+                      fine.size if fine is not None else 0,
+                      fine_grid if fine_grid is not None else np.zeros(0))
 
     def crossings(self, grid):
         """The expected crossings a ray from the light meets before each map node and depth
@@ -276,8 +258,8 @@ class _View:
         kernels().crossings(grid.reshape(nodes, nodes, self.slices), counts)
         return counts
 
-    def look_up(self, counts, coordinates, ahead=-1.0):
-        """Crossings in front of each sample of a block, interpolated across the map and in
+    def look_up(self, counts, points, ahead=-1.0):
+        """Crossings in front of each sample of a block of ``points`` (b, K, 3), interpolated across the map and in
         depth, read ``ahead`` slices farther from the light than the sample : (b, K).
 
         Strand samples read a slice nearer the light (−1), so that a sample does not shadow
@@ -287,12 +269,8 @@ class _View:
         Points off the map (beyond the hair's extent across the light's view) have no hair
         in front of them.
         """
-        x, y, depth, dist = coordinates
-        on_map = (x >= self.lo[0]) & (x <= self.lo[0] + self.cell * self.size) & \
-                 (y >= self.lo[1]) & (y <= self.lo[1] + self.cell * self.size)
-        out = np.empty(x.shape, dtype=np.float32)
-        kernels().look_up(counts, (x - self.lo[0]) / self.cell, (y - self.lo[1]) / self.cell,
-                          (dist - self.near) / self.slab + np.float32(ahead), (depth > 0.0) & on_map, out)
+        out = np.empty(points.shape[:2], dtype=np.float32)
+        kernels().look_up(counts, points, self._frame(self.cell), ahead, out)
         return out
 
     def head_surface(self, head, size):
@@ -336,16 +314,15 @@ class _View:
         np.minimum.at(surface, (px * nodes + py)[inside], d[inside])
         return surface
 
-    def behind(self, surface, size, coordinates):
-        """How far each sample of a block is in the head's shadow, 0 to 1 : (b, K).
+    def behind(self, surface, size, points):
+        """How far each sample of a block of ``points`` (b, K, 3) is in the head's shadow, 0
+        to 1 : (b, K).
 
         Percentage-closer: the sample is compared with the head's surface at each of the
         four nodes around it, and the four answers blended bilinearly, so that the shadow's
         edge moves smoothly across a cell.
         """
-        px, py, depth, dist = coordinates
-        cell = self.cell * self.size / size
-        out = np.empty(px.shape, dtype=np.float32)
-        kernels().behind(surface.reshape(size + 1, size + 1), (px - self.lo[0]) / cell, (py - self.lo[1]) / cell,
-                         dist, depth, HEAD_BIAS, HEAD_SOFTNESS, out)
+        out = np.empty(points.shape[:2], dtype=np.float32)
+        kernels().behind(surface.reshape(size + 1, size + 1), points, self._frame(self.cell * self.size / size),
+                         HEAD_BIAS, HEAD_SOFTNESS, out)
         return out
