@@ -23,8 +23,10 @@ the light instead; this module does that, in NumPy, for every light and every pa
    ``HEAD_SOFTNESS`` farther, compared at the four nodes around it and blended
    (percentage-closer filtering), so that no cell's edge shows in the shadow's.
 
-The cost is linear in the segments: four weighted ``bincount`` per light and a gather of
-eight map values per sample, plus drawing the head's triangles once per light.
+The cost is linear in the segments: per light, one pass over the samples for the map's
+extent, one for the head's shadow, one laying the segments down and one gathering eight map
+values per sample (loops compiled in :mod:`tsvpov.shade.kernels`), plus drawing the head's
+triangles once.
 """
 
 import copy

@@ -18,8 +18,9 @@ directions ``d = (a, b, c)``, ``a, b, c ∈ {−1, 0, 1}``, towards the cells' n
    reads that trilinearly from the cells around it.
 
 Directions along the cube's faces, edges and corners are weighted alike: the sky counts
-every direction a grid of cells can follow. The cost is one ``bincount`` per direction
-over the segments, 26 running sums over the grid, and eight gathers per sample.
+every direction a grid of cells can follow. The cost is one pass over the segments (laying
+each into its cell for all 13 axes at once), 26 running sums over the grid, and eight
+gathers per sample (the passes compiled in :mod:`tsvpov.shade.kernels`).
 """
 
 import itertools
