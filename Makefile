@@ -56,12 +56,13 @@ test-fast: setup
 plates: setup
 	$(BIN)/tsvpov plates -o out/plates --jobs 2
 
-# About 30 minutes on 2 cores, most of it the smooth-strand renders of bench_render.py and the
+# About 40 minutes on 2 cores, most of it the smooth-strand renders of bench_render.py and the
 # 100,000-strand stills of bench_tiles.py.
 bench: setup
 	$(BIN)/python bench/bench_build.py
 	$(BIN)/python bench/bench_render.py
 	$(BIN)/python bench/bench_antialias.py
+	$(BIN)/python bench/bench_shading.py
 	$(BIN)/python bench/bench_scale.py
 	$(BIN)/python bench/bench_tiles.py
 	$(BIN)/python bench/bench_animation.py
