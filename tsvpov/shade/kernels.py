@@ -13,7 +13,8 @@ Every kernel is serial and visits its input in order, so its sums come out the s
 every run; the callers run one kernel per light on threads (``nogil``). Compiled code is
 cached beside this file (or in the user's cache when this folder is read-only; compiled in
 every run when neither can be written), so only the first run after an install pays the
-compilation, about a second; later runs load the kernels in about a fifth of that.
+compilation, about five seconds (``make setup`` pays it once by shading a small groom);
+later runs load the kernels from the cache in under a second.
 """
 
 import threading
