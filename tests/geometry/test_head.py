@@ -183,6 +183,37 @@ def test_hair_inside_the_head_is_reported_and_warned_about(run, write_style, sma
     assert "inside the head (uncombed estimate): fringe 0.0%, right 0.0%, back 0.0%, left 0.0%" in bundled.output
 
 
+@pytest.mark.povray
+def test_render_warns_of_the_built_hair_inside_the_head(run, write_style, small_text, tmp_path):
+    text = small_text
+    curves = {"u1": "[[-0.5, 0.4, 0.0], [0.5, 0.4, 0.0]]", "u2": "[[-0.5, -0.4, 0.0], [0.5, -0.4, 0.0]]",
+              "v1": "[[-0.5, 0.4, 0.0], [-0.5, -0.4, 0.0]]", "v2": "[[0.5, 0.4, 0.0], [0.5, -0.4, 0.0]]"}
+    for name, pts in curves.items():
+        start = text.index(f"{name} = ")
+        text = text[:start] + f"{name} = {pts}" + text[text.index("\n", start):]
+    path = write_style(text.replace("seed = 7", "seed = 7\ncenter = [0.0, 0.0, -5.0]"))
+    rendered = run("render", path, "-o", tmp_path / "in.png", "--width", 16, "--height", 16, "--preview")
+    assert rendered.exit_code == 0, rendered.output
+    assert "warning: 100.0% of sheet's strand samples lie inside the head" in rendered.output
+    quiet = run("render", path, "-o", tmp_path / "quiet.png", "--width", 16, "--height", 16, "--preview", "-q")
+    assert quiet.exit_code == 0 and "warning" not in quiet.output
+
+
+def test_the_estimate_of_hair_inside_the_head_reads_every_kth_strand(small_groom):
+    from dataclasses import replace
+
+    from tsvpov.model.metrics import inside_head
+
+    head = default_head()
+    # the sheet lowered through the head: about half its samples inside
+    groom = replace(small_groom, points=small_groom.points + np.array([0.0, 0.5, 0.0]))
+    full = inside_head(groom, head)
+    few = inside_head(groom, head, strands=100)
+    assert 0.05 < full[0] < 0.95
+    assert few == pytest.approx(full, abs=0.05)
+    assert few != full  # it did read fewer
+
+
 def test_a_posed_head_answers_inside_as_the_head_it_was_posed_from():
     from tsvpov.geometry.head import _winding_inside, inside
     from tsvpov.geometry.pose import Pose

@@ -9,7 +9,7 @@ import click
 from tsvpov.cli.app import main, progress_printer, rays, reports_errors
 from tsvpov.cli.options import (budget_option, hairstyle_argument, image_output, limits_of, load_hairstyle, overrides,
                                 quiet_option, render_options, scene_size, scheduler_option, template_option)
-from tsvpov.cli.report import warn_inside, warn_orientation
+from tsvpov.cli.report import warn_inside_built, warn_orientation
 from tsvpov.render.folder import ALPHA_UNUSED, trace_folder, uses_alpha
 from tsvpov.render.pov.povray import hand_command
 from tsvpov.render.pov.template import bundled_templates, resolve_template
@@ -39,11 +39,10 @@ def render_command(hairstyle, output, options, template, scheduler, seed, hairs,
     style = load_hairstyle(hairstyle, seed, hairs, options)
     if not quiet:
         warn_orientation(style)
-        warn_inside(style)
         if options.alpha and not uses_alpha(template.text):
             click.echo(f"warning: the template {shown(template.name, 200)} {ALPHA_UNUSED}", err=True)
     times = render_still(style, output, options, template=template, scheduler=scheduler,
-                         progress=progress_printer(quiet))
+                         progress=progress_printer(quiet), built=None if quiet else warn_inside_built(style))
     if not quiet:
         click.echo(f"wrote {output} ({options.width}x{options.height}) in {times['total']:.1f} s: model "
                    f"{times['build']:.2f} s, shading {times['shade']:.2f} s, scene {times['emit']:.2f} s, POV-Ray "

@@ -1,7 +1,7 @@
 """What the commands tell the user about a hairstyle besides its errors: warnings of
 inward normals and of hair inside the head, and the summary of a build."""
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import click
 
@@ -12,6 +12,9 @@ from tsvpov.model.shell import outward_fraction
 from tsvpov.style.hairstyle import Hairstyle, Patch
 from tsvpov.util.errors import shown
 from tsvpov.util.extras import MissingExtra
+
+#: The strands a render's warning of hair inside the head looks at.
+INSIDE_ESTIMATE_STRANDS = 4000
 
 
 def orientation_warning(patch: Patch, outward: float, source: str | None = None) -> str:
@@ -55,6 +58,19 @@ def warn_inside(style: Hairstyle, fractions: Iterable[float] | None = None) -> N
             click.echo(f"{shown(style.source, 300)}:  warning: {f:.1%} of {p.name}'s strand samples lie inside the head; "
                        "move its reference surface (or its shell's normal) out of the head, let the patch hug the head "
                        "(hug = 0.05), or push the hair out (strands.push_out = true).", err=True)
+
+
+def warn_inside_built(style: Hairstyle) -> Callable[[Groom], None]:
+    """:func:`warn_inside` from the strands as built (an estimate from a few thousand of
+    them), for a render to call once its model has run: what POV-Ray is given, combed and
+    pushed out, and a fraction of the cost of building strands for an estimate first."""
+
+    def warn(groom: Groom) -> None:
+        mesh = head_or_none(style)
+        if mesh is not None:
+            warn_inside(style, inside_head(groom, mesh, strands=INSIDE_ESTIMATE_STRANDS))
+
+    return warn
 
 
 def report_build(style: Hairstyle, groom: Groom) -> None:

@@ -207,12 +207,15 @@ class PatchSummary:
 INSIDE_WARNING = 0.005
 
 
-def inside_head(groom: Groom, mesh: Mesh) -> list[float]:
-    """The fraction of each patch's strand samples inside the head mesh : list of float."""
+def inside_head(groom: Groom, mesh: Mesh, strands: int | None = None) -> list[float]:
+    """The fraction of each patch's strand samples inside the head mesh : list of float.
 
-    hit = inside(mesh, groom.points)
-    return [float(hit[groom.patch == i].mean()) if np.any(groom.patch == i) else 0.0
-            for i in range(len(groom.patch_names))]
+    With ``strands``, an estimate from about that many of them (every k-th strand; each
+    patch keeps at least one in k of its own).
+    """
+    rows = slice(None) if strands is None else slice(None, None, max(1, groom.n_strands // max(strands, 1)))
+    hit, patch = inside(mesh, groom.points[rows]), groom.patch[rows]
+    return [float(hit[patch == i].mean()) if np.any(patch == i) else 0.0 for i in range(len(groom.patch_names))]
 
 
 def root_to_scalp(groom: Groom, patches: Sequence["Patch"], mesh: Mesh) -> list[float]:
@@ -233,7 +236,8 @@ def root_to_scalp(groom: Groom, patches: Sequence["Patch"], mesh: Mesh) -> list[
 
 def quick_inside_head(style: "Hairstyle", mesh: Mesh, hairs: int = 300) -> list[float]:
     """:func:`inside_head` of ``style``'s uncombed strands, ``hairs`` a patch: an estimate
-    that costs milliseconds, for ``check`` and before a render."""
+    before any work (for ``check`` and ``build``), which builds those strands: about a
+    second for the bundled haircuts, their shells hugging the head."""
     few = style.with_overrides(hairs=min(style.hairs, hairs * len(style.patches)))
     # as few free hairs too: 640,000 of them would otherwise all be built for an estimate
     few = replace(few, patches=tuple(replace(p, combs=(), free_hairs=min(p.free_hairs, hairs)) for p in few.patches))

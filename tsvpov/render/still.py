@@ -155,11 +155,13 @@ def render_groom(groom: Groom, settings: RenderSettings, output: str | os.PathLi
 
 def render_still(style: Hairstyle, output: str | os.PathLike[str], options: RenderOptions = RenderOptions(), *,
                  template: Template, scheduler: str | None = None,
-                 progress: Callable[[str], object] | None = None) -> dict[str, float | None]:
+                 progress: Callable[[str], object] | None = None,
+                 built: Callable[[Groom], object] | None = None) -> dict[str, float | None]:
     """``tsvpov render``: build ``style`` and render it into ``output``.
 
     What can fail before the work (a missing OpenImageIO or POV-Ray, a bad head mesh)
-    fails first.
+    fails first. ``built`` is handed the groom once the model has built it, before the
+    shading (the command line's warnings look at it there).
 
     Returns
     -------
@@ -171,17 +173,19 @@ def render_still(style: Hairstyle, output: str | os.PathLike[str], options: Rend
     require_images()
     find_povray()
     head = head_mesh(style.render.head, source=style.source)
-    built = []
+    seconds = []
 
     def timed_build():
         groom = build(style, head=head, progress=progress)
-        built.append(time.perf_counter() - start)
+        seconds.append(time.perf_counter() - start)
+        if built is not None:
+            built(groom)
         return groom
 
     # no reference to the groom is kept here, so that render_groom can let go of it
     times = render_groom(timed_build(), style.render, output, options, template=template, head=head,
                          scheduler=scheduler, progress=progress)
-    return {"build": built[0], **times, "total": time.perf_counter() - start}
+    return {"build": seconds[0], **times, "total": time.perf_counter() - start}
 
 
 def write_scene_folder(style: Hairstyle, folder: str | os.PathLike[str], options: RenderOptions = RenderOptions(),
