@@ -151,6 +151,7 @@ def _render(out):
     ("povray-started:1:TERM", 143),
     ("povray-started:1:INT:group", 130),
     ("output-written:1:INT:group", 130),
+    ("temporary-made:1:TERM", 143),  # held back while the folder is made, felt as it is let go
 ])
 def test_an_interrupted_render_leaves_no_image_and_no_temporary(tmp_path, tmpdir_of_run, crash, status):
     stopped, group = tsvpov(_render(tmp_path / "out.png"), tmpdir_of_run, crash)

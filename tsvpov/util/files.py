@@ -130,17 +130,21 @@ def temporary_folder(kind: str) -> Iterator[Path]:
 
     Folders that dead tsvpov runs left behind are removed first. Ctrl-C and SIGTERM are
     held back while it is made and while it is removed: a signal that stops a pool worker
-    there would leave it behind.
+    there would leave it behind. One that came while it was made is felt as it is let go,
+    by then inside the ``try`` that removes the folder.
     """
     base = temporary_base()
     _sweep(base, TEMPORARY)
-    with interrupts.deferred():
-        folder = tempfile.mkdtemp(prefix=f"tsvpov-{kind}-{os.getpid()}-", dir=base)
+    folder = None
     try:
+        with interrupts.deferred():
+            folder = tempfile.mkdtemp(prefix=f"tsvpov-{kind}-{os.getpid()}-", dir=base)
+            interrupts.point("temporary-made")
         yield Path(folder)
     finally:
-        with interrupts.deferred():
-            shutil.rmtree(folder, ignore_errors=True)
+        if folder is not None:
+            with interrupts.deferred():
+                shutil.rmtree(folder, ignore_errors=True)
 
 
 def check_output(path: str | os.PathLike[str], *, kind: str = "file") -> None:
