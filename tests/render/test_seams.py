@@ -16,6 +16,7 @@ the lower layer is rightly darker.
 import numpy as np
 import pytest
 
+from conftest import SCENES
 from tsvpov.geometry.head import head_mesh
 from tsvpov.model.build import build
 from tsvpov.render.options import RenderOptions
@@ -25,6 +26,7 @@ from tsvpov.render.pov.template import resolve_template
 from tsvpov.render.still import scene_setup, shade_groom
 from tsvpov.render.trace import trace, write_render_folder
 from tsvpov.shade.shading import StrandColors
+from tsvpov.style.hairstyle import load
 from tsvpov.util.files import temporary_folder
 
 pytestmark = pytest.mark.povray
@@ -156,17 +158,11 @@ def tone_changes(pictures, lum=None):
 
 @pytest.fixture(scope="module")
 def long_hair():
-    from conftest import SCENES
-    from tsvpov.style.hairstyle import load
-
     return Pictures(load(SCENES / "long.toml"))
 
 
 @pytest.fixture(scope="module")
 def bob():
-    from conftest import SCENES
-    from tsvpov.style.hairstyle import load
-
     return Pictures(load(SCENES / "bob.toml"))
 
 
