@@ -212,6 +212,11 @@ def test_the_estimate_of_hair_inside_the_head_reads_every_kth_strand(small_groom
     assert 0.05 < full[0] < 0.95
     assert few == pytest.approx(full, abs=0.05)
     assert few != full  # it did read fewer
+    # a patch of a single strand, among many, is still read
+    one = replace(groom, patch=np.where(np.arange(groom.n_strands) == 7, 1, 0).astype(groom.patch.dtype),
+                  patch_names=("sheet", "one"))
+    alone = inside_head(one, head, strands=10)
+    assert alone[1] > 0 and alone[1] == inside_head(replace(one, points=one.points[7:8], patch=one.patch[7:8]), head)[1]
 
 
 def test_a_posed_head_answers_inside_as_the_head_it_was_posed_from():

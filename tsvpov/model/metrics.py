@@ -210,10 +210,17 @@ INSIDE_WARNING = 0.005
 def inside_head(groom: Groom, mesh: Mesh, strands: int | None = None) -> list[float]:
     """The fraction of each patch's strand samples inside the head mesh : list of float.
 
-    With ``strands``, an estimate from about that many of them (every k-th strand; each
-    patch keeps at least one in k of its own).
+    With ``strands``, an estimate from about that many of them: every k-th strand of each
+    patch, its first included, so that no patch goes unread.
     """
-    rows = slice(None) if strands is None else slice(None, None, max(1, groom.n_strands // max(strands, 1)))
+    rows = np.arange(groom.n_strands)
+    if strands is not None:
+        k = max(1, groom.n_strands // max(strands, 1))
+        # each strand's place among its patch's (a patch's strands need not be together)
+        order = np.argsort(groom.patch, kind="stable")
+        sorted_patch = groom.patch[order]
+        starts = np.searchsorted(sorted_patch, sorted_patch, side="left")
+        rows = np.sort(order[(np.arange(len(order)) - starts) % k == 0])
     hit, patch = inside(mesh, groom.points[rows]), groom.patch[rows]
     return [float(hit[patch == i].mean()) if np.any(patch == i) else 0.0 for i in range(len(groom.patch_names))]
 
