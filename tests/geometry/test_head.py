@@ -165,15 +165,20 @@ def test_an_open_mesh_over_the_points_is_counted_as_a_full_count_would():
     assert np.array_equal(inside(dome, p), counted)
 
 
-def test_hair_inside_the_head_is_reported_and_warned_about(run, write_style, small_text):
-    # a sheet through the middle of the default head: most of its hair is inside
+def sheet_through_head(write_style, small_text):
+    """A hairstyle of one sheet through the middle of the default head (nearly all its hair
+    inside) : its path."""
     text = small_text
     curves = {"u1": "[[-0.5, 0.4, 0.0], [0.5, 0.4, 0.0]]", "u2": "[[-0.5, -0.4, 0.0], [0.5, -0.4, 0.0]]",
               "v1": "[[-0.5, 0.4, 0.0], [-0.5, -0.4, 0.0]]", "v2": "[[0.5, 0.4, 0.0], [0.5, -0.4, 0.0]]"}
     for name, pts in curves.items():
         start = text.index(f"{name} = ")
         text = text[:start] + f"{name} = {pts}" + text[text.index("\n", start):]
-    path = write_style(text.replace("seed = 7", "seed = 7\ncenter = [0.0, 0.0, -5.0]"))
+    return write_style(text.replace("seed = 7", "seed = 7\ncenter = [0.0, 0.0, -5.0]"))
+
+
+def test_hair_inside_the_head_is_reported_and_warned_about(run, write_style, small_text):
+    path = sheet_through_head(write_style, small_text)
     checked = run("check", path)
     assert checked.exit_code == 0 and "inside the head (uncombed estimate): sheet 100.0%" in checked.output
     assert "warning: 100.0% of sheet's strand samples lie inside the head" in checked.output
@@ -185,13 +190,7 @@ def test_hair_inside_the_head_is_reported_and_warned_about(run, write_style, sma
 
 @pytest.mark.povray
 def test_render_warns_of_the_built_hair_inside_the_head(run, write_style, small_text, tmp_path):
-    text = small_text
-    curves = {"u1": "[[-0.5, 0.4, 0.0], [0.5, 0.4, 0.0]]", "u2": "[[-0.5, -0.4, 0.0], [0.5, -0.4, 0.0]]",
-              "v1": "[[-0.5, 0.4, 0.0], [-0.5, -0.4, 0.0]]", "v2": "[[0.5, 0.4, 0.0], [0.5, -0.4, 0.0]]"}
-    for name, pts in curves.items():
-        start = text.index(f"{name} = ")
-        text = text[:start] + f"{name} = {pts}" + text[text.index("\n", start):]
-    path = write_style(text.replace("seed = 7", "seed = 7\ncenter = [0.0, 0.0, -5.0]"))
+    path = sheet_through_head(write_style, small_text)
     rendered = run("render", path, "-o", tmp_path / "in.png", "--width", 16, "--height", 16, "--preview")
     assert rendered.exit_code == 0, rendered.output
     assert "warning: 100.0% of sheet's strand samples lie inside the head" in rendered.output
