@@ -152,12 +152,23 @@ def _render(out):
     ("povray-started:1:INT:group", 130),
     ("output-written:1:INT:group", 130),
     ("temporary-made:1:TERM", 143),  # held back while the folder is made, felt as it is let go
+    ("output-made:1:INT:group", 130),  # the same while the image's temporary file is made
 ])
 def test_an_interrupted_render_leaves_no_image_and_no_temporary(tmp_path, tmpdir_of_run, crash, status):
     stopped, group = tsvpov(_render(tmp_path / "out.png"), tmpdir_of_run, crash)
     assert stopped.returncode == status and "Traceback" not in stopped.stderr
     assert "tsvpov: stopped by" in stopped.stderr.splitlines()[-1]
     assert not (tmp_path / "out.png").exists()
+    assert_nothing_left(group, tmpdir_of_run, tmp_path)
+
+
+def test_a_scene_interrupted_as_its_staging_folder_is_made_leaves_nothing(tmp_path, tmpdir_of_run):
+    args = ["scene", SCENES / "plate2.toml", "--hairs", "30", "--width", "24", "--height", "24", "-o",
+            tmp_path / "scene"]
+    stopped, group = tsvpov(args, tmpdir_of_run, "staging-made:1:INT:group")
+    assert stopped.returncode == 130 and "Traceback" not in stopped.stderr
+    assert "tsvpov: stopped by" in stopped.stderr.splitlines()[-1]
+    assert not (tmp_path / "scene").exists()
     assert_nothing_left(group, tmpdir_of_run, tmp_path)
 
 

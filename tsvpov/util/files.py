@@ -191,14 +191,18 @@ def staging_folder(folder: str | os.PathLike[str]) -> Iterator[Path]:
     dead runs are removed first)."""
     folder = Path(folder)
     _sweep(folder.parent, re.compile(rf"\.{re.escape(folder.name)}\.(\d+)\..*"))
+    staging = None
     try:
-        staging = tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.{os.getpid()}.")
-    except OSError as e:
-        raise OutputError(describe_os_error(e, folder)) from None
-    try:
+        with interrupts.deferred():  # a Ctrl-C meanwhile is felt inside the try
+            try:
+                staging = tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.{os.getpid()}.")
+            except OSError as e:
+                raise OutputError(describe_os_error(e, folder)) from None
+            interrupts.point("staging-made")
         yield Path(staging)
     finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
 
 
 @contextlib.contextmanager
@@ -213,24 +217,32 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     check_output(path)
     stale = re.compile(rf"\.{re.escape(path.stem)}\.(\d+)\..*{re.escape(path.suffix)}")
     _sweep(path.parent, stale)
+    tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.{os.getpid()}.", suffix=path.suffix)
-    except OSError as e:
-        raise OutputError(describe_os_error(e, path)) from None
-    os.close(fd)
-    try:
+        with interrupts.deferred():  # a Ctrl-C meanwhile is felt inside the try
+            try:
+                fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.{os.getpid()}.", suffix=path.suffix)
+            except OSError as e:
+                raise OutputError(describe_os_error(e, path)) from None
+            os.close(fd)
+            interrupts.point("output-made")
         yield Path(tmp)
         os.chmod(tmp, 0o644)
         interrupts.point("output-written")
         os.replace(tmp, path)
     except OSError as e:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        _remove(tmp)
         raise OutputError(describe_os_error(e, path, named=False)) from None
     except BaseException:
+        _remove(tmp)
+        raise
+
+
+def _remove(tmp: str | None) -> None:
+    """Remove the temporary file ``tmp``, if it was made and is still there."""
+    if tmp is not None:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
-        raise
 
 
 @contextlib.contextmanager
