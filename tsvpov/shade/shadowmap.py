@@ -2,8 +2,8 @@
 
 §4.2's shadow depends only on how deep a sample lies in its shell, wherever the light is.
 The authors' own follow-up, *Opacity Shadow Maps* (Kim & Neumann 2001), shadows hair from
-the light instead; this module does that, in NumPy, for every light and every patch at once
-(docs/paper-notes.md, note 21):
+the light instead; this module does that, in tsvpov rather than in POV-Ray, for every light
+and every patch at once (docs/paper-notes.md, note 21):
 
 1. Each light looks at the hair through a square map perpendicular to the line from the
    light to the hair's centre, cut into ``SHADOW_SLICES`` slices by distance from the light.
@@ -189,13 +189,14 @@ class _View:
         a = np.cross(helper, f)
         a /= np.linalg.norm(a)
         self.axes = np.stack([a, np.cross(f, a), f]).astype(points.dtype)
-        # the map's extent: over the samples in front of the light (all of them if none is)
-        # the map's extent, and how far each segment reaches across it, a block at a time
+        # the map's extent (over the samples in front of the light, all of them if none is)
+        # and how far each segment reaches across it, a block at a time
         extent = np.array([np.inf, np.inf, -np.inf, -np.inf] * 2 + [np.inf, -np.inf])
+        frame = np.concatenate([self.axes.astype(np.float64).ravel(), self.origin])
         reach = []
         for rows in blocks:
             r = np.empty((len(points[rows]), points.shape[1] - 1), dtype=np.float32)
-            kernels().extent(points[rows], np.concatenate([self.axes.astype(np.float64).ravel(), self.origin]), extent, r)
+            kernels().extent(points[rows], frame, extent, r)
             reach.append(r)
             done(len(r))
         lo, hi, any_lo, any_hi = extent[0:2], extent[2:4], extent[4:6], extent[6:8]
