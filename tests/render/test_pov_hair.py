@@ -107,6 +107,36 @@ def test_pieces_join_up_to_four_segments_and_a_cut_strand_ends_at_its_cut(tmp_pa
     assert sum(len(s) for s, _ in objects(segments)) == 40 + 40 + 25
 
 
+@pytest.mark.parametrize("form", ["segments", "pieces"])
+def test_a_tile_writes_the_whole_images_sweeps_over_the_segments_it_reaches_with_their_textures(tmp_path, form):
+    points, radius, colors = strands()
+    tolerance = np.full(points.shape[:2], 2e-3)  # simplified: the samples written are the whole strand's
+    reach = np.zeros((4, points.shape[1] - 1), dtype=bool)
+    reach[:, 13:19] = True  # a band across every strand, cutting runs and sweeps
+    reach[3, :] = False  # a strand the tile does not reach
+    paths = {name: tmp_path / f"{name}.inc" for name in ("whole", "tile")}
+    write_hair(paths["whole"], points, radius, colors, baked=True, strands=form, tolerance=tolerance)
+    write_hair(paths["tile"], points, radius, colors, baked=True, strands=form, tolerance=tolerance, reach=reach)
+    whole, tile = objects(paths["whole"]), objects(paths["tile"])  # a union for every run of two sweeps or more
+
+    def where(sweep):  # the strand and the samples a sweep runs between
+        ends = [np.argwhere(np.all(np.abs(points - p[:3]) < 2e-5, axis=-1))[0] for p in (sweep[0], sweep[-1])]
+        return ends[0][0], ends[0][1], ends[1][1]
+
+    def same(a, b):
+        return all(np.array_equal(a[key], b[key]) for key in ("axis", "keys", "scale", "origin"))
+
+    expected = []
+    for sweeps, texture in whole:
+        over = [s for s in sweeps if reach[where(s)[0], where(s)[1]:where(s)[2]].any()]
+        if over:
+            expected.append((over, texture))
+    assert len(tile) == len(expected) and 0 < len(tile) < len(whole)
+    for (sweeps, texture), (want, want_texture) in zip(tile, expected):
+        assert same(texture, want_texture)
+        assert len(sweeps) == len(want) and all(np.array_equal(a, b) for a, b in zip(sweeps, want))
+
+
 def test_long_strands_split_their_colour_maps_at_povrays_limit(tmp_path):
     K = 3 * MAX_KEYS
     t = np.linspace(0.0, 1.0, K)

@@ -8,8 +8,8 @@ import pytest
 
 from tsvpov.render.pov.scene import View, camera_vectors
 from tsvpov.render.pov.template import Template, resolve_template
-from tsvpov.render.tiles import (MIN_TILE_WIDTH, MIN_TILED_SEGMENTS, TILE_MARGIN, Tile, in_tiles, segment_columns,
-                                 tile_count, tile_layout, tile_samples, untileable)
+from tsvpov.render.tiles import (MIN_TILE_WIDTH, MIN_TILE_SEGMENTS, TILE_MARGIN, Tile, in_tiles, segment_columns,
+                                 tile_count, tile_layout, tile_reach, untileable)
 from tsvpov.shade.shading import StrandColors
 from tsvpov.shade.skin import SkinShadow
 from tsvpov.style.hairstyle import Camera
@@ -45,16 +45,17 @@ def test_strips_cover_the_image_and_share_out_the_segments():
     assert tile_layout(lo, hi, 400, 1) == [Tile(1, 0, 400)]
 
 
-def test_a_tile_keeps_both_ends_of_every_segment_that_reaches_it_and_no_other():
+def test_a_tile_keeps_every_segment_that_reaches_it_and_no_other():
     lo = np.array([[0.0, 50.0, 99.0, 200.0]])
     hi = lo + 10.0
-    keep = tile_samples(lo, hi, Tile(1, 100, 150))
-    assert keep.tolist() == [[False, False, True, True, False]]  # the segment from 99 to 109, its two ends
+    assert tile_reach(lo, hi, Tile(1, 100, 150)).tolist() == [[False, False, True, False]]  # from 99 to 109
 
 
-def test_auto_tiles_only_a_large_groom_a_million_segments_a_tile_as_many_for_every_job():
-    assert tile_count(0, MIN_TILED_SEGMENTS - 1, 2) == 1
-    assert tile_count(0, MIN_TILED_SEGMENTS, 2) == 2
+def test_auto_gives_every_job_a_tile_none_of_too_few_segments_or_too_many():
+    assert tile_count(0, 2 * MIN_TILE_SEGMENTS - 1, 2) == 1
+    assert tile_count(0, 2 * MIN_TILE_SEGMENTS, 2) == 2
+    assert tile_count(0, 3 * MIN_TILE_SEGMENTS, 8) == 3  # many cores, a small groom
+    assert tile_count(0, 1_180_000, 2) == 2  # the bob
     assert tile_count(0, 7_600_000, 2) == 8  # the long hair at 100,000 strands
     assert tile_count(0, 7_600_000, 3) == 9
     assert tile_count(0, 10**12, 2) == 256
@@ -112,10 +113,9 @@ def test_a_tiled_still_is_the_untiled_one(tmp_path, run):
         images[tiles] = oiio.ImageBuf(str(out))
         if tiles == "4":
             assert "4 tiles, 2 at a time" in result.output
-    # the image tests' thresholds: 1% of the pixels may differ by more than 0.016
-    compared = oiio.ImageBufAlgo.compare(images["1"], images["4"], 0.016, 0.016)
-    assert compared.nfail / 96 ** 2 <= 0.01, (compared.nfail, compared.maxerror)
-    assert compared.meanerror < 0.002
+    # the same sweeps and textures, traced with the same camera: the same pixels
+    compared = oiio.ImageBufAlgo.compare(images["1"], images["4"], 0.0, 0.0)
+    assert compared.nfail == 0, (compared.nfail, compared.maxerror)
 
 
 def test_tiles_on_the_command_line(run, tmp_path):

@@ -246,12 +246,13 @@ def _povray(*, threads, tiles=False):
         options += [
             click.option("--tiles", type=_Tiles(), default="auto", show_default=True,
                          help="Trace the image in N vertical tiles side by side, each a POV-Ray of its own that "
-                              "parses and holds only the hair its pixels see (auto: one per --jobs for large "
-                              "grooms, more when one POV-Ray would hold too much; 1: the image whole). Only with "
-                              "baked shading and hair that casts no POV-Ray shadow (docs/cli.md#tiles)."),
+                              "parses and holds only the hair its pixels see; the same picture (auto: one per "
+                              "--jobs, more when one POV-Ray would hold too much, none for small grooms; 1: the "
+                              "image whole). Only with baked shading and hair that casts no POV-Ray shadow "
+                              "(docs/cli.md#tiles)."),
             click.option("--jobs", "tile_jobs", type=click.IntRange(0, 256), default=DEFAULTS.tile_jobs,
-                         help="Tiles traced at once, POV-Ray's threads shared among them (default: one per "
-                              "core)."),
+                         help="Tiles traced at once, sharing the cores: each POV-Ray has --threads, so that one "
+                              "traces on every core while another parses (default: one per core)."),
         ]
     return options
 

@@ -72,7 +72,8 @@ class RenderOptions:
         A still traced in this many tiles, each a POV-Ray of its own holding only the hair
         it sees (:mod:`~tsvpov.render.tiles`); 0 chooses (``auto``), 1 traces it whole.
     tile_jobs : int
-        Tiles traced at once, POV-Ray's threads shared among them; 0 for one per core.
+        Tiles traced at once, sharing the cores (here each POV-Ray has ``threads``, a
+        worker elsewhere its share); 0 for one per core.
     """
 
     width: int = 512

@@ -8,10 +8,13 @@ the memory grows with the groom. Here the image is cut into vertical strips, *ti
    by the strand's radius there and by :data:`TILE_MARGIN` pixels for the antialiasing
    footprint (supersampling stays inside a pixel; the accumulation buffer shifts it by up to
    half a pixel).
-2. The strips are cut where they share out the segments evenly (:func:`tile_layout`), so
-   that each POV-Ray parses about as much.
-3. Each tile's scene holds the head and only the segments that reach its columns
-   (:func:`tile_samples`, through ``write_scene``'s ``keep``); POV-Ray traces those columns
+2. The strips are cut where they share out the segments evenly (:func:`tile_layout`), as
+   they will be written, simplified (:func:`written_segments`), so that each POV-Ray
+   parses about as much.
+3. Each tile's scene holds the head and only the sweeps over segments that reach its
+   columns (:func:`tile_reach`), with their textures. They are the whole image's sweeps
+   and textures: which samples are written, the runs and their colours are worked out on
+   the whole strands first (``write_scene``'s ``reach``). POV-Ray traces those columns
    alone with the whole image's camera (``+SC``/``+EC``), so its pixels are the whole
    image's; the strips are put side by side.
 
@@ -21,8 +24,9 @@ the hair casts no POV-Ray shadow (its shadow on the head comes from the light ma
 :mod:`tsvpov.shade.skin`, or there is no head). :func:`tileable` says so; otherwise the still
 is traced whole.
 
-The tiles run side by side on threads, each POV-Ray with its share of the cores; a failure
-or Ctrl-C in one stops the others' POV-Ray. Each finished tile is kept beside the image
+The tiles run side by side on threads, each POV-Ray with every core (one parses on one
+thread while the others trace, and the last traces on all); a failure or Ctrl-C in one
+stops the others' POV-Ray. Each finished tile is kept beside the image
 (:class:`TileStore`) until the image is whole, so that a run stopped for any reason traces
 only what it had not finished when it is run again.
 """
@@ -54,7 +58,9 @@ from tsvpov.render.folder import point_at_copy
 from tsvpov.render.image import write_image
 from tsvpov.render.options import MAX_TILES, RenderOptions
 from tsvpov.render.pov.povray import PovRayCancelled, find_povray
-from tsvpov.render.pov.scene import HEADER_LINES, SCENE, Setup, View, camera_vectors, seen_samples, write_scene
+from tsvpov.render.pov.hair import kept_samples
+from tsvpov.render.pov.scene import (HEADER_LINES, SCENE, Setup, View, camera_vectors, sample_tolerance, seen_samples,
+                                    write_scene)
 from tsvpov.render.pov.template import Template
 from tsvpov.render.trace import trace
 from tsvpov.shade.shading import StrandColors
@@ -69,9 +75,12 @@ if TYPE_CHECKING:  # built by the model stage, which this one does not import
 TILE_MARGIN = 2.0
 #: The narrowest tile, in pixels.
 MIN_TILE_WIDTH = 16
-#: Segments below which ``auto`` traces a still whole: a tile's own cost (its POV-Ray, the
-#: head, the hair at its edges) is then more than its share of the parse saves.
-MIN_TILED_SEGMENTS = 2_000_000
+#: The fewest segments ``auto`` gives a tile: with fewer, a tile's own cost (its POV-Ray's
+#: start, the head, the hair at its edges) is about what its share of the parse saves.
+MIN_TILE_SEGMENTS = 50_000
+#: Strands whose simplification places the cuts between tiles, at most: enough for their
+#: quantiles, at a small part of the cost of simplifying every strand.
+LAYOUT_STRANDS = 2000
 #: About the segments ``auto`` gives a tile (before the hidden hair is left out and the
 #: strands simplified): a POV-Ray of well under 1 GB, and tiles enough that none is left
 #: running alone for long at the end.
@@ -113,15 +122,13 @@ def untileable(colors: StrandColors, template: Template, head: Mesh | None, stra
 
 
 def tile_count(requested: int, segments: int, jobs: int) -> int:
-    """How many tiles : ``requested`` if given (> 0), else (``auto``) none below
-    :data:`MIN_TILED_SEGMENTS` segments and above it one per :data:`SEGMENTS_PER_TILE`, a
-    multiple of the jobs, so that every job has as many."""
+    """How many tiles : ``requested`` if given (> 0), else (``auto``) one per job, or more,
+    a multiple of the jobs, so that none has over :data:`SEGMENTS_PER_TILE` segments, but
+    none with under :data:`MIN_TILE_SEGMENTS`."""
     if requested > 0:
         return min(requested, MAX_TILES)
-    if segments < MIN_TILED_SEGMENTS:
-        return 1
     rounds = -(-segments // (SEGMENTS_PER_TILE * jobs))
-    return int(min(MAX_TILES, jobs * rounds))
+    return int(max(1, min(MAX_TILES, jobs * rounds, segments // MIN_TILE_SEGMENTS)))
 
 
 def segment_columns(points: np.ndarray, radius: np.ndarray, frame: tuple[np.ndarray, ...],
@@ -146,15 +153,15 @@ def segment_columns(points: np.ndarray, radius: np.ndarray, frame: tuple[np.ndar
 
 
 def tile_layout(lo: np.ndarray, hi: np.ndarray, width: int, count: int,
-                written: np.ndarray | None = None) -> list[Tile]:
+                counted: np.ndarray | None = None) -> list[Tile]:
     """``count`` strips across an image ``width`` wide, cut where they share out the
-    segments (between columns ``lo`` and ``hi``; those of ``written`` samples, if given)
-    evenly, none narrower than :data:`MIN_TILE_WIDTH` : list of Tile (fewer when the image
-    is too narrow)."""
+    segments (between columns ``lo`` and ``hi``; those ``counted``, if given) evenly, none
+    narrower than :data:`MIN_TILE_WIDTH` : list of Tile (fewer when the image is too
+    narrow)."""
     count = max(1, min(count, width // MIN_TILE_WIDTH))
     mid = 0.5 * (lo + hi)
-    if written is not None:
-        mid = mid[written[:, 1:] & written[:, :-1]]
+    if counted is not None:
+        mid = mid[counted]
     mid = mid[np.isfinite(mid) & (mid >= 0) & (mid < width)]
     if count == 1 or not mid.size:
         cuts = np.linspace(0, width, count + 1)
@@ -167,14 +174,32 @@ def tile_layout(lo: np.ndarray, hi: np.ndarray, width: int, count: int,
     return [Tile(i + 1, a, b) for i, (a, b) in enumerate(zip(edges[:-1], edges[1:]))]
 
 
-def tile_samples(lo: np.ndarray, hi: np.ndarray, tile: Tile) -> np.ndarray:
-    """The samples a tile writes: both ends of every segment whose columns reach it :
-    (n, K) bool."""
-    reaches = (hi >= tile.x0) & (lo <= tile.x1)
-    keep = np.zeros((lo.shape[0], lo.shape[1] + 1), dtype=bool)
-    keep[:, :-1] |= reaches
-    keep[:, 1:] |= reaches
-    return keep
+def written_segments(points: np.ndarray, tolerance: np.ndarray | None,
+                     seen: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Where the sweeps POV-Ray will parse begin, on a sample of the strands: the rows of
+    every k-th strand (at most :data:`LAYOUT_STRANDS`) and, for each of their segments,
+    whether one begins there once the strands are simplified to ``tolerance``
+    (:func:`~tsvpov.render.pov.hair.kept_samples`) and the samples not ``seen`` left out :
+    (m,) intp and (m, K − 1) bool.
+
+    Simplification leaves fewer samples where strands run straight in the picture, so
+    cutting the tiles on the segments before it would give one POV-Ray more to parse.
+    """
+    n, K, _ = points.shape
+    rows = np.arange(0, n, max(1, -(-n // LAYOUT_STRANDS)))
+    if tolerance is None:
+        begins = np.ones((len(rows), max(K - 1, 0)), dtype=bool)
+    else:
+        begins = kept_samples(points[rows], tolerance[rows])[:, :-1]
+    if seen is not None:
+        begins &= seen[rows, :-1] & seen[rows, 1:]
+    return rows, begins
+
+
+def tile_reach(lo: np.ndarray, hi: np.ndarray, tile: Tile) -> np.ndarray:
+    """The segments whose columns reach a tile : (n, K − 1) bool; it writes the sweeps over
+    them."""
+    return (hi >= tile.x0) & (lo <= tile.x1)
 
 
 def in_tiles(tiles: list[Tile], jobs: int, one: Callable[[Tile, threading.Event], np.ndarray],
@@ -367,9 +392,14 @@ def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str |
     seen = seen_samples(groom, colors, setup, view, template=template, head=head,
                         strands=options.strands) if options.cull else None
     lo, hi = segment_columns(groom.points, groom.radius, frame, view)
-    tiles = tile_layout(lo, hi, view.width, count, seen)
+    rows, begins = written_segments(groom.points, sample_tolerance(groom.points, setup.camera, view, options.simplify),
+                                    seen)
+    tiles = tile_layout(lo[rows], hi[rows], view.width, count, begins)
     jobs = min(options.tile_jobs or os.cpu_count() or 1, len(tiles))
-    threads = max(1, (options.threads or os.cpu_count() or 1) // jobs)
+    cores = options.threads or os.cpu_count() or 1
+    # here every POV-Ray gets every core: while one parses, on one thread, the others trace
+    # on the rest, and the last one left traces on all; a worker elsewhere gets a share
+    threads = cores if scheduler is None else max(1, cores // jobs)
     povray = find_povray()
     spent = {"emit": 0.0, "povray": 0.0, "rays": 0.0}
     lock = threading.Lock()
@@ -378,11 +408,8 @@ def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str |
     say(f"{len(tiles)} tiles, {jobs} at a time" + (f"; {len(kept)} traced already" if kept else ""))
 
     def write(work: Path, tile: Tile) -> None:
-        keep = tile_samples(lo, hi, tile)
-        if seen is not None:
-            keep &= seen
         write_scene(work, groom, colors, setup, template=template, view=view, strands=options.strands,
-                    head=head, simplify=options.simplify, keep=keep)
+                    head=head, simplify=options.simplify, shown=seen, reach=tile_reach(lo, hi, tile))
 
     def one(tile: Tile, cancel: threading.Event) -> np.ndarray:
         if tile.number in kept:

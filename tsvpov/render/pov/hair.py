@@ -66,7 +66,7 @@ _UNION = Layout("union{\n")
 
 def write_hair(path: str | os.PathLike[str], points: np.ndarray, radius: np.ndarray, colors: np.ndarray, *, baked: bool,
                strands: str, every: int = 1, tolerance: np.ndarray | None = None,
-               shown: np.ndarray | None = None, shadow: bool = True) -> None:
+               shown: np.ndarray | None = None, reach: np.ndarray | None = None, shadow: bool = True) -> None:
     """The strands' include, streamed a block of strands at a time.
 
     Parameters
@@ -88,6 +88,12 @@ def write_hair(path: str | os.PathLike[str], points: np.ndarray, radius: np.ndar
         The samples to write (``segments`` and ``pieces``): a strand's segments between two
         shown samples are written, and a stretch of samples not shown cuts it in two; None:
         all of them.
+    reach : (n, K − 1) bool or None
+        With ``segments`` and ``pieces``: write only the sweeps over these segments, and
+        the textures of their runs (one tile's share of the hair, :mod:`tsvpov.render.tiles`).
+        Which samples are written, the runs and their colours are worked out on the whole
+        strands first, so that every sweep a tile writes is one the whole image writes.
+        None: every sweep.
     shadow : bool
         False: the strands cast no shadow in POV-Ray (``no_shadow``): their shadow on the
         head comes from the light maps (:mod:`tsvpov.shade.skin`).
@@ -108,30 +114,37 @@ def write_hair(path: str | os.PathLike[str], points: np.ndarray, radius: np.ndar
             _smooth(f, points[:, ::every], radius[:, ::every], colors[:, ::every], shadow)
         else:
             write_strands(f, points, radius, colors, per=1 if strands == "segments" else PIECE_SEGMENTS,
-                          tolerance=tolerance, shown=shown, shadow=shadow)
+                          tolerance=tolerance, shown=shown, reach=reach, shadow=shadow)
 
 
 def write_strands(f: BinaryIO, points: np.ndarray, radius: np.ndarray, colors: np.ndarray, *, per: int = 1,
                   tolerance: np.ndarray | None = None, shown: np.ndarray | None = None,
-                  finish: str = "TSV_HairFinish", shadow: bool = True) -> None:
+                  reach: np.ndarray | None = None, finish: str = "TSV_HairFinish", shadow: bool = True) -> None:
     """Strands as unions of linear sweeps of up to ``per`` segments, one textured run each
-    (see the module docstring), written to the binary file ``f``; ``tolerance``, ``shown``
-    and ``shadow`` as for :func:`write_hair`; ``radius`` (K,) or (n, K)."""
+    (see the module docstring), written to the binary file ``f``; ``tolerance``, ``shown``,
+    ``reach`` and ``shadow`` as for :func:`write_hair`; ``radius`` (K,) or (n, K)."""
     n, K, _ = points.shape
     if K < 2 or n == 0:
         return
     radius = np.broadcast_to(radius, (n, K))
+    # the numbers' widths and the colour ramps' margins from every strand, so that a tile's
+    # lines are the whole image's
     decimals = coordinate_decimals(radius)
     digits = integer_digits(points, decimals)
+    widest = float(np.max(radius))
+    rows = np.arange(n)
+    if reach is not None:
+        reached = reach if shown is None else reach & shown[:, 1:] & shown[:, :-1]
+        rows = np.flatnonzero(reached.any(axis=1))
 
     def block(i):
-        rows = slice(i, i + STRANDS_PER_BLOCK)
-        return _block(points[rows], radius[rows], colors[rows], None if tolerance is None else tolerance[rows],
-                      None if shown is None else shown[rows], per, finish, shadow, digits,
-                      decimals)
+        r = rows[i:i + STRANDS_PER_BLOCK]
+        return _block(points[r], radius[r], colors[r], None if tolerance is None else tolerance[r],
+                      None if shown is None else shown[r], None if reach is None else reach[r], per, finish, shadow,
+                      digits, decimals, widest)
 
     # blocks are formatted side by side, a few at a time, and written in order
-    starts = list(range(0, n, STRANDS_PER_BLOCK))
+    starts = list(range(0, len(rows), STRANDS_PER_BLOCK))
     group = 2 * (os.cpu_count() or 1)
     for g in range(0, len(starts), group):
         for text in in_parallel(block, starts[g:g + group]):
@@ -300,8 +313,9 @@ def stretches(alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return alive & ~before, alive & ~after
 
 
-def _block(points, radius, colors, tolerance, shown, per, finish, shadow, digits, decimals):
-    """One block of strands, the samples ``shown`` of each (all if None), as text : bytes."""
+def _block(points, radius, colors, tolerance, shown, reach, per, finish, shadow, digits, decimals, widest):
+    """One block of strands, the samples ``shown`` of each (all if None), the sweeps over
+    the segments they ``reach`` (all if None), as text : bytes."""
     n, K, _ = points.shape
     k = np.arange(K)
     alive = k[None, :] <= live_ends(points)[:, None]
@@ -343,9 +357,9 @@ def _block(points, radius, colors, tolerance, shown, per, finish, shadow, digits
         entry = kept_colors(colors, key_in, key_end, forced) & alive
     keep[:, 1:] &= np.any(points[:, 1:] != points[:, :-1], axis=-1) | forced[:, 1:]  # no zero-length sweeps
     keep &= alive
-    lines = _sweeps(points, radius, keep, turns, run, len(strand), per, digits, decimals)
-    lines += _textures(colors, entry, turns, run, strand, first, used, way, axis, points, key_in, key_end, radius,
-                       finish, shadow, decimals)
+    lines, swept = _sweeps(points, radius, keep, turns, run, len(strand), per, digits, decimals, reach)
+    lines += _textures(colors, entry, turns, run, strand, first, used & swept, way, axis, points, key_in, key_end,
+                       widest, finish, shadow, decimals)
     return assemble(lines)
 
 
@@ -374,9 +388,10 @@ def _in_runs(mask, turns, run):
     return s, k, g, j
 
 
-def _sweeps(points, radius, keep, turns, run, n_runs, per, digits, decimals):
-    """Every run's sweeps of up to ``per`` segments, and ``union{`` for runs of more than
-    one : [(lines, keys)]."""
+def _sweeps(points, radius, keep, turns, run, n_runs, per, digits, decimals, reach=None):
+    """Every run's sweeps of up to ``per`` segments (those over a segment ``reach``es, if
+    given), and ``union{`` for runs of more than one : [(lines, keys)], and which runs have
+    a sweep, (n_runs,) bool."""
     s, k, g, j = _in_runs(keep, turns, run)
     count = np.bincount(g, minlength=n_runs)  # points per run
     pieces = -(-np.maximum(count - 1, 0) // per)
@@ -388,8 +403,15 @@ def _sweeps(points, radius, keep, turns, run, n_runs, per, digits, decimals):
     order = np.lexsort((j, piece, g))
     s, k, g, piece = s[order], k[order], g[order], piece[order]
     ids, start, size = np.unique(g * _STRIDE + piece, return_index=True, return_counts=True)
+    if reach is not None:  # the sweeps over a segment that reaches the tile
+        strand, k0, k1 = s[start], k[start], k[start + size - 1]
+        before = np.zeros((reach.shape[0], reach.shape[1] + 1), dtype=np.intp)  # reaching segments before a sample
+        np.cumsum(reach, axis=1, out=before[:, 1:])
+        chosen = before[strand, k1] > before[strand, k0]
+        ids, start, size = ids[chosen], start[chosen], size[chosen]
     owner = ids // _STRIDE
-    alone = pieces[owner] == 1  # a run of one sweep: no union, its texture inside the sweep
+    written = np.bincount(owner[size >= 2], minlength=n_runs)  # sweeps per run
+    alone = written[owner] == 1  # a run of one sweep: no union, its texture inside the sweep
     # each kept point's text once, even where two sweeps share it
     K = points.shape[1]
     kept, slot = np.unique(s * K + k, return_inverse=True)
@@ -413,25 +435,27 @@ def _sweeps(points, radius, keep, turns, run, n_runs, per, digits, decimals):
                 line[:, len(head) + i * w:len(head) + (i + 1) * w] = text[slot[start[which] + i]]
             line[:, -len(tail):] = np.frombuffer(tail, dtype=np.uint8)
             lines.append((line, ids[which] + 1))
-    opened = np.flatnonzero(pieces > 1)
+    opened = np.flatnonzero(written > 1)
     lines.append((_UNION.fill(count=len(opened)), opened * _STRIDE))
-    return lines
+    return lines, written > 0
 
 
-def _textures(colors, entry, turns, run, strand, first, used, way, axis, points, key_in, key_end, radius, finish,
+def _textures(colors, entry, turns, run, strand, first, used, way, axis, points, key_in, key_end, widest, finish,
               shadow, decimals):
-    """Every used run's texture: a head, its colour-map entries and a tail : [(lines, keys)]."""
+    """Every used run's texture: a head, its colour-map entries and a tail : [(lines, keys)];
+    ``widest``, the thickest radius of all the strands."""
     lo, hi = RAMP
     g = np.flatnonzero(used)
     st = strand[g]
     s, k, gi, j = _in_runs(entry, turns, run)
+    s, k, gi, j = (a[used[gi]] for a in (s, k, gi, j))
     last_key = np.zeros(len(strand))
     ends = np.flatnonzero(np.append(gi[1:] != gi[:-1], True)) if len(gi) else np.zeros(0, dtype=np.intp)
     is_end = np.zeros(len(gi), dtype=bool)
     is_end[ends] = True
     key = np.where(is_end & turns[s, k], key_end[s, k], key_in[s, k])
     last_key[gi[ends]] = key[ends]
-    span = np.maximum(last_key / (hi - lo), 2.0 * float(np.max(radius)) / lo)
+    span = np.maximum(last_key / (hi - lo), 2.0 * widest / lo)
     run_axis = axis[st] * way[g][:, None]
     origin = points[st, first[g]] - (lo * span[g])[:, None] * run_axis
     cdig = integer_digits(colors[s, k], COLOR_DECIMALS)

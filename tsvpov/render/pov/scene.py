@@ -112,7 +112,7 @@ def camera_vectors(camera: Camera, view: View) -> tuple[np.ndarray, np.ndarray, 
 def write_scene(directory: str | os.PathLike[str], groom: Groom, colors: StrandColors, setup: Setup, *,
                 template: Template, view: View, strands: str = "segments", head: Mesh | None = None,
                 folder: str | os.PathLike[str] | None = None, overlay: Overlay | None = None, simplify: float = 0.0,
-                cull: bool = False, keep: np.ndarray | None = None) -> Path:
+                cull: bool = False, shown: np.ndarray | None = None, reach: np.ndarray | None = None) -> Path:
     """Write ``scene.pov`` and its includes into ``directory`` (which must exist).
 
     Parameters
@@ -140,10 +140,12 @@ def write_scene(directory: str | os.PathLike[str], groom: Groom, colors: StrandC
         With baked shading, a head, ``segments`` or ``pieces``, and a template that does not
         keep hidden hair: leave out the hair the head hides from the camera
         (:mod:`.visibility`).
-    keep : (n, K) bool or None
-        With ``segments`` or ``pieces``: write only these samples (and the segments between
-        them), and only the strands that keep any: one tile's share of the hair
-        (:mod:`tsvpov.render.tiles`).
+    shown : (n, K) bool or None
+        The samples ``cull`` leaves, when they are already known (:func:`seen_samples`).
+    reach : (n, K − 1) bool or None
+        With ``segments`` or ``pieces``: write only the sweeps over these segments, and
+        their textures, as the whole image writes them: one tile's share of the hair
+        (:mod:`tsvpov.render.tiles`, :func:`~.hair.write_hair`).
     """
     directory = Path(directory)
     if strands not in STRAND_FORMS:
@@ -160,23 +162,25 @@ def write_scene(directory: str | os.PathLike[str], groom: Groom, colors: StrandC
     else:
         (directory / HEAD).write_text("// no head in this scene\n")
     every = (groom.points.shape[1] - 1) // max(1, groom.stu.shape[1] - 1)  # samples per particle interval
-    tolerance = None
-    if simplify > 0.0 and strands != "smooth":
-        # the width of a pixel where each sample is: 2 d tan(angle / 2) / width
-        d = np.linalg.norm(groom.points - np.asarray(setup.camera.location, dtype=np.float64), axis=-1)
-        tolerance = simplify * 2.0 * d * np.tan(np.radians(setup.camera.angle) / 2.0) / view.width
-    shown = seen_samples(groom, colors, setup, view, template=template, head=head, strands=strands) if cull else None
-    points, radii, rgb = groom.points, groom.radii(), colors.rgb
-    if keep is not None and strands != "smooth":
-        shown = keep if shown is None else shown & keep
-        rows = np.flatnonzero(shown.any(axis=1))
-        points, radii, rgb, shown = points[rows], radii[rows], rgb[rows], shown[rows]
-        tolerance = None if tolerance is None else tolerance[rows]
-    write_hair(directory / HAIR, points, radii, rgb, baked=colors.baked, strands=strands,
-               every=max(1, every), tolerance=tolerance, shown=shown, shadow=skin is None)
+    tolerance = sample_tolerance(groom.points, setup.camera, view, simplify) if strands != "smooth" else None
+    if cull and shown is None:
+        shown = seen_samples(groom, colors, setup, view, template=template, head=head, strands=strands)
+    write_hair(directory / HAIR, groom.points, groom.radii(), colors.rgb, baked=colors.baked, strands=strands,
+               every=max(1, every), tolerance=tolerance, shown=shown, reach=None if strands == "smooth" else reach,
+               shadow=skin is None)
     if overlay is not None:
         write_overlay(directory / HAIR, overlay)
     return directory / SCENE
+
+
+def sample_tolerance(points: np.ndarray, camera: Camera, view: View, simplify: float) -> np.ndarray | None:
+    """``simplify`` pixels in world units at each sample of ``points`` (n, K, 3), as the
+    camera sees them : (n, K) float64, or None for ``simplify`` 0 (every sample written)."""
+    if simplify <= 0.0:
+        return None
+    # the width of a pixel where each sample is: 2 d tan(angle / 2) / width
+    d = np.linalg.norm(points - np.asarray(camera.location, dtype=np.float64), axis=-1)
+    return simplify * 2.0 * d * np.tan(np.radians(camera.angle) / 2.0) / view.width
 
 
 def seen_samples(groom: Groom, colors: StrandColors, setup: Setup, view: View, *, template: Template,
