@@ -1,5 +1,5 @@
 """``python -m tsvpov``: the command line."""
 
-from tsvpov.cli.app import main
+from tsvpov.cli import run
 
-main(prog_name="tsvpov")
+run()

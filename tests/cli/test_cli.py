@@ -147,3 +147,21 @@ def test_animate_warns_about_inward_normals(run, write_style, small_text, tmp_pa
     anim.write_text(f'[[key]]\nframe = 1\nhairstyle = "{inward.name}"\n[[key]]\nframe = 3\nhairstyle = "{inward.name}"\n')
     result = run("animate", anim, "-o", tmp_path / "frames")
     assert result.output.count("set flip_normal = true") == 1 and result.exit_code == 1
+
+
+def test_the_command_ends_with_its_status_its_output_flushed_and_the_exit_handlers_run(run, tmp_path):
+    # `tsvpov` ends its process without Python's teardown (tsvpov.cli.run): nothing it
+    # printed may be lost on the way, through a pipe, and the exit handlers still run
+    import os
+    import subprocess
+    import sys
+
+    # the handler prints to the pipe without flushing it: only the last flush sends that on
+    command = ("import atexit; atexit.register(lambda: print('handler ran')); "
+               "import sys; from tsvpov.cli import run; sys.argv = ['tsvpov'] + sys.argv[1:]; run()")
+    buffered = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    listed = subprocess.run([sys.executable, "-c", command, "templates"], capture_output=True, text=True, env=buffered)
+    assert listed.returncode == 0 and listed.stdout == run("templates").output + "handler ran\n"
+    missing = subprocess.run([sys.executable, "-m", "tsvpov", "check", str(tmp_path / "none.toml")],
+                             capture_output=True, text=True)
+    assert missing.returncode == 2 and "does not exist" in missing.stderr and not missing.stdout

@@ -402,7 +402,7 @@ def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str |
     threads = cores if scheduler is None else max(1, cores // jobs)
     povray = find_povray()
     spent = {"emit": 0.0, "povray": 0.0, "rays": 0.0}
-    lock = threading.Lock()
+    lock, writing = threading.Lock(), threading.Lock()
     store = TileStore(output, run_key(groom, colors, setup, options, template, head, tiles, povray.version))
     kept = {t.number: p for t in tiles if (p := store.finished(t, (view.height, t.x1 - t.x0))) is not None}
     say(f"{len(tiles)} tiles, {jobs} at a time" + (f"; {len(kept)} traced already" if kept else ""))
@@ -416,9 +416,10 @@ def render_tiles(groom: Groom, colors: StrandColors, setup: Setup, output: str |
             return kept.pop(tile.number)
         told = None if progress is None else (lambda message: progress(f"tile {tile.number}/{len(tiles)}: {message}"))
         with temporary_folder("tile") as work:
-            t0 = time.perf_counter()
-            write(work, tile)
-            t1 = time.perf_counter()
+            with writing:  # one scene at a time: the first POV-Ray parses while the next is written
+                t0 = time.perf_counter()
+                write(work, tile)
+                t1 = time.perf_counter()
             if cancel.is_set():
                 raise PovRayCancelled("POV-Ray was not started: the render was cancelled.")
             pixels, rays = trace(povray, work / SCENE, options, source=template.path, line_offset=HEADER_LINES,
