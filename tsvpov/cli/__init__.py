@@ -26,7 +26,8 @@ def run() -> None:
     tearing down Numba's modules, after the work is done. By then every output is written
     and closed, each by the ``with`` that made it; so the exit handlers are run, the
     streams flushed, and the process ends without that teardown (``os._exit``). Should a
-    thread of ours still be running, the exit is Python's own, which waits for it.
+    thread of ours still be running, or a profiler or tracer (coverage) be attached, which
+    writes its results at the end, the exit is Python's own.
     """
     try:
         main(prog_name="tsvpov")
@@ -40,7 +41,8 @@ def run() -> None:
     else:  # as Python prints a SystemExit's message
         print(code, file=sys.stderr)
         status = 1
-    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
+    running = any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread())
+    if running or sys.getprofile() is not None or sys.gettrace() is not None:
         sys.exit(status)
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
