@@ -186,3 +186,14 @@ def test_tiles_traced_on_dask_are_the_tiles_traced_here(tmp_path, run):
             assert all(f"tile {n}/4: POV-Ray: 96x96" in result.output for n in range(1, 5))
     assert images["here"] == images["dask"]
     assert not (tmp_path / ".dask.png.tiles").exists()
+
+
+@pytest.mark.povray
+def test_why_a_still_is_traced_whole_is_said_where_tiles_were_asked_for(tmp_path, run):
+    # Plate 1's hair shadows the head in POV-Ray: no tiles, whatever --tiles says
+    args = ["render", SCENES / "plate1.toml", "-o", tmp_path / "x.png", "--hairs", "1400", "--width", "64",
+            "--height", "64", "--jobs", "2"]
+    asked = run(*args, "--tiles", "2")
+    assert asked.exit_code == 0 and "traced whole, not in tiles: the hair shadows the head" in asked.output
+    chosen = run(*args)  # auto would give each job a tile of its 106,400 segments
+    assert chosen.exit_code == 0 and "tiles" not in chosen.output

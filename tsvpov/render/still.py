@@ -131,13 +131,14 @@ def render_groom(groom: Groom, settings: RenderSettings, output: str | os.PathLi
                          on_skin=template.shadows_skin, progress=progress)
     shaded = time.perf_counter() - t0
     if frame is None and overlay is None and options.tiles != 1:
-        count = tile_count(options.tiles, groom.n_strands * max(groom.points.shape[1] - 1, 0),
-                           options.tile_jobs or os.cpu_count() or 1)
+        jobs = options.tile_jobs or os.cpu_count() or 1
+        count = tile_count(options.tiles, groom.n_strands * max(groom.points.shape[1] - 1, 0), jobs)
         if count > 1 and tileable(colors, template, head, options.strands):
             return {"shade": shaded, **render_tiles(groom, colors, scene_setup(settings), output, options,
                                                     template=template, head=head, count=count, scheduler=scheduler,
                                                     progress=progress)}
-        if count > 1 and progress is not None:
+        # said where tiles were asked for, or where one POV-Ray will hold more than a tile would
+        if count > 1 and (options.tiles > 1 or count > jobs) and progress is not None:
             progress("traced whole, not in tiles: " + untileable(colors, template, head, options.strands))
     if scheduler is not None and progress is not None:
         progress("traced here, whole: --scheduler sends only tiles to Dask, and this still is not in tiles")
