@@ -132,19 +132,19 @@ def write_strands(f: BinaryIO, points: np.ndarray, radius: np.ndarray, colors: n
     decimals = coordinate_decimals(radius)
     digits = integer_digits(points, decimals)
     widest = float(np.max(radius))
-    rows = np.arange(n)
+    rows = None  # every strand; or those with a sweep the tile may write
     if reach is not None:
         reached = reach if shown is None else reach & shown[:, 1:] & shown[:, :-1]
         rows = np.flatnonzero(reached.any(axis=1))
 
     def block(i):
-        r = rows[i:i + STRANDS_PER_BLOCK]
+        r = slice(i, i + STRANDS_PER_BLOCK) if rows is None else rows[i:i + STRANDS_PER_BLOCK]
         return _block(points[r], radius[r], colors[r], None if tolerance is None else tolerance[r],
                       None if shown is None else shown[r], None if reach is None else reach[r], per, finish, shadow,
                       digits, decimals, widest)
 
     # blocks are formatted side by side, a few at a time, and written in order
-    starts = list(range(0, len(rows), STRANDS_PER_BLOCK))
+    starts = list(range(0, n if rows is None else len(rows), STRANDS_PER_BLOCK))
     group = 2 * (os.cpu_count() or 1)
     for g in range(0, len(starts), group):
         for text in in_parallel(block, starts[g:g + group]):
