@@ -42,8 +42,9 @@ def test_bundled_scenes_root_on_the_scalp_with_no_hair_inside_the_head(head):
             assert not missed.any()
             rows = groom.patch == i
             under = np.stack([np.interp(groom.stu[rows, 0, 0], s, scalp[:, k]) for k in range(3)], axis=1)
-            # within a hair's breadth of the scalp under the root curve, or of where root_gap moved it
-            assert np.linalg.norm(groom.points[rows, 0] - under, axis=1).max() < 0.01 + patch.root_gap, (
+            # within a hair's breadth of the scalp under the root curve, or of where root_gap
+            # and root_spread moved it
+            assert np.linalg.norm(groom.points[rows, 0] - under, axis=1).max() < 0.01 + patch.root_gap + patch.root_spread, (
                 path.name, patch.name)
             if style.variation.any:  # the tips spread along the hair by 5% of its length at least
                 ends = groom.length[rows]
@@ -187,3 +188,39 @@ def test_lie_and_root_gap_need_scalp_roots(small_text):
         loads(small_text.replace("[[patch]]", "[[patch]]\nlie = 0.2", 1))
     with pytest.raises(HairstyleError, match=r"patch\[0\]\.hairline: .*none, s0, s1, both"):
         loads(small_text.replace("[[patch]]", '[[patch]]\nhairline = "front"', 1))
+
+
+def plate2(extra_patch, hairs=400):
+    text = (SCENES / "plate2.toml").read_text().replace('root = "scalp"\n', 'root = "scalp"\n' + extra_patch + "\n")
+    return loads(text).with_overrides(hairs=hairs)
+
+
+def test_spread_roots_cover_a_band_the_deepest_strands_farthest_from_the_root_curve(head):
+    gapped = build(plate2("lie = 0.3\nroot_gap = 0.01"), head=head)
+    spread = build(plate2("lie = 0.3\nroot_gap = 0.01\nroot_spread = 0.2"), head=head)
+    patch = plate2("").patches[0]
+    s, scalp, _, _ = scalp_under_roots(patch_shell(patch, head), head)
+    rows = ~spread.free
+    under = np.stack([np.interp(spread.stu[rows, 0, 0], s, scalp[:, k]) for k in range(3)], axis=1)
+    away = {name: np.linalg.norm(g.points[rows, 0] - under, axis=1) for name, g in (("gap", gapped), ("spread", spread))}
+    # the gap alone leaves every root near the curve; spread, they cover a band 0.2 wide
+    assert away["gap"].max() < 0.03
+    assert np.percentile(away["spread"], 95) > 0.15 and away["spread"].min() < 0.03
+    # evenly over it (so the hair thins out towards the curve), the deepest strands farthest
+    assert 0.3 < np.mean(away["spread"] < 0.11) < 0.7
+    assert np.corrcoef(spread.stu[rows, 0, 2], away["spread"])[0, 1] < -0.9
+    # every root on the skin, none inside the head
+    root = spread.points[rows, 0]
+    height = ray_mesh(head, root, -root / np.linalg.norm(root, axis=1, keepdims=True), ahead=True)
+    assert np.all(height < 0.012), np.percentile(height, [50, 99, 100])
+    assert not inside(head, spread.points).any()
+    # each strand starts farther along its own path; its tip stays where it was
+    np.testing.assert_allclose(spread.points[rows, -1], gapped.points[rows, -1], atol=1e-9)
+
+
+def test_root_spread_needs_scalp_roots_that_lie_on_the_skin(small_text):
+    with pytest.raises(HairstyleError, match=r'patch\[0\]\.root_spread: .*root = "scalp"'):
+        loads(small_text.replace("[[patch]]", "[[patch]]\nroot_spread = 0.1", 1))
+    text = (SCENES / "plate2.toml").read_text().replace('root = "scalp"\n', 'root = "scalp"\nroot_spread = 0.1\n')
+    with pytest.raises(HairstyleError, match=r"patch\[0\]\.root_spread: .*needs lie"):
+        loads(text)

@@ -16,7 +16,7 @@ from tsvpov.model.hug import patch_shell
 from tsvpov.model.particles import initial_strands
 from tsvpov.model.reconstruct import along_strands, particle_knots, reconstruct
 from tsvpov.model.rooting import (hairline_density, hairline_hairs, hairline_lie, push_out, ROOT_CLEARANCE,
-                                  root_on_scalp)
+                                  root_on_scalp, spread_roots)
 from tsvpov.model.shadow import attenuation, particle_shadow
 from tsvpov.model.shell import Grid, Shell
 from tsvpov.model.variation import cut_strands, strand_ends, vary_colors, wander
@@ -348,7 +348,8 @@ def _rooted(patch, points, t, stu, shell, head):
     if patch.root != "scalp":
         return points
     lie = hairline_lie(stu[:, 0, 0], patch.hairline, patch.hairline_band, patch.lie)
-    return root_on_scalp(points, t, stu[:, 0, ::2], shell, head, grow=patch.root_grow, lie=lie, gap=patch.root_gap)[0]
+    gap = spread_roots(stu[:, 0, 2], patch.root_gap, patch.root_spread)
+    return root_on_scalp(points, t, stu[:, 0, ::2], shell, head, grow=patch.root_grow, lie=lie, gap=gap)[0]
 
 
 def _base_colors(patch, count):

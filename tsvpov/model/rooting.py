@@ -10,10 +10,12 @@ the strand (a smoothstep), so the hair grows out of the scalp into its combed pa
 
 A patch can also lay its hair on the skin (:func:`lie_on_scalp`): ``root_gap`` moves each
 root that far along its strand, away from the root curve, so that a parting between two
-patches rooted on one curve shows a line of scalp; ``lie`` presses the first ``lie`` of each
-strand onto the scalp, its height above the skin rising from the root's with no slope at the
-root, so that the hair leaves the skin at a shallow angle and lies on it before it rises
-into its combed path. At a hairline edge of a patch (``hairline``, its side ``s = 0`` or
+patches rooted on one curve shows a line of scalp, and ``root_spread`` up to that much
+farther, the innermost strands the farthest (:func:`spread_roots`), so that the roots
+cover a band of scalp and the hair thins out towards the parting; ``lie`` presses the first
+``lie`` of each strand onto the scalp, its height above the skin rising from the root's with
+no slope at the root, so that the hair leaves the skin at a shallow angle and lies on it
+before it rises into its combed path. At a hairline edge of a patch (``hairline``, its side ``s = 0`` or
 ``s = 1``) the roots thin out over a band of ``hairline_band`` in ``s``, and the strands
 there are shorter and finer and lie on the skin farther (:func:`hairline_density`,
 :func:`hairline_hairs`, :func:`hairline_lie`).
@@ -76,7 +78,7 @@ def scalp_under_roots(shell: Shell, mesh: Mesh, samples: int = ROOT_SAMPLES
 
 
 def root_on_scalp(points: NDArray[np.float64], t: NDArray[np.float64], roots: NDArray[np.float64], shell: Shell,
-                  mesh: Mesh, *, grow: float, lie: ArrayLike = 0.0, gap: float = 0.0) -> tuple[NDArray[np.float64], float]:
+                  mesh: Mesh, *, grow: float, lie: ArrayLike = 0.0, gap: ArrayLike = 0.0) -> tuple[NDArray[np.float64], float]:
     """Strands whose roots start on the head, growing into their paths.
 
     Parameters
@@ -94,8 +96,9 @@ def root_on_scalp(points: NDArray[np.float64], t: NDArray[np.float64], roots: ND
     lie : float or (n,) float64
         World units: the length over which each strand lies on the scalp (one for all, or
         one each; :func:`lie_on_scalp`), 0 for none.
-    gap : float
-        World units: how far each root moves along its strand, 0 for none.
+    gap : float or (n,) float64
+        World units: how far each root moves along its strand (one for all, or one each;
+        :func:`spread_roots`), 0 for none.
 
     Returns
     -------
@@ -127,7 +130,7 @@ def root_on_scalp(points: NDArray[np.float64], t: NDArray[np.float64], roots: ND
             break
         fade[rows, cols] *= 0.5
         out[rows, zone[cols]] = near[rows, cols] + move[rows] * fade[rows, cols][:, None]
-    if np.any(np.asarray(lie) > 0.0) or gap > 0.0:
+    if np.any(np.asarray(lie) > 0.0) or np.any(np.asarray(gap) > 0.0):
         scalp_root = np.stack([np.interp(s, s_grid, scalp[:, k]) for k in range(3)], axis=1)
         radius = np.interp(s, s_grid, _local_radius(scalp, normal, mesh))
         out = lie_on_scalp(out, scalp_root, lift, radius, ROOT_CLEARANCE + ROOT_LIFT * u, mesh, lie=lie, gap=gap,
@@ -147,12 +150,13 @@ def _local_radius(scalp, normal, mesh):
 
 def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal: NDArray[np.float64],
                  radius: NDArray[np.float64], clearance: NDArray[np.float64], mesh: Mesh, *, lie: ArrayLike,
-                 gap: float = 0.0, keep: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
+                 gap: ArrayLike = 0.0, keep: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
     """Strands whose first ``lie`` (world units of their length) lies on the scalp.
 
     Near each root the head is taken as a sphere of the local ``radius`` touching the scalp
     point under the root, of outward ``normal`` there. Each strand is first started
-    ``gap`` further along itself (its samples slid along it, the tip staying put); then
+    ``gap`` further along itself (its samples slid along it, the tip staying put; with a
+    gap for each strand, the scalp point is found again under the new root); then
     the height of each sample above that sphere, from ``clearance`` at the root to the
     strand's own at arc length ``lie``, is eased in by the square of a smoothstep of the arc
     length, which has no slope at the root: the strand leaves the skin along it, and stays
@@ -169,7 +173,7 @@ def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal
     radius, clearance : (n,) float64
     mesh : Mesh
     lie : float or (n,) float64
-    gap : float
+    gap : float or (n,) float64
     keep : (n,) bool or None
         Strands to leave as they are (their root found no scalp).
 
@@ -178,8 +182,15 @@ def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal
     (n, K, 3) float64
     """
     out = points.copy()
-    if gap > 0.0:
-        out = _slid(out, gap)
+    gap = np.asarray(gap, dtype=np.float64)
+    if np.any(gap > 0.0):
+        out = _slid(out, gap.reshape(-1, 1) if gap.ndim else gap)
+    if gap.ndim:
+        # spread roots (:func:`spread_roots`) start too far along their strands for the
+        # sphere at the root curve to hold: the scalp under each is found again, along the
+        # normal through its new root
+        d = ray_mesh(mesh, out[:, 0], normal)
+        scalp = np.where(np.isfinite(d)[:, None], out[:, 0] + np.where(np.isfinite(d), d, 0.0)[:, None] * normal, scalp)
     lie = np.broadcast_to(np.asarray(lie, dtype=np.float64), (len(points),))
     if not np.any(lie > 0.0):
         return out if keep is None else np.where(keep[:, None, None], points, out)
@@ -208,9 +219,27 @@ def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal
     return pressed
 
 
+def spread_roots(depth: NDArray[np.float64], gap: float, spread: float) -> float | NDArray[np.float64]:
+    """How far each strand's root moves along it, away from the root curve: ``gap``, and
+    up to ``spread`` more for strands deeper towards the scalp (``depth`` their root's
+    ``u``, 0 at the inner side of the shell, 1 at the outer) : float, or (n,) float64.
+
+    Real roots cover the scalp; a patch's all start on one curve. Spread by depth, the
+    strands that start farther from the curve are the ones that lie nearer the skin
+    (:func:`root_on_scalp` lays deeper ``u`` lower), so the hair from nearer the curve
+    passes over their roots, as it does on a head, and the hair thins out towards the
+    curve: over the band, as many strands lie on the skin as have started. The depth
+    comes from the strands' own draws, so no random stream is added.
+    """
+    if spread <= 0.0:
+        return gap
+    return gap + spread * (1.0 - np.asarray(depth, dtype=np.float64))
+
+
 def _slid(points, gap):
-    """Each strand started ``gap`` further along itself (at most half its length): a sample
-    a share ``a`` of the way along it moved ``gap · (1 − a)`` further (the tip stays put)."""
+    """Each strand started ``gap`` (a float, or (n, 1)) further along itself (at most half
+    its length): a sample a share ``a`` of the way along it moved ``gap · (1 − a)``
+    further (the tip stays put)."""
     n, K, _ = points.shape
     if K < 2:
         return points
@@ -221,7 +250,7 @@ def _slid(points, gap):
     target = arc + np.minimum(gap, 0.5 * total) * (1.0 - share)
     # the segment each target falls in, and how far along it: one search over every strand's
     # arc lengths laid end to end, each strand lifted above the one before
-    lift = (np.arange(n) * (float(total.max()) + gap + 1.0))[:, None]
+    lift = (np.arange(n) * (float(total.max()) + float(np.max(gap)) + 1.0))[:, None]
     k = np.searchsorted((arc + lift).ravel(), (target + lift).ravel(), side="right").reshape(n, K)
     k = np.clip(k - 1 - np.arange(n)[:, None] * K, 0, K - 2)
     a0, a1 = np.take_along_axis(arc, k, axis=1), np.take_along_axis(arc, k + 1, axis=1)

@@ -101,8 +101,8 @@ class Patch:
     ``root`` is "surface" (strands start on the shell, as in the paper) or "scalp" (they
     start on the head and grow into the shell over the first ``root_grow`` of their
     length, :mod:`tsvpov.model.rooting`); on the scalp, ``root_gap`` moves each root along
-    its strand, away from the root curve, and the first ``lie`` of each strand lies on the
-    skin. ``hairline`` names the side edges that are hairlines (one of
+    its strand, away from the root curve, ``root_spread`` up to that much more (the roots
+    spread over a band of scalp), and the first ``lie`` of each strand lies on the skin. ``hairline`` names the side edges that are hairlines (one of
     :data:`~tsvpov.model.rooting.HAIRLINES`): the roots thin out and the strands shorten
     over ``hairline_band`` of s towards them. ``tip_color`` is the colour its strands turn to
     towards the tips (the patch's own ``color`` for none). ``hug`` > 0 keeps the interior
@@ -121,6 +121,7 @@ class Patch:
     free_hairs: int = 0
     lie: float = 0.0
     root_gap: float = 0.0
+    root_spread: float = 0.0
     hairline: str = "none"
     hairline_band: float = 0.1
 
@@ -437,9 +438,14 @@ def _read_patch(t: Table, index: int, resolution: Sequence[int], look: StrandLoo
     hug = t.number("hug", 0.0, lo=0.0, hi=10.0)
     lie = t.number("lie", 0.0, lo=0.0, hi=10.0)
     root_gap = t.number("root_gap", 0.0, lo=0.0, hi=1.0)
-    for key, value in (("lie", lie), ("root_gap", root_gap)):
+    root_spread = t.number("root_spread", 0.0, lo=0.0, hi=1.0)
+    for key, value in (("lie", lie), ("root_gap", root_gap), ("root_spread", root_spread)):
         if value and root != "scalp":
             t.fail(key, 'lays the strands on the scalp, so it needs root = "scalp"; set that, or drop it.')
+    if root_spread and not lie:
+        t.fail("root_spread", "starts strands farther along their paths, which leave the scalp there; it needs lie "
+                              "> 0 to lay them back on the skin: set lie (the bundled haircuts use 0.3), or drop "
+                              "root_spread.")
     hairline = t.choice("hairline", "none", HAIRLINES)
     hairline_band = t.number("hairline_band", 0.1, lo=0.0, hi=0.5, lo_open=True)
     free_hairs = t.number("free_hairs", 0, lo=0, hi=MAX_HAIRS, integer=True)
@@ -454,7 +460,7 @@ def _read_patch(t: Table, index: int, resolution: Sequence[int], look: StrandLoo
     t.done()
     return Patch(name, Shell(surface, thickness, flip), hairs, combs, color, root, root_grow,
                  tip_color=None if tip_color == color else tip_color, hug=hug, free_hairs=free_hairs, lie=lie,
-                 root_gap=root_gap, hairline=hairline, hairline_band=hairline_band)
+                 root_gap=root_gap, root_spread=root_spread, hairline=hairline, hairline_band=hairline_band)
 
 
 def _read_comb(c: Table) -> Comb:
