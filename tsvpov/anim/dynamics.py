@@ -20,7 +20,9 @@ particles of one position-based system (Müller, Heidelberger, Hennix and Ratcli
   They are projected Jacobi-style (each point moved by the mean of its constraints'
   corrections), so that every constraint of every patch is one array operation.
 - A point that ends a substep inside the head is moved out through the nearest face plane,
-  ``clearance`` in front of it (:func:`tsvpov.geometry.head.out_of`).
+  ``clearance`` in front of it (:func:`tsvpov.geometry.head.out_of`); a free hair's point
+  no farther than :data:`~tsvpov.model.rooting.ROOT_CLEARANCE`, where the rooting lays
+  the strands that lie on the skin.
 
 A patch's free hairs (``free_hairs``) are simulated beside them, in the same substeps, as
 chains of ``free_points`` particles each (:class:`Hairs`): the root pinned to the posed
@@ -43,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from tsvpov.geometry.head import Mesh, inside_coordinates, out_of
+from tsvpov.model.rooting import ROOT_CLEARANCE
 
 #: The names of the arrays :meth:`Simulation.state` may hold (the last three with free hairs).
 STATE_ARRAYS = ("x", "v", "target", "hair_x", "hair_v", "hair_target")
@@ -290,12 +293,15 @@ class Simulation:
         found[:n] &= self.free
         sunk = np.flatnonzero(found)
         if sunk.size:
-            out = out_of(head, coords[:, sunk].T, self.dynamics.clearance)
             curve = sunk < n
-            self.x[sunk[curve]] = out[curve]
-            if hairs:
+            self.x[sunk[curve]] = out_of(head, coords[:, sunk[curve]].T, self.dynamics.clearance)
+            if hairs and not curve.all():
+                # a free hair may rest on the skin (``lie``), nearer it than the curves'
+                # clearance: pushed no farther than the rooting lays strands, or every push
+                # past where it rests would throw it off the skin again
                 x, s = self.hairs.x, sunk[~curve] - n
-                x[:, 1 + s // x.shape[2], s % x.shape[2]] = out[~curve].T
+                out = out_of(head, coords[:, sunk[~curve]].T, min(self.dynamics.clearance, ROOT_CLEARANCE))
+                x[:, 1 + s // x.shape[2], s % x.shape[2]] = out.T
 
     def _project(self, coords):
         """One Jacobi pass over every stretch and bend constraint, on the curves' points
