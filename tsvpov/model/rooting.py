@@ -15,10 +15,10 @@ farther, the innermost strands the farthest (:func:`spread_roots`), so that the 
 cover a band of scalp and the hair thins out towards the parting; ``lie`` presses the first
 ``lie`` of each strand onto the scalp, its height above the skin rising from the root's with
 no slope at the root, so that the hair leaves the skin at a shallow angle and lies on it
-before it rises into its combed path. At a hairline edge of a patch (``hairline``, its side ``s = 0`` or
-``s = 1``) the roots thin out over a band of ``hairline_band`` in ``s``, and the strands
-there are shorter and finer and lie on the skin farther (:func:`hairline_density`,
-:func:`hairline_hairs`, :func:`hairline_lie`).
+before it rises into its combed path. At a hairline edge of a patch (``hairline``, its
+side ``s = 0`` or ``s = 1``) the roots thin out over a band of ``hairline_band`` in ``s``,
+and the strands there are shorter and finer and lie on the skin farther
+(:func:`hairline_density`, :func:`hairline_hairs`, :func:`hairline_lie`).
 
 A hairstyle with ``strands.push_out = true`` has every strand sample that ends up inside
 the head moved out of it (:func:`push_out`): through the nearest face plane to a clearance
