@@ -142,20 +142,29 @@ def long_hair(head):
     return style, build(style, head=head)
 
 
+@pytest.fixture(scope="module")
+def bob(head):
+    style = load(SCENES / "bob.toml").with_overrides(hairs=2000)
+    return style, build(style, head=head)
+
+
 @pytest.mark.slow
-def test_hair_lies_on_the_skin_over_its_first_centimetre(head, long_hair):
-    style, groom = long_hair
+@pytest.mark.parametrize("haircut, within", [("long_hair", 0.03), ("bob", 0.04)])
+def test_hair_lies_on_the_skin_over_its_first_centimetre(head, haircut, within, request):
+    style, groom = request.getfixturevalue(haircut)
     lie = {p.lie for p in style.patches}
-    assert lie == {0.3}  # every patch of the long hair lays its strands on the skin
+    assert lie == {0.3}  # every patch of the bundled haircuts lays its strands on the skin
     # over the first 40% of lie (0.12: a centimetre on a head 19 across) every sample of the
-    # top layer's strands is within 0.03 of the skull, measured along the ray to its centre
+    # top layer's strands is within 0.03 of the skull (the bob's, whose roots spread along
+    # their strands and so press paths that had risen farther, 0.04), measured along the
+    # ray to its centre
     top = np.isin(groom.patch, [i for i, p in enumerate(style.patches) if p.name != "under"]) & ~groom.free
     near = (_arc(groom.points) <= 0.4 * 0.3) & top[:, None]
     p = groom.points[near]
     towards = -p / np.linalg.norm(p, axis=1, keepdims=True)
     height = ray_mesh(head, p, towards, ahead=True)
     assert np.all(np.isfinite(height))
-    assert np.all(height < 0.03), np.percentile(height, [50, 99, 100])
+    assert np.all(height < within), np.percentile(height, [50, 99, 100])
     assert not inside(head, p).any()
 
 
