@@ -230,6 +230,5 @@ def test_spread_roots_cover_a_band_the_deepest_strands_farthest_from_the_root_cu
 def test_root_spread_needs_scalp_roots_that_lie_on_the_skin(small_text):
     with pytest.raises(HairstyleError, match=r'patch\[0\]\.root_spread: .*root = "scalp"'):
         loads(small_text.replace("[[patch]]", "[[patch]]\nroot_spread = 0.1", 1))
-    text = (SCENES / "plate2.toml").read_text().replace('root = "scalp"\n', 'root = "scalp"\nroot_spread = 0.1\n')
     with pytest.raises(HairstyleError, match=r"patch\[0\]\.root_spread: .*needs lie"):
-        loads(text)
+        plate2("root_spread = 0.1")
