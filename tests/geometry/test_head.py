@@ -233,3 +233,24 @@ def test_a_posed_head_answers_inside_as_the_head_it_was_posed_from():
     assert np.array_equal(inside(turned, moved), inside(head, p))
     # and that is the posed mesh's own count, away from the rare rays that graze an edge
     assert np.mean(inside(turned, moved) == _winding_inside(turned, moved)) > 0.9999
+
+
+@pytest.mark.parametrize("ahead", [False, True])
+def test_rays_tried_near_first_find_what_every_triangle_tried_finds(ahead):
+    # lines from near the skin (most meet it within reach, some only across the head, some
+    # never), in an order that spreads each block over the head, and lines from a camera
+    from tsvpov.geometry.head import _Triangles, ray_mesh
+
+    head = default_head()
+    rng = np.random.default_rng(7)
+    near = head.vertices[rng.integers(0, len(head.vertices), 3000)] + rng.normal(0.0, 0.08, (3000, 3))
+    camera = np.broadcast_to([2.3, 1.7, 3.7], (1000, 3))
+    origins = np.concatenate([near, camera])
+    directions = rng.normal(size=(4000, 3))
+    directions[3000:] = head.vertices[rng.integers(0, len(head.vertices), 1000)] - camera
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    every = _Triangles(head.vertices[head.faces]).nearest(origins, directions, None, ahead)
+    found = ray_mesh(head, origins, directions, ahead=ahead)
+    assert np.array_equal(found, every)
+    near_hits = np.abs(every[:3000]) < 0.1
+    assert 0.2 < near_hits.mean() < 0.95 and np.isfinite(every[:3000][~near_hits]).any()  # both ways tried

@@ -548,6 +548,9 @@ _PAIRS_PER_BLOCK = 1 << 20
 
 #: Rays whose candidate triangles are found at once, in blocks of this many (memory).
 _RAYS_PER_BLOCK = 256
+#: How far around a block of rays :func:`ray_mesh` first looks for the triangles they meet,
+#: as a share of the head's size (its bounding box's diagonal).
+_NEAR = 0.05
 
 
 def ray_mesh(mesh: Mesh, origins: ArrayLike, directions: ArrayLike, *, ahead: bool = False) -> NDArray[np.float64]:
@@ -558,33 +561,74 @@ def ray_mesh(mesh: Mesh, origins: ArrayLike, directions: ArrayLike, *, ahead: bo
     ray meets. Each line is tested only against the triangles whose bounding spheres it
     passes through (found for a block of rays at once with two matrix products), and those
     with Möller–Trumbore, vectorised over the pairs.
+
+    Most lines here start near the head and meet it near their origin, so a block of rays
+    (neighbours, in an order along their origins' widest spread) is first tried against
+    only the triangles within :data:`_NEAR` of the head's size around the block: a hit
+    found there no farther than that is the nearest of all, since a nearer triangle would
+    be among them. Only the lines that find none are tried against every triangle.
     """
     origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
     directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
     tri = mesh.vertices[mesh.faces]
-    a, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    centre = tri.mean(axis=1)
-    reach = np.max(np.sum((tri - centre[:, None]) ** 2, axis=2), axis=1) * (1.0 + 1e-9) + 1e-24
-    c2 = np.einsum("fk,fk->f", centre, centre)
+    faces = _Triangles(tri)
+    near = _NEAR * float(np.linalg.norm(tri.reshape(-1, 3).max(axis=0) - tri.reshape(-1, 3).min(axis=0))) if len(tri) else 0.0
     out = np.full(len(origins), np.inf)
+    if len(origins) == 0 or len(tri) == 0:
+        return out
+    order = np.argsort(origins[:, int(np.argmax(np.ptp(origins, axis=0)))], kind="stable")
     for i in range(0, len(origins), _RAYS_PER_BLOCK):
-        o, d = origins[i:i + _RAYS_PER_BLOCK], directions[i:i + _RAYS_PER_BLOCK]
+        rows = order[i:i + _RAYS_PER_BLOCK]
+        o, d = origins[rows], directions[rows]
+        # the triangles whose bounding spheres meet the block's box grown by ``near``
+        gap = np.maximum(np.maximum(o.min(axis=0) - near - faces.centre, faces.centre - o.max(axis=0) - near), 0.0)
+        local = np.flatnonzero(np.einsum("fk,fk->f", gap, gap) <= faces.reach)
+        rest = np.ones(len(rows), dtype=bool)
+        if 0 < len(local) < len(tri) // 2:
+            found = faces.nearest(o, d, local, ahead)
+            rest = ~(np.abs(found) <= near)
+            out[rows[~rest]] = found[~rest]
+        if rest.any():
+            out[rows[rest]] = faces.nearest(o[rest], d[rest], None, ahead)
+    return out
+
+
+class _Triangles:
+    """A mesh's triangles as :func:`ray_mesh` tests them: a corner and two edges each, and
+    the centre and squared radius (a hair over) of the sphere about them."""
+
+    def __init__(self, tri: NDArray[np.float64]) -> None:
+        self.a, self.e1, self.e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+        self.centre = tri.mean(axis=1)
+        self.reach = np.max(np.sum((tri - self.centre[:, None]) ** 2, axis=2), axis=1) * (1.0 + 1e-9) + 1e-24
+        self.c2 = np.einsum("fk,fk->f", self.centre, self.centre)
+
+    def nearest(self, o: NDArray[np.float64], d: NDArray[np.float64], among: NDArray[np.intp] | None,
+                ahead: bool) -> NDArray[np.float64]:
+        """The signed distance to the nearest of the triangles ``among`` (None: all) on each
+        line : (r,) float64, ``inf`` where it meets none."""
+        out = np.full(len(o), np.inf)
+        centre, c2, reach = ((self.centre, self.c2, self.reach) if among is None else
+                             (self.centre[among], self.c2[among], self.reach[among]))
         # squared distance from each line to each face centre: |c - o|² - ((c - o)·d)²
         along = d @ centre.T - np.einsum("rk,rk->r", o, d)[:, None]
         gap = c2[None, :] - 2.0 * (o @ centre.T) + np.einsum("rk,rk->r", o, o)[:, None] - along * along
         r, f = np.nonzero(gap <= reach[None, :])
         if r.size == 0:
-            continue
+            return out
+        if among is not None:
+            f = among[f]
         od, dd = o[r], d[r]
-        p = np.cross(dd, e2[f])
-        det = np.einsum("pk,pk->p", p, e1[f])
+        a, e1, e2 = self.a[f], self.e1[f], self.e2[f]
+        p = np.cross(dd, e2)
+        det = np.einsum("pk,pk->p", p, e1)
         ok = np.abs(det) > 1e-14
         inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
-        s = od - a[f]
+        s = od - a
         u = np.einsum("pk,pk->p", s, p) * inv
-        q = np.cross(s, e1[f])
+        q = np.cross(s, e1)
         v = np.einsum("pk,pk->p", dd, q) * inv
-        dist = np.einsum("pk,pk->p", e2[f], q) * inv
+        dist = np.einsum("pk,pk->p", e2, q) * inv
         hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1)
         if ahead:
             hit &= dist > 0.0
@@ -593,8 +637,8 @@ def ray_mesh(mesh: Mesh, origins: ArrayLike, directions: ArrayLike, *, ahead: bo
         r, dist = r[order], dist[order]
         first = np.ones(r.size, dtype=bool)
         first[1:] = r[1:] != r[:-1]
-        out[i + r[first]] = dist[first]
-    return out
+        out[r[first]] = dist[first]
+        return out
 
 
 #: Points compared with every face centre at once, in blocks of this many (memory).
