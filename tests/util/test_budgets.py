@@ -222,3 +222,28 @@ def test_terminal_escapes_in_a_path_reach_no_terminal(tmp_path, args, monkeypatc
     assert "\x1b" not in result.output and "\x07" not in result.output, repr(result.output)
     if args[0] != "stats" or "missing" in args[1]:  # stats of a file names no path
         assert "\\x1b" in result.output, repr(result.output)
+
+
+def test_a_still_in_tiles_counts_the_povray_memory_of_the_tiles_traced_at_once(run):
+    # the long hair at a million strands: 76 million segments, tiled by auto in 76 tiles,
+    # two at a time here; whole, it is over the limit many times
+    from tsvpov.render.options import RenderOptions
+    from tsvpov.style.hairstyle import load
+    from tsvpov.util.budget import BYTES_PER_SEGMENT, Limits, render_costs
+
+    style = load(SCENES / "long.toml", limits=Limits(samples=1e8)).with_overrides(hairs=1_000_000)
+    whole = 1_000_000 * 76 * BYTES_PER_SEGMENT
+
+    def memory(**given):
+        return render_costs(style, RenderOptions(tile_jobs=2, **given))[0].value
+
+    assert memory() == pytest.approx(whole * 2 / 76)
+    assert memory(tiles=8) == pytest.approx(whole / 4)
+    for whole_still in ({"tiles": 1}, {"strands": "smooth"}, {"shading": "povray"}, {"shadow": "tsv"}):
+        assert memory(**whole_still) >= whole * (22 / 76 if "strands" in whole_still else 1), whole_still
+    # so the render is not refused for the whole scene's memory, and --tiles 1 is
+    args = [SCENES / "long.toml", "--hairs", "1000000", "--limit", "samples=1e8", "--jobs", "2", "-o"]
+    result = run("render", *args, "/nonexistent-folder/x.png", "--tiles", "1")
+    assert result.exit_code == 2 and "scene_memory" in result.output, result.output
+    result = run("render", *args, "/nonexistent-folder/x.png")  # past the budget, to the output's check
+    assert "scene_memory" not in result.output and "/nonexistent-folder does not exist" in result.output, result.output
