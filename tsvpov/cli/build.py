@@ -1,5 +1,5 @@
 """The commands that run the model: ``build`` (strands to a file), ``check`` (a hairstyle or
-animation, without building it) and ``stats`` (groom metrics)."""
+animation, without building it), ``look`` (its design sheet) and ``stats`` (groom metrics)."""
 
 import contextlib
 import json
@@ -14,19 +14,24 @@ import click
 from tsvpov.anim.interpolate import Interpolator
 from tsvpov.anim.keys import load_animation
 from tsvpov.cli.app import main, progress_printer, reports_errors
-from tsvpov.cli.options import (animation_frames, budget_option, frames_option, hairstyle_argument, limits_of,
-                                load_hairstyle, overrides, quiet_option, suffix)
+from tsvpov.cli.options import (animation_frames, budget_option, frames_option, hairstyle_argument, image_output,
+                                limits_of, load_hairstyle, overrides, quiet_option, suffix)
 from tsvpov.cli.report import head_or_none, orientation_warning, report_build, warn_inside
 from tsvpov.exchange.formats import FORMATS as GROOM_FORMATS, write
 from tsvpov.exchange.npz import read_npz
 from tsvpov.exchange.usd import FORMATS as USD_FORMATS, write_animation
 from tsvpov.geometry.head import head_mesh
 from tsvpov.model.build import build as build_groom
+from tsvpov.model.hug import patch_shell
 from tsvpov.model.metrics import groom_metrics, inside_head, quick_inside_head, root_to_scalp
 from tsvpov.model.shell import outward_fraction
+from tsvpov.render.image import require_images, write_image
 from tsvpov.render.options import RenderOptions
+from tsvpov.render.sheet import design_sheet
+from tsvpov.style.sinking import sinking
 from tsvpov.util.budget import animation_costs, check_animation, hairstyle_costs, render_costs, shown_cost
 from tsvpov.util.errors import shown
+from tsvpov.util.files import check_output
 from tsvpov.util.extras import require
 from tsvpov.util.tomlfile import kind_of
 
@@ -133,8 +138,42 @@ def check(hairstyle, seed, hairs):
         click.echo("  inside the head (uncombed estimate): "
                    + ", ".join(f"{p.name} {f:.1%}" for p, f in zip(style.patches, fractions)))
         warn_inside(style, fractions)
+        for sunk in sinking(style, mesh):
+            click.echo(f"  inside the head: {sunk.words()}")
     for cost in hairstyle_costs(style) + render_costs(style, RenderOptions()):
         click.echo("  " + shown_cost(cost, getattr(limits, cost.name)))
+
+
+@main.command()
+@reports_errors
+@hairstyle_argument
+@image_output
+@click.option("--size", type=click.IntRange(128, 2048), default=512, show_default=True,
+              help="Pixels across each of the four views.")
+@quiet_option
+def look(hairstyle, output, size, quiet):
+    """Draw HAIRSTYLE's design sheet into the image OUTPUT, without rendering it.
+
+    The head and each patch from the front, the right side, the back and the top: the
+    patch's reference surface in a colour of its own, labelled with its name; its boundary
+    curves (the root curve thicker) and its thin shell's outer edges; its comb's tooth
+    paths; a sample of its roots; and, in red, what lies inside the head (which `check`
+    names in words). A few seconds.
+    """
+    if kind_of(hairstyle) == "animation":
+        raise click.UsageError("look draws a hairstyle; give it one of the animation's key hairstyles.")
+    check_output(output, kind="image")
+    require_images()
+    style = load_hairstyle(hairstyle, None, None)
+    mesh = head_or_none(style)
+    shells = [patch_shell(p, mesh) if mesh is not None else p.shell for p in style.patches]
+    sunk = sinking(style, mesh, shells) if mesh is not None else []
+    write_image(output, design_sheet(style, mesh, sunk, shells, size))
+    if not quiet:
+        click.echo(f"wrote {output} ({2 * size}x{2 * size}): {len(style.patches)} patch(es)"
+                   + (f"; inside the head, in red: {', '.join(dict.fromkeys(s.patch for s in sunk))}" if sunk else ""))
+        for s in sunk:
+            click.echo(f"  {s.words()}")
 
 
 #: ``check`` of an animation shows its frames' check as a bar from this many frames.

@@ -47,6 +47,12 @@ def srgb_encode(linear: ArrayLike) -> np.ndarray:
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
 
 
+def srgb_decode(encoded: ArrayLike) -> np.ndarray:
+    """The inverse of :func:`srgb_encode`: sRGB values in [0, 1] to linear."""
+    x = np.clip(encoded, 0.0, 1.0)
+    return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
+
+
 def write_image(path: str | os.PathLike[str], linear: ArrayLike) -> None:
     """Write linear pixels (h, w, c) to ``path`` in the format its extension names.
 
