@@ -1,5 +1,6 @@
-"""The commands that run the model: ``build`` (strands to a file), ``check`` (a hairstyle or
-animation, without building it), ``look`` (its design sheet) and ``stats`` (groom metrics)."""
+"""The commands that make and run hairstyles: ``new`` (a starting hairstyle on a head),
+``build`` (strands to a file), ``check`` (a hairstyle or animation, without building it),
+``look`` (its design sheet) and ``stats`` (groom metrics)."""
 
 import contextlib
 import json
@@ -20,7 +21,7 @@ from tsvpov.cli.report import head_or_none, orientation_warning, report_build, w
 from tsvpov.exchange.formats import FORMATS as GROOM_FORMATS, write
 from tsvpov.exchange.npz import read_npz
 from tsvpov.exchange.usd import FORMATS as USD_FORMATS, write_animation
-from tsvpov.geometry.head import head_mesh
+from tsvpov.geometry.head import default_head, head_mesh, load_head, write_obj
 from tsvpov.model.build import build as build_groom
 from tsvpov.model.hug import patch_shell
 from tsvpov.model.metrics import groom_metrics, inside_head, quick_inside_head, root_to_scalp
@@ -28,10 +29,12 @@ from tsvpov.model.shell import outward_fraction
 from tsvpov.render.image import require_images, write_image
 from tsvpov.render.options import RenderOptions
 from tsvpov.render.sheet import design_sheet
+from tsvpov.style import generate
+from tsvpov.style.hairstyle import HEAD_FORMATS, load as load_style
 from tsvpov.style.sinking import sinking
 from tsvpov.util.budget import animation_costs, check_animation, hairstyle_costs, render_costs, shown_cost
-from tsvpov.util.errors import shown
-from tsvpov.util.files import check_output
+from tsvpov.util.errors import TsvpovError, shown
+from tsvpov.util.files import atomic_output, atomic_path, check_output
 from tsvpov.util.extras import require
 from tsvpov.util.tomlfile import kind_of
 
@@ -142,6 +145,92 @@ def check(hairstyle, seed, hairs):
             click.echo(f"  inside the head: {sunk.words()}")
     for cost in hairstyle_costs(style) + render_costs(style, RenderOptions()):
         click.echo("  " + shown_cost(cost, getattr(limits, cost.name)))
+
+
+@main.command()
+@reports_errors
+@click.argument("head", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
+              callback=suffix((".toml",)), help="The hairstyle to write (.toml).")
+@click.option("--up", type=click.Choice(list(generate.AXES)), default="+y", show_default=True,
+              help="The head mesh's up axis.")
+@click.option("--front", type=click.Choice(list(generate.AXES)), default="+z", show_default=True,
+              help="The way the head mesh's face looks.")
+@click.option("--parting", type=click.Choice(generate.PARTINGS), default="left", show_default=True,
+              help="Where the parting runs over the top.")
+@click.option("--length", type=click.FloatRange(0.6, 4.0), default=generate.Design.length, show_default=True,
+              help="How far below the skull's centre the tips fall, in skull half-widths (1.7: the shoulders).")
+@click.option("--fringe/--no-fringe", default=False, show_default=True,
+              help="The front of the parting combed forward over the forehead, to the brows.")
+@click.option("--sections", type=click.IntRange(4, 40), default=generate.Design.sections, show_default=True,
+              help="Patches round the head (even): the sides' sections and two at the back.")
+@click.option("--hairs", type=click.IntRange(100, 1_000_000), default=generate.Design.hairs, show_default=True,
+              help="Hairs of all patches together.")
+@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=generate.Design.seed, show_default=True,
+              help="The hairstyle's seed.")
+@quiet_option
+def new(head, output, up, front, parting, length, fringe, sections, hairs, seed, quiet):
+    """Write a starting hairstyle for the head mesh HEAD (the bundled head if none) into OUTPUT.
+
+    Patches around a parting cover the scalp: each side's sections fan from the parting
+    over the skull and fall with gravity to the tips, two more fall down the back; every
+    curve lies outside the head, and every length scales with its skull. A head in another
+    frame than tsvpov's (y up, the face towards +z) is named with --up and --front, and
+    written turned into that frame beside OUTPUT, which names it. Edit the file from there:
+    `tsvpov look` draws it, `tsvpov check` checks it (docs/cli.md#new).
+    """
+    if sections % 2:
+        raise click.BadParameter(f"{sections} is odd; give an even number (each side's sections and two at the "
+                                 "back).", param_hint="'--sections'")
+    check_output(output, kind="hairstyle")
+    output = output.resolve()
+    if head is None:
+        mesh, source = default_head(), "the bundled head"
+    else:
+        if head.suffix.lower() not in HEAD_FORMATS:
+            raise click.BadParameter(f"{shown(head.suffix) or 'no extension'} is not a head mesh format; use one "
+                                     f"of {', '.join(HEAD_FORMATS)}.", param_hint="'HEAD'")
+        try:
+            mesh = generate.turned(load_head(head), up, front)
+        except generate.NotAHead:
+            raise
+        except TsvpovError as e:
+            raise generate.NotAHead(str(e)) from None
+        source = shown(head.name, 100)
+    try:
+        mesh, skull, factor = generate.scaled(mesh, generate.skull_of(mesh))
+        design = generate.Design(parting, length, fringe, sections, hairs, seed)
+        patches = generate.patch_curves(mesh, skull, design)
+    except generate.NotAHead as e:
+        raise generate.NotAHead(f"{shown(head if head is not None else 'the bundled head', 300)}: {e}") from None
+    beside = None
+    if head is None:
+        named = "default"
+    elif (up, front) == ("+y", "+z") and factor == 1.0 and output.parent in head.resolve().parents:
+        named = head.resolve().relative_to(output.parent).as_posix()
+    else:
+        beside = output.with_name(output.stem + "-head.obj")
+        named = beside.name
+    if beside is not None:
+        source += (f", turned y up with --up {up} --front {front}" if (up, front) != ("+y", "+z") else "") + \
+            (f", scaled by {factor:.6g}" if factor != 1.0 else "") + f" into {beside.name}"
+    text = generate.hairstyle_text(patches, skull, design, named, source)
+    if beside is not None:
+        with atomic_output(beside) as f:
+            write_obj(mesh, f)
+    try:
+        with atomic_path(output) as tmp:
+            tmp.write_text(text)
+            load_style(tmp)  # what is written reads back, its head beside it
+    except BaseException:
+        if beside is not None:
+            beside.unlink(missing_ok=True)
+        raise
+    if not quiet:
+        click.echo(f"wrote {shown(output, 300)}: {len(patches)} patches, {hairs:,} hairs on {source} "
+                   f"(skull half-width {skull.radius:.3g})" + (f"; the head as it names it: {beside.name}" if beside else ""))
+        click.echo(f"next: tsvpov look {shown(output.name, 100)} -o design.png; "
+                   f"tsvpov render {shown(output.name, 100)} -o hair.png")
 
 
 @main.command()

@@ -7,7 +7,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, BinaryIO, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -189,6 +189,9 @@ def load_head(path: str | os.PathLike[str]) -> Mesh:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
             mesh = trimesh.load(str(path), force="mesh")
+            # trimesh's processing drops the triangles of vertices that are not finite; read
+            # as written, they are refused below rather than leaving a mesh with holes
+            raw = trimesh.load(str(path), force="mesh", process=False)
     except BaseException as e:  # trimesh raises anything for bad files, even assertions
         if isinstance(e, (KeyboardInterrupt, SystemExit, MemoryError)):
             raise
@@ -200,13 +203,21 @@ def load_head(path: str | os.PathLike[str]) -> Mesh:
         raise TsvpovError(f"{path}: the head mesh has {len(faces):,} triangles, more than the {MAX_HEAD_FACES:,} "
                           "tsvpov renders; simplify it.")
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
-    if not np.all(np.isfinite(vertices)) or np.abs(vertices).max() > MAX_COORDINATE:
+    written = np.asarray(getattr(raw, "vertices", vertices), dtype=np.float64)
+    if not (np.all(np.isfinite(vertices)) and np.all(np.isfinite(written))) or np.abs(vertices).max() > MAX_COORDINATE:
         raise TsvpovError(f"{path}: the head mesh has vertices that are not finite or lie farther than "
                           f"{MAX_COORDINATE:g} from the origin.")
     faces = np.asarray(faces, dtype=np.int64)
     if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
         raise TsvpovError(f"{path}: the head mesh's faces do not index its vertices.")
     return _mesh(mesh)
+
+
+def write_obj(mesh: Mesh, f: BinaryIO) -> None:
+    """``mesh`` as a Wavefront OBJ (vertices and triangles) into the binary file ``f``."""
+    f.write(b"# written by tsvpov\n")
+    np.savetxt(f, mesh.vertices, fmt="v %.9g %.9g %.9g")
+    np.savetxt(f, mesh.faces + 1, fmt="f %d %d %d")
 
 
 #: The mesh formats, as messages name them.
