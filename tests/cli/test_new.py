@@ -4,7 +4,8 @@ on a head made here; and the meshes it refuses (tsvpov.style.generate)."""
 import numpy as np
 import pytest
 
-from tsvpov.geometry.head import Mesh, default_head, inside, load_head, ray_mesh, vertex_normals, write_obj
+from conftest import SCENES
+from tsvpov.geometry.head import Mesh, default_head, inside, load_head, vertex_normals, write_obj
 from tsvpov.model.build import build
 from tsvpov.style.generate import skull_of
 from tsvpov.style.hairstyle import load
@@ -32,6 +33,14 @@ def made_head(path):
     return write_mesh(path, np.concatenate([skull, neck]), np.concatenate([sf, sf + len(sv)]))
 
 
+def scalp_cover(run, style_path):
+    """The scalp cover `stats` reports for a hairstyle, as a share."""
+    result = run("stats", style_path)
+    assert result.exit_code == 0, result.output
+    line = next(l for l in result.output.splitlines() if l.startswith("scalp cover: "))
+    return float(line.split()[2].rstrip("%")) / 100.0
+
+
 def roots_on_the_scalp_and_nothing_inside(style_path, hairs=1200):
     """Build the hairstyle (fewer hairs) and check its roots and samples against its head."""
     style = load(style_path).with_overrides(hairs=hairs)
@@ -40,11 +49,17 @@ def roots_on_the_scalp_and_nothing_inside(style_path, hairs=1200):
     head = head_mesh(style.render.head, source=style.source)
     groom = build(style, head=head)
     assert not inside(head, groom.points).any()
+    # each root's height over the skin: its distance to the nearest of the planes of the
+    # eight triangles whose centres are nearest it (the head is smooth at that scale)
     root = groom.points[:, 0]
-    centre = np.asarray(style.center)
-    toward = (centre - root) / np.linalg.norm(centre - root, axis=1, keepdims=True)
-    height = ray_mesh(head, root, toward, ahead=True)
-    assert np.all(np.isfinite(height)) and np.all(height < 0.015), np.percentile(height, [50, 99, 100])
+    tri = head.vertices[head.faces]
+    centres = tri.mean(axis=1)
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    d2 = (root ** 2).sum(1)[:, None] - 2.0 * root @ centres.T + (centres ** 2).sum(1)[None, :]
+    near = np.argpartition(d2, 8, axis=1)[:, :8]
+    height = np.abs(np.einsum("rkj,rkj->rk", root[:, None, :] - tri[near, 0], normals[near])).min(axis=1)
+    assert np.all(height < 0.015), np.percentile(height, [50, 99, 100])
     return style, groom
 
 
@@ -60,6 +75,9 @@ def test_new_on_the_bundled_head_writes_a_hairstyle_check_accepts(run, tmp_path)
     assert style.render.head == "default" and len(style.patches) == 10
     # the tips fall to about the shoulders, below the chin, all round
     assert np.percentile(groom.points[:, -1, 1], 90) < -1.0
+    # the roots cover the scalp, not only the parting (the bundled long hair's cover 3%)
+    assert scalp_cover(run, out) >= 0.9
+    assert scalp_cover(run, SCENES / "long.toml") < 0.1
 
 
 def test_new_on_a_head_ten_times_larger_and_z_up_turns_it_into_tsvpovs_frame(run, tmp_path):
@@ -77,6 +95,7 @@ def test_new_on_a_head_ten_times_larger_and_z_up_turns_it_into_tsvpovs_frame(run
     style, _ = roots_on_the_scalp_and_nothing_inside(out)
     assert {"left_fringe", "right_fringe"} <= {p.name for p in style.patches}
     assert run("check", out).exit_code == 0
+    assert scalp_cover(run, out) >= 0.9
     # without --up the mesh lies on its back: refused, and nothing written
     refused = run("new", zup, "-o", tmp_path / "wrong.toml")
     assert refused.exit_code == 2 and "--up" in refused.output, refused.output
@@ -86,13 +105,18 @@ def test_new_on_a_head_ten_times_larger_and_z_up_turns_it_into_tsvpovs_frame(run
 def test_new_on_a_head_made_here(run, tmp_path):
     head = made_head(tmp_path / "head.obj")
     out = tmp_path / "style.toml"
-    result = run("new", head, "-o", out, "--parting", "right", "--sections", "8", "--length", "1.2")
+    result = run("new", head, "-o", out, "--parting", "right", "--length", "1.2")
     assert result.exit_code == 0, result.output
     style, groom = roots_on_the_scalp_and_nothing_inside(out)
     assert style.render.head == (tmp_path / "head.obj").resolve()  # its own mesh, named beside it
     skull = skull_of(load_head(head))
     assert skull.radius == pytest.approx(0.85, rel=0.05) and skull.centre[1] == pytest.approx(1.5, abs=0.06)
-    assert len(style.patches) == 8
+    # this taller skull's sides are covered less far down than the bundled head's (86%)
+    assert scalp_cover(run, out) >= 0.85
+    # fewer sections: fewer patches, the same rules
+    assert run("new", head, "-o", tmp_path / "six.toml", "--sections", "6", "-q").exit_code == 0
+    style, _ = roots_on_the_scalp_and_nothing_inside(tmp_path / "six.toml")
+    assert len(style.patches) == 6
 
 
 @pytest.mark.slow

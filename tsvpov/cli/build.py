@@ -337,6 +337,12 @@ def stats(source, as_json, seed, hairs):
     if as_json:
         click.echo(json.dumps([m.as_dict() for m in result], indent=1))
         return
+    cover = None
+    if source.suffix.lower() != ".npz" and mesh is not None:
+        try:
+            cover = generate.scalp_cover(g.points[:, 0], mesh)
+        except generate.NotAHead as e:
+            cover = f"not measured: {e}"
     for m in result:
         click.echo(f"{m.name}: {m.hairs} hairs")
         click.echo(f"  partings          {m.partings:.1f} per t layer, mean width {m.parting_width:.4f} in s")
@@ -354,3 +360,8 @@ def stats(source, as_json, seed, hairs):
         click.echo("  u-layers after    " + " ".join(f"{b:.3f}" for b in m.layers) + " (after combing)")
         for t, row in zip(m.profile_t, m.density_per_cell()):
             click.echo(f"  density at t={t:.2f} " + " ".join(f"{x:.2f}" for x in row))
+    if cover is not None:
+        click.echo("scalp cover: " + (cover if isinstance(cover, str) else
+                                      f"{cover:.1%} of the scalp within {generate.COVER_DISTANCE:g} skull half-widths "
+                                      "of a root (the skull above a hairline at 35° over the forehead, 5° at the "
+                                      "ears, -25° at the nape, seen from its centre)"))

@@ -135,6 +135,12 @@ def root_on_scalp(points: NDArray[np.float64], t: NDArray[np.float64], roots: ND
         radius = np.interp(s, s_grid, _local_radius(scalp, normal, mesh))
         out = lie_on_scalp(out, scalp_root, lift, radius, ROOT_CLEARANCE + ROOT_LIFT * u, mesh, lie=lie, gap=gap,
                            keep=miss)
+        # a sample the halvings above left inside (rare: where the head curves sharply under
+        # a bend) leaves through the nearest face
+        near = out[:, 1:zone.size + 1] if zone.size else out[:, 1:1]
+        sunk = inside(mesh, near)
+        if sunk.any():
+            near[sunk] = out_of(mesh, near[sunk], ROOT_CLEARANCE)
     return out, float(miss.mean())
 
 
@@ -188,9 +194,43 @@ def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal
     if gap.ndim:
         # spread roots (:func:`spread_roots`) start too far along their strands for the
         # sphere at the root curve to hold: the scalp under each is found again, along the
-        # normal through its new root
+        # normal through its new root. A root moved far round the head finds none near it
+        # along the root curve's normal: along the part of that normal across its strand,
+        # then; and one moved past where its strand leaves the head (no scalp within a
+        # quarter of the head's local radius either way) is moved back, halving its gap,
+        # until it finds one
+        normal = normal.copy()
         d = ray_mesh(mesh, out[:, 0], normal)
+        far = ~(np.abs(d) <= SPREAD_REACH * radius)
+        for _ in range(8):
+            if not far.any():
+                break
+            tangent = out[far, 1] - out[far, 0]
+            tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+            across = normal[far] - np.einsum("ij,ij->i", normal[far], tangent)[:, None] * tangent
+            across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-12)
+            found = ray_mesh(mesh, out[far, 0], across)
+            ok = np.abs(found) <= SPREAD_REACH * radius[far]
+            rows = np.flatnonzero(far)
+            normal[rows[ok]], d[rows[ok]] = across[ok], found[ok]
+            far[rows[ok]] = False
+            if not far.any():
+                break
+            gap = np.where(far, 0.5 * gap, gap)
+            out[far] = _slid(points[far], gap[far].reshape(-1, 1))
+            d[far] = ray_mesh(mesh, out[far, 0], normal[far])
+            far &= ~(np.abs(d) <= SPREAD_REACH * radius)
+        if far.any():
+            out[far], d[far] = points[far], ray_mesh(mesh, points[far, 0], normal[far])
         scalp = np.where(np.isfinite(d)[:, None], out[:, 0] + np.where(np.isfinite(d), d, 0.0)[:, None] * normal, scalp)
+        # where the head there faces another way than at the root curve (a root spread round
+        # its side), the scalp under the root is the nearest skin, on the tangent plane of the
+        # nearest vertex, and the sphere the head is taken as touches it there
+        vertex, skin = _vertex_near(mesh, out[:, 0])
+        turned = np.einsum("ij,ij->i", skin, normal) < TURNED_SKIN
+        off = np.einsum("ij,ij->i", out[turned, 0] - vertex[turned], skin[turned])
+        scalp[turned] = out[turned, 0] - off[:, None] * skin[turned]
+        normal[turned] = skin[turned]
     lie = np.broadcast_to(np.asarray(lie, dtype=np.float64), (len(points),))
     if not np.any(lie > 0.0):
         return out if keep is None else np.where(keep[:, None, None], points, out)
@@ -234,6 +274,24 @@ def spread_roots(depth: NDArray[np.float64], gap: float, spread: float) -> float
     if spread <= 0.0:
         return gap
     return gap + spread * (1.0 - np.asarray(depth, dtype=np.float64))
+
+
+#: Below this cosine between the head's normal under a spread root and the root curve's
+#: normal, the head's own is used (:func:`lie_on_scalp`).
+TURNED_SKIN = float(np.cos(np.radians(30.0)))
+#: A spread root finds the scalp under it within this share of the head's local radius, or
+#: slides back towards its root curve (:func:`lie_on_scalp`).
+SPREAD_REACH = 0.25
+
+
+def _vertex_near(mesh: Mesh, points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The head's vertex nearest each point, and its normal : two (n, 3)."""
+    v = mesh.vertices
+    v2 = np.einsum("ij,ij->i", v, v)
+    nearest = np.empty(len(points), dtype=np.intp)
+    for i in range(0, len(points), 1024):
+        nearest[i:i + 1024] = np.argmin(v2[None, :] - 2.0 * points[i:i + 1024] @ v.T, axis=1)
+    return v[nearest], mesh.normals[nearest]
 
 
 def _slid(points, gap):

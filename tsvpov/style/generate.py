@@ -48,6 +48,8 @@ PARTING_FRONT, PARTING_BACK = 42.0, 55.0
 #: The sides' sections fan round the head: their curves leave the parting towards these
 #: azimuths (degrees from the face, round the side), from the front of the parting to the crown.
 FAN_FRONT, FAN_BACK = 55.0, 160.0
+#: How far (degrees) the back patches reach under the sides' last sections.
+BACK_OVERLAP = 12.0
 #: How far a side parting sits from the middle (a share of the skull's half-width).
 SIDE_PARTING = 0.3
 #: Smallest and largest skull half-width accepted (world units), and the most a rounded top
@@ -60,6 +62,12 @@ SKULL_HEIGHT = (0.7, 1.6)
 #: Heads within this factor of the bundled one's size keep their size; others are scaled
 #: to it (:func:`scaled`).
 SCALE_RANGE = (0.8, 1.25)
+#: How far above the nape's hairline (degrees) the back's curves leave the skull.
+NAPE_MARGIN = 4.0
+#: A side curve's points over the skull, down to its widest line (of 13; the rest fall).
+OVER_SKULL = 7
+#: The scalp is the head's surface within this many skull half-widths of the skull's centre.
+SKULL_REACH = 1.3
 
 
 class NotAHead(TsvpovError):
@@ -197,6 +205,7 @@ class PatchCurves:
     weight: float  # its share of the hairs, before they are shared out
     hairline: str  # "none", "s0" or "s1"
     gap: float  # root_gap: 0 for the back patches, which the parting does not reach
+    spread: float  # root_spread: the roots cover the scalp from the root curve to the hairline
     note: str
 
 
@@ -234,6 +243,7 @@ def patch_curves(mesh: Mesh, skull: Skull, design: Design) -> list[PatchCurves]:
             patches.append(PatchCurves(f"{name}_front" if front else f"{name}_side{j + 1}", piece, u2, v1, v2,
                                        _length(piece) * (_length(v1) + _length(v2)),
                                        ("s0" if sign < 0 else "s1") if front else "none", 0.012 * k,
+                                       _spread(c, (v1, v2), 0.012 * k),
                                        f"the {name} side's {'front' if front else 'next'} section"))
         if design.fringe:
             # over the front section, on the front half of its part of the parting: the hair
@@ -245,24 +255,55 @@ def patch_curves(mesh: Mesh, skull: Skull, design: Design) -> list[PatchCurves]:
             v1, v2 = (_fringe_path(mesh, c, R, end, sign * (0.05 + 0.6 * at), k) for end, at in zip((piece[0], piece[-1]), spots))
             u2 = _bowed(mesh, v1[-1], v2[-1], 0.5 * LIFT * k, c)
             patches.append(PatchCurves(f"{name}_fringe", piece, u2, v1, v2, _length(piece) * (_length(v1) + _length(v2)),
-                                       "none", 0.012 * k, "the fringe, over the forehead to the brows"))
+                                       "none", 0.012 * k, 0.25 * k, "the fringe, over the forehead to the brows"))
     # the back: two patches on an arc across the back of the crown, fanning down the back to
     # meet the sides' last sections
     crown = parting[-1] - c
     elevation = np.arcsin(np.clip(crown[1] / np.linalg.norm(crown), -1.0, 1.0))
-    across = np.radians(np.linspace(FAN_BACK - 180.0, 180.0 - FAN_BACK, 9))
+    across = np.radians(np.linspace(FAN_BACK - BACK_OVERLAP - 180.0, 180.0 - FAN_BACK + BACK_OVERLAP, 9))
     arc_dirs = np.stack([np.sin(across) * np.cos(elevation), np.full_like(across, np.sin(elevation)),
                          -np.cos(across) * np.cos(elevation)], axis=1)
     arc = _on_skull(mesh, c, arc_dirs, LIFT * k)
-    for half, phis, sign, label in ((arc[:5], (FAN_BACK, 180.0), -1.0, "back_left"),
-                                    (arc[4:], (180.0, FAN_BACK), 1.0, "back_right")):
+    outer = FAN_BACK - BACK_OVERLAP  # a little under the sides' last sections: no gap shows
+    for half, phis, sign, label in ((arc[:5], (outer, 180.0), -1.0, "back_left"),
+                                    (arc[4:], (180.0, outer), 1.0, "back_right")):
         ends = [_side_path(mesh, c, R, end, w, tip_height - 0.1 * R, k, push=w)
                 for end, phi in zip((half[0], half[-1]), np.radians(phis))
                 for w in [np.array([sign * np.sin(phi), 0.0, np.cos(phi)])]]
         u2 = _bowed(mesh, ends[0][-1], ends[1][-1], 0.5 * LIFT * k, c)
         patches.append(PatchCurves(label, half, u2, ends[0], ends[1], _length(half) * (_length(ends[0]) + _length(ends[1])),
-                                   "none", 0.0, "a back section, from the back of the crown down the back"))
+                                   "none", 0.0, _spread(c, ends, 0.0), "a back section, from the back of the crown down the back"))
     return patches
+
+
+def hairline_elevation(azimuth: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The hairline these hairstyles assume, seen from the skull's centre: its elevation
+    (degrees above the skull's widest line) at each ``azimuth`` (radians from the face, round
+    either side): 35° over the forehead, 5° at the ears, −25° at the nape."""
+    return 5.0 + 30.0 * np.cos(azimuth)
+
+
+def scalp_faces(mesh: Mesh, skull: Skull) -> NDArray[np.bool_]:
+    """Which triangles of a head are scalp: on the skull, above :func:`hairline_elevation`."""
+    d = mesh.vertices[mesh.faces].mean(axis=1) - skull.centre
+    r = np.linalg.norm(d, axis=1)
+    elevation = np.degrees(np.arcsin(np.clip(d[:, 1] / np.maximum(r, 1e-12), -1.0, 1.0)))
+    return (elevation > hairline_elevation(np.arctan2(d[:, 0], d[:, 2]))) & (r < SKULL_REACH * skull.radius)
+
+
+def _spread(c, sides, gap):
+    """How far a patch's roots may spread behind its root curve (``root_spread``): to the
+    hairline, as far along its two side curves ``sides`` as it lies on the average (the
+    model moves back a root that would leave the head)."""
+    reach = []
+    for curve in sides:
+        curve = curve[:OVER_SKULL]  # the part over the skull: lower, a root would leave the head
+        d = curve - c
+        elevation = np.degrees(np.arcsin(np.clip(d[:, 1] / np.linalg.norm(d, axis=1), -1.0, 1.0)))
+        below = elevation < hairline_elevation(np.arctan2(d[:, 0], d[:, 2]))
+        last = int(np.argmax(below)) if below.any() else len(curve) - 1
+        reach.append(_length(curve[:last + 1]))
+    return max(0.0, float(np.mean(reach)) - gap)
 
 
 def _length(points):
@@ -282,16 +323,20 @@ def _on_skull(mesh, centre, directions, lift):
 
 def _side_path(mesh, c, R, start, w, tip_height, k, push):
     """A side curve: from ``start`` on the parting over the skull, ``LIFT`` above it, in
-    the direction ``w`` (horizontal) down to the skull's widest line, then down with gravity
+    the direction ``w`` (horizontal) down to the skull's widest line (at the back, on down to
+    just above the hairline at the nape), then down with gravity
     to ``tip_height``, eased out along ``push`` (away from the head: the same for
     neighbouring curves, so that no patch folds) where the head or body is below : (13, 3)."""
     d0 = (start - c) / np.linalg.norm(start - c)
-    angles = np.linspace(0.0, 1.0, 7)
-    omega = np.arccos(np.clip(np.dot(d0, w), -1.0, 1.0))
-    over = np.array([(np.sin((1 - a) * omega) * d0 + np.sin(a * omega) * w) / np.sin(omega) for a in angles])
+    # down to the widest line, or on to the hairline where that is lower (at the back)
+    low = np.radians(min(0.0, float(hairline_elevation(np.arctan2(w[0], w[2]))) + NAPE_MARGIN))
+    end = np.cos(low) * w + np.array([0.0, np.sin(low), 0.0])
+    angles = np.linspace(0.0, 1.0, OVER_SKULL)
+    omega = np.arccos(np.clip(np.dot(d0, end), -1.0, 1.0))
+    over = np.array([(np.sin((1 - a) * omega) * d0 + np.sin(a * omega) * end) / np.sin(omega) for a in angles])
     arc = _on_skull(mesh, c, over, LIFT * k)
     arc[0] = start
-    fall = np.linspace(arc[-1], [arc[-1][0], tip_height, arc[-1][2]], 7)[1:]
+    fall = np.linspace(arc[-1], [arc[-1][0], tip_height, arc[-1][2]], 14 - OVER_SKULL)[1:]
     path = np.concatenate([arc, fall])
     return _outside(mesh, path, 0.5 * LIFT * k, push)
 
@@ -414,7 +459,7 @@ def hairstyle_text(patches: list[PatchCurves], skull: Skull, design: Design, hea
                   f"lie = {0.3 * k:.4g}                 # the first stretch of each strand lies on the skin"]
         if p.gap:
             lines.append(f"root_gap = {p.gap:.4g}            # roots stand back from the parting: scalp shows")
-        lines.append(f"root_spread = {0.25 * k:.4g}         # and spread over a band behind it")
+        lines.append(f"root_spread = {p.spread:.4g}         # and spread over the scalp behind it, to the hairline")
         if p.hairline != "none":
             lines.append(f'hairline = "{p.hairline}"          # the front hairline: fewer, shorter, finer hairs there')
         lines += [f"hug = {0.04 * k:.4g}                # the surface kept off the head", f"thickness = {THICKNESS * k:.4g}"]
@@ -443,3 +488,29 @@ def hairstyle_text(patches: list[PatchCurves], skull: Skull, design: Design, hea
 
 def _vec(p) -> str:
     return "[" + ", ".join(f"{float(x):.4f}" for x in p) + "]"
+
+
+#: Scalp within this many skull half-widths of a root counts as covered (:func:`scalp_cover`).
+COVER_DISTANCE = 0.05
+
+
+def scalp_cover(roots: NDArray[np.float64], mesh: Mesh) -> float:
+    """The share of a head's scalp (:func:`scalp_faces`, by area) within
+    :data:`COVER_DISTANCE` skull half-widths of one of the ``roots`` (n, 3). Raises
+    :class:`NotAHead` where the mesh has no skull to find."""
+    skull = skull_of(mesh)
+    scalp = np.flatnonzero(scalp_faces(mesh, skull))
+    tri = mesh.vertices[mesh.faces[scalp]]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    if len(scalp) == 0 or area.sum() == 0.0:
+        return 0.0
+    centre = tri.mean(axis=1)
+    reach = (COVER_DISTANCE * skull.radius) ** 2
+    covered = np.zeros(len(scalp), dtype=bool)
+    roots = np.asarray(roots, dtype=np.float64).reshape(-1, 3)
+    r2 = np.einsum("ij,ij->i", roots, roots)
+    for i in range(0, len(scalp), 256):  # face centres against every root, a block at a time
+        c = centre[i:i + 256]
+        d2 = np.einsum("ij,ij->i", c, c)[:, None] - 2.0 * c @ roots.T + r2[None, :]
+        covered[i:i + 256] = (d2.min(axis=1) <= reach) if len(roots) else False
+    return float(area[covered].sum() / area.sum())

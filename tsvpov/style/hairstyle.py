@@ -438,7 +438,7 @@ def _read_patch(t: Table, index: int, resolution: Sequence[int], look: StrandLoo
     hug = t.number("hug", 0.0, lo=0.0, hi=10.0)
     lie = t.number("lie", 0.0, lo=0.0, hi=10.0)
     root_gap = t.number("root_gap", 0.0, lo=0.0, hi=1.0)
-    root_spread = t.number("root_spread", 0.0, lo=0.0, hi=1.0)
+    root_spread = t.number("root_spread", 0.0, lo=0.0, hi=10.0)
     for key, value in (("lie", lie), ("root_gap", root_gap), ("root_spread", root_spread)):
         if value and root != "scalp":
             t.fail(key, 'lays the strands on the scalp, so it needs root = "scalp"; set that, or drop it.')
