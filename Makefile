@@ -65,6 +65,7 @@ bench: setup
 	$(BIN)/python bench/bench_shading.py
 	$(BIN)/python bench/bench_scale.py
 	$(BIN)/python bench/bench_tiles.py
+	$(BIN)/python bench/bench_look.py
 	$(BIN)/python bench/bench_animation.py
 	$(BIN)/python bench/bench_dynamics.py
 	$(BIN)/python bench/bench_fibre_energy.py
