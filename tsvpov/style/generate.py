@@ -15,7 +15,8 @@ long hair is drawn:
   in front of or behind whatever is below (the shoulders), never inside the head; the tip
   curve ``u2`` joins their ends;
 - two **back** patches are rooted on a short arc behind the crown and fall down the back;
-- with a **fringe**, one more patch each side, over the front section, is rooted on the
+- with a **fringe**, one more patch over the front section (on both sides of a centre
+  parting, on the wider side of a side parting: swept across the forehead) is rooted on the
   front of the parting and falls forward over the forehead to the brows.
 
 Every point of every curve is outside the head (the skull's surface is found along rays
@@ -48,6 +49,9 @@ PARTING_FRONT, PARTING_BACK = 42.0, 55.0
 #: The sides' sections fan round the head: their curves leave the parting towards these
 #: azimuths (degrees from the face, round the side), from the front of the parting to the crown.
 FAN_FRONT, FAN_BACK = 55.0, 160.0
+#: The fringe's root curve: its elevation (degrees, seen from the skull's centre, towards
+#: the face), behind the front hairline.
+FRINGE_ROOT = 55.0
 #: How far (degrees) the back patches reach under the sides' last sections.
 BACK_OVERLAP = 12.0
 #: How far a side parting sits from the middle (a share of the skull's half-width).
@@ -245,17 +249,21 @@ def patch_curves(mesh: Mesh, skull: Skull, design: Design) -> list[PatchCurves]:
                                        ("s0" if sign < 0 else "s1") if front else "none", 0.012 * k,
                                        _spread(c, (v1, v2), 0.012 * k),
                                        f"the {name} side's {'front' if front else 'next'} section"))
-        if design.fringe:
-            # over the front section, on the front half of its part of the parting: the hair
-            # combed forward over the forehead, from the middle of the brows to the temple
-            piece = parting[0:5]
-            spots = (0.0, 1.0)
-            if sign > 0:
-                piece, spots = piece[::-1], spots[::-1]
-            v1, v2 = (_fringe_path(mesh, c, R, end, sign * (0.05 + 0.6 * at), k) for end, at in zip((piece[0], piece[-1]), spots))
+        if design.fringe and sign * side <= 0.0:  # both sides of a centre parting; a side one's wider side
+            # over the front section: a root curve across the front of the head from beside
+            # the parting towards the temple, its hair combed forward over the forehead
+            across = side / R + sign * np.linspace(0.02, 0.6, 5)
+            e = np.radians(FRINGE_ROOT)
+            piece = _on_skull(mesh, c, np.stack([across, np.full(5, np.sin(e)), np.full(5, np.cos(e))], axis=1), LIFT * k)
+            sides = [_fringe_path(mesh, c, R, piece[i], across[i] + sign * 0.05, k) for i in (0, -1)]
+            middle = 0.5 * (piece[2] + sides[0][6])
+            normal = np.cross(piece[-1] - piece[0], sides[0][3] - sides[0][0])
+            if np.dot(normal, middle - c) < 0:  # ds × dt out of the head
+                piece, sides = piece[::-1], sides[::-1]
+            v1, v2 = sides
             u2 = _bowed(mesh, v1[-1], v2[-1], 0.5 * LIFT * k, c)
             patches.append(PatchCurves(f"{name}_fringe", piece, u2, v1, v2, _length(piece) * (_length(v1) + _length(v2)),
-                                       "none", 0.012 * k, 0.25 * k, "the fringe, over the forehead to the brows"))
+                                       "none", 0.0, 0.25 * k, "the fringe, over the forehead to the brows"))
     # the back: two patches on an arc across the back of the crown, fanning down the back to
     # meet the sides' last sections
     crown = parting[-1] - c
@@ -344,7 +352,7 @@ def _side_path(mesh, c, R, start, w, tip_height, k, push):
 def _fringe_path(mesh, c, R, start, across, k):
     """A fringe's side curve: from ``start`` on the front of the parting forward over the
     forehead, ``LIFT`` above it, down to the brows, ``across`` (a share of the skull's
-    half-width, signed) from the middle : (13, 3)."""
+    half-width, signed) from the skull's middle : (13, 3)."""
     d0 = (start - c) / np.linalg.norm(start - c)
     brow = np.array([across, 0.05, 1.0])
     brow /= np.linalg.norm(brow)
