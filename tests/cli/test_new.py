@@ -165,3 +165,25 @@ def test_new_refuses_bad_options(run, tmp_path, args, words):
     result = run("new", *argv)
     assert result.exit_code == 2 and words in result.output, result.output
     assert not list(tmp_path.glob("*.toml"))
+
+
+@pytest.mark.parametrize("parting", ["left", "centre", "right"])
+@pytest.mark.parametrize("fringe", [False, True])
+@pytest.mark.parametrize("sections", [4, 10, 16])
+def test_every_parting_fringe_and_section_count_makes_patches_that_read_back(parting, fringe, sections, tmp_path):
+    from tsvpov.geometry.head import inside
+    from tsvpov.model.shell import outward_fraction
+    from tsvpov.style.generate import Design, hairstyle_text, patch_curves
+    from tsvpov.style.hairstyle import loads
+
+    head = default_head()
+    skull = skull_of(head)
+    design = Design(parting, fringe=fringe, sections=sections)
+    patches = patch_curves(head, skull, design)
+    assert len(patches) == sections + (fringe and (2 if parting == "centre" else 1))
+    style = loads(hairstyle_text(patches, skull, design, "default", "the bundled head"), source=str(tmp_path / "s.toml"))
+    for patch in style.patches:
+        assert outward_fraction(patch.shell, style.center) == 1.0, patch.name
+        for curve in ("u1", "u2", "v1", "v2"):
+            points = getattr(patch.shell.surface, curve)(np.linspace(0.0, 1.0, 65))
+            assert not inside(head, points).any(), (patch.name, curve)
