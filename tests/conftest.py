@@ -157,17 +157,18 @@ OUTPUT = Path(__file__).parent / "output"
 
 @pytest.fixture
 def compare_image():
-    """Compare an image with ``tests/references/NAME.png``.
+    """Compare an image with ``tests/references/NAME.png`` (or ``NAME.png`` in the folder
+    ``references``).
 
     ``TSVPOV_UPDATE_REFS=1`` writes the reference instead. On failure the actual image and
     a diff (absolute difference, brightened 4×) are written to ``tests/output/``.
     """
     import OpenImageIO as oiio
 
-    def compare(actual, name):
-        ref = REFERENCES / f"{name}.png"
+    def compare(actual, name, references=REFERENCES):
+        ref = references / f"{name}.png"
         if os.environ.get("TSVPOV_UPDATE_REFS") == "1":
-            REFERENCES.mkdir(exist_ok=True)
+            references.mkdir(exist_ok=True)
             shutil.copyfile(actual, ref)
             return
         assert ref.exists(), f"no reference {ref}; run the tests with TSVPOV_UPDATE_REFS=1 to make it"

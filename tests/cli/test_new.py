@@ -187,3 +187,11 @@ def test_every_parting_fringe_and_section_count_makes_patches_that_read_back(par
         for curve in ("u1", "u2", "v1", "v2"):
             points = getattr(patch.shell.surface, curve)(np.linspace(0.0, 1.0, 65))
             assert not inside(head, points).any(), (patch.name, curve)
+
+
+def test_new_replaces_a_hairstyle_only_when_told(run, tmp_path):
+    out = tmp_path / "mine.toml"
+    out.write_text("# my own edits\n")
+    refused = run("new", "-o", out)
+    assert refused.exit_code == 2 and "--force" in refused.output and out.read_text() == "# my own edits\n"
+    assert run("new", "-o", out, "--force", "-q").exit_code == 0 and out.read_text().startswith("# A starting")

@@ -168,8 +168,9 @@ def check(hairstyle, seed, hairs):
               help="Hairs of all patches together.")
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=generate.Design.seed, show_default=True,
               help="The hairstyle's seed.")
+@click.option("--force", is_flag=True, help="Replace OUTPUT (and its head beside it) if it exists.")
 @quiet_option
-def new(head, output, up, front, parting, length, fringe, sections, hairs, seed, quiet):
+def new(head, output, up, front, parting, length, fringe, sections, hairs, seed, force, quiet):
     """Write a starting hairstyle for the head mesh HEAD (the bundled head if none) into OUTPUT.
 
     Patches around a parting cover the scalp: each side's sections fan from the parting
@@ -183,6 +184,9 @@ def new(head, output, up, front, parting, length, fringe, sections, hairs, seed,
         raise click.BadParameter(f"{sections} is odd; give an even number (each side's sections and two at the "
                                  "back).", param_hint="'--sections'")
     check_output(output, kind="hairstyle")
+    if output.exists() and not force:
+        raise click.UsageError(f"{shown(output, 300)} exists: new writes a hairstyle of its own there. Give --force "
+                               "to replace it, or another -o.")
     output = output.resolve()
     if head is None:
         mesh, source = default_head(), "the bundled head"
