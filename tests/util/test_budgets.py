@@ -228,6 +228,7 @@ def test_a_still_in_tiles_counts_the_povray_memory_of_the_tiles_traced_at_once(r
     # the long hair at a million strands: 76 million segments, tiled by auto in 76 tiles,
     # two at a time here; whole, it is over the limit many times
     from tsvpov.render.options import RenderOptions
+    from tsvpov.render.tiles import povray_share
     from tsvpov.style.hairstyle import load
     from tsvpov.util.budget import BYTES_PER_SEGMENT, Limits, render_costs
 
@@ -235,7 +236,8 @@ def test_a_still_in_tiles_counts_the_povray_memory_of_the_tiles_traced_at_once(r
     whole = 1_000_000 * 76 * BYTES_PER_SEGMENT
 
     def memory(**given):
-        return render_costs(style, RenderOptions(tile_jobs=2, **given))[0].value
+        options = RenderOptions(tile_jobs=2, **given)
+        return render_costs(style, options, povray_share(style, options))[0].value
 
     assert memory() == pytest.approx(whole * 2 / 76)
     assert memory(tiles=8) == pytest.approx(whole / 4)

@@ -29,6 +29,7 @@ from tsvpov.model.shell import outward_fraction
 from tsvpov.render.image import require_images, write_image
 from tsvpov.render.options import RenderOptions
 from tsvpov.render.sheet import design_sheet
+from tsvpov.render.tiles import povray_share
 from tsvpov.style import generate
 from tsvpov.style.hairstyle import HEAD_FORMATS, load as load_style
 from tsvpov.style.sinking import sinking
@@ -143,7 +144,7 @@ def check(hairstyle, seed, hairs):
         warn_inside(style, fractions)
         for sunk in sinking(style, mesh):
             click.echo(f"  inside the head: {sunk.words()}")
-    for cost in hairstyle_costs(style) + render_costs(style, RenderOptions()):
+    for cost in hairstyle_costs(style) + render_costs(style, RenderOptions(), povray_share(style, RenderOptions())):
         click.echo("  " + shown_cost(cost, getattr(limits, cost.name)))
 
 
@@ -303,7 +304,7 @@ def _check_animation(path, limits):
     # each key hairstyle's costs: the largest over the keys, the first a limit refuses
     by_name = {}
     for style in styles:
-        for cost in hairstyle_costs(style) + render_costs(style, RenderOptions()):
+        for cost in hairstyle_costs(style) + render_costs(style, RenderOptions(), povray_share(style, RenderOptions())):
             if cost.name not in by_name or cost.value > by_name[cost.name].value:
                 by_name[cost.name] = cost
     for cost in costs + list(by_name.values()):

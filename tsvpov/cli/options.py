@@ -26,6 +26,7 @@ from tsvpov.render.pov.template import TemplateError, resolve_template
 from tsvpov.shade.shading import SHADING_MODES
 from tsvpov.shade.shadowmap import SHADOW_MODES
 from tsvpov.style.hairstyle import Hairstyle, load
+from tsvpov.render.tiles import povray_share
 from tsvpov.util.budget import Limits, check_hairstyle
 from tsvpov.util.constants import MAX_HAIRS, MAX_SEED
 from tsvpov.util.errors import shown
@@ -292,7 +293,7 @@ def load_hairstyle(path: Path, seed: int | None, hairs: int | None,
     given render options, POV-Ray's) before any work."""
     limits = limits_of(click.get_current_context())
     style = load(path, limits=limits).with_overrides(seed=seed, hairs=hairs)
-    check_hairstyle(style, limits, options)
+    check_hairstyle(style, limits, options, 1.0 if options is None else povray_share(style, options))
     return style
 
 

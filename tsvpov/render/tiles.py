@@ -63,13 +63,14 @@ from tsvpov.render.pov.scene import (HEADER_LINES, SCENE, Setup, View, camera_ve
                                     write_scene)
 from tsvpov.render.pov.template import Template
 from tsvpov.render.trace import trace
-from tsvpov.shade.shading import StrandColors
+from tsvpov.shade.shading import BAKED, StrandColors
 from tsvpov.util import interrupts
 from tsvpov.util.errors import shown
 from tsvpov.util.files import OutputError, UnreadableInput, atomic_output, describe_os_error, read_regular, temporary_folder
 
-if TYPE_CHECKING:  # built by the model stage, which this one does not import
+if TYPE_CHECKING:  # built by the model stage, which this one does not import; read by the style stage
     from tsvpov.model.build import Groom
+    from tsvpov.style.hairstyle import Hairstyle
 
 #: Pixels beyond its columns a segment's bounds are widened by.
 TILE_MARGIN = 2.0
@@ -129,6 +130,27 @@ def tile_count(requested: int, segments: int, jobs: int) -> int:
         return min(requested, MAX_TILES)
     rounds = -(-segments // (SEGMENTS_PER_TILE * jobs))
     return int(max(1, min(MAX_TILES, jobs * rounds, segments // MIN_TILE_SEGMENTS)))
+
+
+def povray_share(style: "Hairstyle", options: RenderOptions) -> float:
+    """The share of a still's whole scene its POV-Rays hold at once : 1 traced whole, or the
+    tiles traced at once over the tiles (for the ``scene_memory`` budget, before any work).
+
+    As :func:`~tsvpov.render.still.render_groom` chooses, from what the file and the command
+    line say: tiles need baked shading, strands that are not ``smooth``, and, with a head,
+    the hair's shadow on it from the light maps. A template of the user's that keeps the
+    hidden hair is traced whole all the same; its POV-Ray is then held by ``--memory-limit``.
+    """
+    mode = options.shading or style.render.model
+    shadow = options.shadow or style.render.shadow
+    if (options.tiles == 1 or options.strands == "smooth" or mode not in BAKED
+            or (style.render.head is not None and shadow != "lights")):
+        return 1.0
+    L, M, N = style.resolution
+    segments = sum(p.hairs + p.free_hairs for p in style.patches) * (M - 1) * style.look.samples_per_segment
+    jobs = options.tile_jobs or os.cpu_count() or 1
+    tiles = tile_count(options.tiles, segments, jobs)
+    return min(jobs, tiles) / tiles
 
 
 def segment_columns(points: np.ndarray, radius: np.ndarray, frame: tuple[np.ndarray, ...],

@@ -32,7 +32,6 @@ name               what is counted                                              
 =================  ============================================================  ===========
 """
 
-import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING
@@ -150,11 +149,11 @@ def hairstyle_costs(style: "Hairstyle") -> list[Cost]:
     return costs
 
 
-def render_costs(style: "Hairstyle", options: "RenderOptions") -> list[Cost]:
+def render_costs(style: "Hairstyle", options: "RenderOptions", share: float = 1.0) -> list[Cost]:
     """POV-Ray's costs of rendering a hairstyle with ``options`` : list of Cost.
 
-    ``scene_memory`` is that of the POV-Rays that run at once: a still in tiles
-    (:func:`povray_tiles`) holds a tile's share of the hair in each.
+    ``scene_memory`` is that of the POV-Rays that run at once, holding ``share`` of the
+    whole scene together (a still in tiles: :func:`tsvpov.render.tiles.povray_share`).
     """
     L, M, N = style.resolution
     K = (M - 1) * style.look.samples_per_segment + 1
@@ -165,32 +164,8 @@ def render_costs(style: "Hairstyle", options: "RenderOptions") -> list[Cost]:
     hairs = [p.hairs + p.free_hairs for p in style.patches]
     big = max(range(len(hairs)), key=hairs.__getitem__)
     free = style.patches[big].free_hairs > style.patches[big].hairs
-    tiles, at_once = povray_tiles(style, options, sum(hairs) * (K - 1))
-    return [Cost("scene_memory", sum(hairs) * per_strand * at_once / tiles,
-                 f"patch[{big}].{'free_hairs' if free else 'hairs'}"),
+    return [Cost("scene_memory", sum(hairs) * per_strand * share, f"patch[{big}].{'free_hairs' if free else 'hairs'}"),
             Cost("pixels", options.width * options.height, "--width and --height")]
-
-
-def povray_tiles(style: "Hairstyle", options: "RenderOptions", segments: int) -> tuple[int, int]:
-    """How many tiles a still of ``segments`` segments is traced in with ``options``, and
-    how many of them at once : (tiles, at once); (1, 1) when it is traced whole.
-
-    As :func:`tsvpov.render.still.render_groom` chooses, from what the file and the command
-    line say: tiles need baked shading, strands that are not ``smooth``, and, with a head,
-    the hair's shadow on it from the light maps. A template of the user's that keeps the
-    hidden hair is traced whole all the same; its POV-Ray is then held by ``--memory-limit``.
-    """
-    from tsvpov.render.tiles import tile_count
-    from tsvpov.shade.shading import BAKED
-
-    mode = options.shading or style.render.model
-    shadow = options.shadow or style.render.shadow
-    if (options.tiles == 1 or options.strands == "smooth" or mode not in BAKED
-            or (style.render.head is not None and shadow != "lights")):
-        return 1, 1
-    jobs = options.tile_jobs or os.cpu_count() or 1
-    tiles = tile_count(options.tiles, segments, jobs)
-    return tiles, min(jobs, tiles)
 
 
 def check(source: str, costs: Iterable[Cost], limits: Limits) -> None:
@@ -239,11 +214,13 @@ def shown_cost(cost: Cost, limit: float) -> str:
     return f"cost {cost.name:14s} {value:>16} of at most {most} ({share:.1%})"
 
 
-def check_hairstyle(style: "Hairstyle", limits: Limits, options: "RenderOptions | None" = None) -> None:
-    """The model's budget of a hairstyle and, given render ``options``, POV-Ray's."""
+def check_hairstyle(style: "Hairstyle", limits: Limits, options: "RenderOptions | None" = None,
+                    share: float = 1.0) -> None:
+    """The model's budget of a hairstyle and, given render ``options``, POV-Ray's (its
+    POV-Rays at once holding ``share`` of the scene, as :func:`render_costs` takes it)."""
     check(style.source, hairstyle_costs(style), limits)
     if options is not None:
-        check(style.source, render_costs(style, options), limits)
+        check(style.source, render_costs(style, options, share), limits)
 
 
 def animation_costs(animation: "Animation", *, frames: Sequence[int] | None = None, usd: bool = False,
