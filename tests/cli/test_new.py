@@ -195,3 +195,17 @@ def test_new_replaces_a_hairstyle_only_when_told(run, tmp_path):
     refused = run("new", "-o", out)
     assert refused.exit_code == 2 and "--force" in refused.output and out.read_text() == "# my own edits\n"
     assert run("new", "-o", out, "--force", "-q").exit_code == 0 and out.read_text().startswith("# A starting")
+
+
+def test_a_head_or_hairstyle_name_a_hairstyle_may_not_write_gets_a_plain_head_copy(run, tmp_path):
+    # a space or a quote cannot be in a hairstyle's path to its head: the head is written
+    # beside it under a plain name, and the quote reaches no TOML
+    folder = tmp_path / "my heads"
+    folder.mkdir()
+    head = made_head(folder / 'odd "head".obj')
+    out = folder / "my style.toml"
+    result = run("new", head, "-o", out)
+    assert result.exit_code == 0, result.output
+    assert (folder / "my_style-head.obj").is_file()
+    style = load(out)
+    assert style.render.head == (folder / "my_style-head.obj").resolve()

@@ -5,6 +5,7 @@
 import contextlib
 import json
 import math
+import re
 import sys
 import time
 from dataclasses import replace
@@ -37,7 +38,7 @@ from tsvpov.util.budget import animation_costs, check_animation, hairstyle_costs
 from tsvpov.util.errors import TsvpovError, shown
 from tsvpov.util.files import atomic_output, atomic_path, check_output
 from tsvpov.util.extras import require
-from tsvpov.util.tomlfile import kind_of
+from tsvpov.util.tomlfile import RELATIVE_PATH, kind_of
 
 
 @main.command()
@@ -209,12 +210,12 @@ def new(head, output, up, front, parting, length, fringe, sections, hairs, seed,
     except generate.NotAHead as e:
         raise generate.NotAHead(f"{shown(head if head is not None else 'the bundled head', 300)}: {e}") from None
     beside = None
-    if head is None:
-        named = "default"
-    elif (up, front) == ("+y", "+z") and factor == 1.0 and output.parent in head.resolve().parents:
-        named = head.resolve().relative_to(output.parent).as_posix()
-    else:
-        beside = output.with_name(output.stem + "-head.obj")
+    within = head is not None and output.parent in head.resolve().parents
+    named = "default" if head is None else head.resolve().relative_to(output.parent).as_posix() if within else ""
+    if head is not None and not ((up, front) == ("+y", "+z") and factor == 1.0 and RELATIVE_PATH.fullmatch(named)):
+        # a head the hairstyle cannot name where it is (turned, scaled, elsewhere, or a name
+        # a hairstyle's path may not have) is written beside it, under a plain name
+        beside = output.with_name(re.sub(r"[^A-Za-z0-9_-]", "_", output.stem)[:100] + "-head.obj")
         named = beside.name
     if beside is not None:
         source += (f", turned y up with --up {up} --front {front}" if (up, front) != ("+y", "+z") else "") + \

@@ -16,14 +16,15 @@ long hair is drawn:
   curve ``u2`` joins their ends;
 - two **back** patches are rooted on a short arc behind the crown and fall down the back;
 - with a **fringe**, one more patch over the front section (on both sides of a centre
-  parting, on the wider side of a side parting: swept across the forehead) is rooted on the
-  front of the parting and falls forward over the forehead to the brows.
+  parting, on the wider side of a side parting: swept across the forehead) is rooted across
+  the front of the head beside the parting and falls forward over the forehead to the brows.
 
 Every point of every curve is outside the head (the skull's surface is found along rays
 from its centre, :func:`~tsvpov.geometry.head.ray_mesh`, and each curve is pushed out where
 it would dip in). The patches root on the scalp, lie on it for their first stretch, spread
-their roots over the band behind the parting, hug the head, and are combed by the long
-hair's two passes; every length scales with the skull.
+their roots over the scalp behind the parting down to the hairline
+(:func:`hairline_elevation`; :func:`scalp_cover` measures it), hug the head, and are
+combed by the long hair's two passes; every length scales with the skull.
 """
 
 from dataclasses import dataclass
@@ -70,6 +71,8 @@ SCALE_RANGE = (0.8, 1.25)
 NAPE_MARGIN = 4.0
 #: A side curve's points over the skull, down to its widest line (of 13; the rest fall).
 OVER_SKULL = 7
+#: Where a curve's clearance from the head is tested: at its points and that far along each axis.
+PROBES = np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
 #: The scalp is the head's surface within this many skull half-widths of the skull's centre.
 SKULL_REACH = 1.3
 
@@ -374,27 +377,25 @@ def _bowed(mesh, a, b, clearance, centre):
     out[1] = 0.0
     out = out / max(float(np.linalg.norm(out)), 1e-12)
     bump = np.sin(np.pi * x)[:, None] * out
-    probes = np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
     for depth in np.arange(0.0, 40.0) * 0.5 * clearance:
         curve = line + depth * bump
-        if not inside(mesh, (curve[1:-1, None, :] + clearance * probes[None]).reshape(-1, 3)).any():
+        if not inside(mesh, (curve[1:-1, None, :] + clearance * PROBES[None]).reshape(-1, 3)).any():
             return curve
     return curve
 
 
-def _outside(mesh, points, clearance, push=None):
-    """``points`` moved out of the head where they are in it or nearer than ``clearance``
-    (tested at that distance around each), along ``push`` (or away from the nearest part,
-    upward and outward, when None), a curve's later points at least as far as the earlier
-    (a curve eased out, not kinked); the first point stays (a root on the scalp) : (n, 3)."""
+def _outside(mesh, points, clearance, push):
+    """``points`` moved along ``push`` out of the head where they are in it or nearer than
+    ``clearance`` (tested at that distance around each), a curve's later points at least as
+    far as the earlier (a curve eased out, not kinked); the first point stays (a root on the
+    scalp) : (n, 3)."""
     points = np.array(points, dtype=np.float64)
-    direction = np.array([0.0, 0.0, 1.0]) if push is None else push / np.linalg.norm(push)
-    probes = np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+    direction = push / np.linalg.norm(push)
     moved = np.zeros(len(points))
     step = 0.25 * clearance
     for _ in range(400):
         at = points + moved[:, None] * direction
-        near = inside(mesh, (at[:, None, :] + clearance * probes[None, :, :]).reshape(-1, 3)).reshape(len(points), -1)
+        near = inside(mesh, (at[:, None, :] + clearance * PROBES[None, :, :]).reshape(-1, 3)).reshape(len(points), -1)
         near[0] = False
         bad = near.any(axis=1)
         if not bad.any():
