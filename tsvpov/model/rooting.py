@@ -226,11 +226,15 @@ def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal
         # where the head there faces another way than at the root curve (a root spread round
         # its side), the scalp under the root is the nearest skin, on the tangent plane of the
         # nearest vertex, and the sphere the head is taken as touches it there
-        vertex, skin = _vertex_near(mesh, out[:, 0])
-        turned = np.einsum("ij,ij->i", skin, normal) < TURNED_SKIN
-        off = np.einsum("ij,ij->i", out[turned, 0] - vertex[turned], skin[turned])
-        scalp[turned] = out[turned, 0] - off[:, None] * skin[turned]
-        normal[turned] = skin[turned]
+        # (only roots moved half the head's local radius or more can be so far round it)
+        rows = np.flatnonzero(np.broadcast_to(gap, (len(points),)) >= TURNED_GAP * radius)
+        if rows.size:
+            vertex, skin = _vertex_near(mesh, out[rows, 0])
+            turned = np.einsum("ij,ij->i", skin, normal[rows]) < TURNED_SKIN
+            rows, vertex, skin = rows[turned], vertex[turned], skin[turned]
+            off = np.einsum("ij,ij->i", out[rows, 0] - vertex, skin)
+            scalp[rows] = out[rows, 0] - off[:, None] * skin
+            normal[rows] = skin
     lie = np.broadcast_to(np.asarray(lie, dtype=np.float64), (len(points),))
     if not np.any(lie > 0.0):
         return out if keep is None else np.where(keep[:, None, None], points, out)
@@ -279,6 +283,9 @@ def spread_roots(depth: NDArray[np.float64], gap: float, spread: float) -> float
 #: Below this cosine between the head's normal under a spread root and the root curve's
 #: normal, the head's own is used (:func:`lie_on_scalp`).
 TURNED_SKIN = float(np.cos(np.radians(30.0)))
+#: Roots moved less than this share of the head's local radius are not looked at for that:
+#: over a sphere their normal turns by less than 0.4 rad (23°).
+TURNED_GAP = 0.4
 #: A spread root finds the scalp under it within this share of the head's local radius, or
 #: slides back towards its root curve (:func:`lie_on_scalp`).
 SPREAD_REACH = 0.25
