@@ -163,7 +163,8 @@ def check(hairstyle, seed, hairs):
 @click.option("--length", type=click.FloatRange(0.6, 4.0), default=generate.Design.length, show_default=True,
               help="How far below the skull's centre the tips fall, in skull half-widths (1.7: the shoulders).")
 @click.option("--fringe/--no-fringe", default=False, show_default=True,
-              help="The front of the parting combed forward over the forehead, to the brows.")
+              help="A fringe: hair from across the front of the head combed forward over the forehead, to "
+                   "the brows (both sides of a centre parting, the wider side of a side one).")
 @click.option("--sections", type=click.IntRange(4, 40), default=generate.Design.sections, show_default=True,
               help="Patches round the head (even): the sides' sections and two at the back.")
 @click.option("--hairs", type=click.IntRange(100, 1_000_000), default=generate.Design.hairs, show_default=True,
@@ -178,8 +179,9 @@ def new(head, output, up, front, parting, length, fringe, sections, hairs, seed,
     Patches around a parting cover the scalp: each side's sections fan from the parting
     over the skull and fall with gravity to the tips, two more fall down the back; every
     curve lies outside the head, and every length scales with its skull. A head in another
-    frame than tsvpov's (y up, the face towards +z) is named with --up and --front, and
-    written turned into that frame beside OUTPUT, which names it. Edit the file from there:
+    frame than tsvpov's (y up, the face towards +z) is named with --up and --front; one
+    turned, or far from the bundled head's size, is written turned into that frame and
+    scaled to that size beside OUTPUT, which names it. Edit the file from there:
     `tsvpov look` draws it, `tsvpov check` checks it (docs/cli.md#new).
     """
     if sections % 2:
