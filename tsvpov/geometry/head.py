@@ -658,6 +658,39 @@ _POINTS_PER_BLOCK = 1024
 _CANDIDATE_FACES = 16
 
 
+def covered_nodes(tx: NDArray[np.float64], ty: NDArray[np.float64], nodes: int, offset: float = 0.0
+                  ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], NDArray[np.float64],
+                             NDArray[np.float64]]:
+    """The nodes of a square grid inside each triangle: the triangles' corners ``tx``, ``ty``
+    ((f, 3) each) in grid units, the grid's nodes at ``i + offset`` for ``0 ≤ i < nodes`` on
+    both axes (0: a map's nodes; 0.5: an image's pixel centres) : (ix, iy, triangle, b1, b2)
+    for every pair, ``b1``, ``b2`` the node's barycentric coordinates along the triangle's
+    edges from its first corner to the second and to the third.
+
+    Every node of every triangle's bounding box is tested at once; a degenerate triangle
+    covers none.
+    """
+    x0 = np.clip(np.ceil(tx.min(axis=1) - offset), 0, nodes).astype(np.intp)
+    x1 = np.clip(np.floor(tx.max(axis=1) - offset) + 1, 0, nodes).astype(np.intp)
+    y0 = np.clip(np.ceil(ty.min(axis=1) - offset), 0, nodes).astype(np.intp)
+    y1 = np.clip(np.floor(ty.max(axis=1) - offset) + 1, 0, nodes).astype(np.intp)
+    wide, high = np.maximum(x1 - x0, 0), np.maximum(y1 - y0, 0)
+    count = wide * high
+    tri = np.repeat(np.arange(len(tx)), count)
+    k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    ix = x0[tri] + k // np.maximum(high[tri], 1)
+    iy = y0[tri] + k % np.maximum(high[tri], 1)
+    px, py = ix + offset, iy + offset
+    ax, ay = tx[tri, 0], ty[tri, 0]
+    e1x, e1y, e2x, e2y = tx[tri, 1] - ax, ty[tri, 1] - ay, tx[tri, 2] - ax, ty[tri, 2] - ay
+    det = e1x * e2y - e1y * e2x
+    safe = np.where(np.abs(det) > 1e-12, det, 1.0)
+    b1 = ((px - ax) * e2y - (py - ay) * e2x) / safe
+    b2 = (e1x * (py - ay) - e1y * (px - ax)) / safe
+    inside = (np.abs(det) > 1e-12) & (b1 >= -1e-9) & (b2 >= -1e-9) & (b1 + b2 <= 1.0 + 1e-9)
+    return ix[inside], iy[inside], tri[inside], b1[inside], b2[inside]
+
+
 def face_normals(mesh: Mesh) -> NDArray[np.float64]:
     """Unit outward normal of every face : (f, 3) float64 (zero for a degenerate face)."""
     tri = mesh.vertices[mesh.faces]

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from tsvpov.geometry.head import Mesh
+from tsvpov.geometry.head import Mesh, covered_nodes
 from tsvpov.model.build import build
 from tsvpov.model.shell import Shell
 from tsvpov.render.image import require_images, srgb_decode
@@ -220,26 +220,9 @@ def _raster(xy, depth, faces, n):
     """The pixel centres inside each triangle of ``faces`` : (flat pixel, triangle, depth
     interpolated there), every pair."""
     t, d = xy[faces], depth[faces]
-    x0 = np.clip(np.ceil(t[..., 0].min(axis=1) - 0.5), 0, n).astype(np.intp)
-    x1 = np.clip(np.floor(t[..., 0].max(axis=1) - 0.5) + 1, 0, n).astype(np.intp)
-    y0 = np.clip(np.ceil(t[..., 1].min(axis=1) - 0.5), 0, n).astype(np.intp)
-    y1 = np.clip(np.floor(t[..., 1].max(axis=1) - 0.5) + 1, 0, n).astype(np.intp)
-    wide, high = np.maximum(x1 - x0, 0), np.maximum(y1 - y0, 0)
-    count = wide * high
-    tri = np.repeat(np.arange(len(faces)), count)
-    k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-    px = x0[tri] + k % np.maximum(wide[tri], 1) + 0.5
-    py = y0[tri] + k // np.maximum(wide[tri], 1) + 0.5
-    a = t[tri, 0]
-    e1, e2 = t[tri, 1] - a, t[tri, 2] - a
-    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    safe = np.where(np.abs(det) > 1e-12, det, 1.0)
-    b1 = ((px - a[:, 0]) * e2[:, 1] - (py - a[:, 1]) * e2[:, 0]) / safe
-    b2 = (e1[:, 0] * (py - a[:, 1]) - e1[:, 1] * (px - a[:, 0])) / safe
-    hit = (np.abs(det) > 1e-12) & (b1 >= 0) & (b2 >= 0) & (b1 + b2 <= 1)
+    ix, iy, tri, b1, b2 = covered_nodes(t[..., 0], t[..., 1], n, 0.5)
     z = d[tri, 0] + b1 * (d[tri, 1] - d[tri, 0]) + b2 * (d[tri, 2] - d[tri, 0])
-    flat = (py.astype(np.intp) * n + px.astype(np.intp))
-    return flat[hit], tri[hit], z[hit]
+    return iy * n + ix, tri, z
 
 
 def _nearest(px, tri, d):

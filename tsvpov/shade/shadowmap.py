@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tsvpov.geometry.head import Mesh
+from tsvpov.geometry.head import Mesh, covered_nodes
 from tsvpov.shade.kernels import kernels
 from tsvpov.shade.lights import Light
 from tsvpov.util.progress import counter
@@ -292,29 +292,10 @@ class _View:
         gx, gy = (x - self.lo[0]) / cell, (y - self.lo[1]) / cell
         faces = head.faces[np.all(depth[head.faces] > 1e-9, axis=1)]  # the triangles in front of the light
         tx, ty, td = gx[faces], gy[faces], dist[faces]  # (f, 3) each
-        x0 = np.clip(np.ceil(tx.min(axis=1)), 0, nodes).astype(np.intp)
-        x1 = np.clip(np.floor(tx.max(axis=1)) + 1, 0, nodes).astype(np.intp)
-        y0 = np.clip(np.ceil(ty.min(axis=1)), 0, nodes).astype(np.intp)
-        y1 = np.clip(np.floor(ty.max(axis=1)) + 1, 0, nodes).astype(np.intp)
-        wide, high = np.maximum(x1 - x0, 0), np.maximum(y1 - y0, 0)
-        count = wide * high
         surface = np.full(nodes * nodes, np.inf)
-        if not count.any():
-            return surface
-        # every node of every triangle's bounding box, then the ones inside it
-        tri = np.repeat(np.arange(len(faces)), count)
-        k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-        px = x0[tri] + k // np.maximum(high[tri], 1)
-        py = y0[tri] + k % np.maximum(high[tri], 1)
-        ax, ay = tx[tri, 0], ty[tri, 0]
-        e1x, e1y, e2x, e2y = tx[tri, 1] - ax, ty[tri, 1] - ay, tx[tri, 2] - ax, ty[tri, 2] - ay
-        det = e1x * e2y - e1y * e2x
-        safe = np.where(np.abs(det) > 1e-12, det, 1.0)
-        b1 = ((px - ax) * e2y - (py - ay) * e2x) / safe
-        b2 = (e1x * (py - ay) - e1y * (px - ax)) / safe
-        inside = (np.abs(det) > 1e-12) & (b1 >= -1e-9) & (b2 >= -1e-9) & (b1 + b2 <= 1.0 + 1e-9)
+        px, py, tri, b1, b2 = covered_nodes(tx, ty, nodes)
         d = td[tri, 0] + b1 * (td[tri, 1] - td[tri, 0]) + b2 * (td[tri, 2] - td[tri, 0])
-        np.minimum.at(surface, (px * nodes + py)[inside], d[inside])
+        np.minimum.at(surface, px * nodes + py, d)
         return surface
 
     def behind(self, surface, size, points):
