@@ -8,10 +8,10 @@ stages above it in this list (``tests/test_packaging.py`` keeps it so)::
     model/     §2–§4.2: shell, initial hair, comb, reconstruction, shadow, rooting,
                variation, and build, the model end to end (NumPy only)  → Groom
     shade/     §4.3: Kajiya-Kay and fibre shading, opacity shadow maps   → StrandColors
-    style/     the hairstyle file → Hairstyle
+    style/     the hairstyle file → Hairstyle; a starting hairstyle (new), guide curves in
     render/    §4.3, §6: RenderOptions, scene emission and POV-Ray (pov/), images
     anim/      §5: the animation file, interpolated frames, dynamics, frames in parallel, video
-    exchange/  .npz, .hair, .obj and USD out (and .npz, .hair in)
+    exchange/  .npz, .hair, .obj and USD out (and .npz in)
     cli/       the click command line: parses, calls, reports
 
 ``docs/architecture.md`` draws the map. Where the code follows a reading of the paper that

@@ -6,7 +6,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tsvpov.exchange import formats as export, hair
+from tsvpov.exchange import formats as export
+from tsvpov.style import guides
 from tsvpov.model.build import build
 from tsvpov.util.errors import TsvpovError
 from tsvpov.util.files import OutputError
@@ -68,7 +69,7 @@ def test_hair_file_round_trip(groom, tmp_path):
     data = path.read_bytes()
     n, K, _ = groom.points.shape
     assert data[:4] == b"HAIR" and len(data) == 128 + n * K * 4 * (3 + 1 + 3)  # points, thickness, colour
-    back = hair.read_hair(path)
+    back = guides.read_hair(path)
     n, K, _ = groom.points.shape
     np.testing.assert_array_equal(back.segments, K - 1)
     strands = back.strands()
@@ -82,15 +83,15 @@ def test_hair_file_round_trip(groom, tmp_path):
 
 def test_hair_reader_handles_a_segments_array(tmp_path):
     # Files from other tools carry per-strand segment counts; read them as such.
-    header = hair._HAIR_HEADER.pack(b"HAIR", 2, 5, hair.HAIR_SEGMENTS | hair.HAIR_POINTS,
+    header = guides.HAIR_HEADER.pack(b"HAIR", 2, 5, guides.HAIR_SEGMENTS | guides.HAIR_POINTS,
                                       0, 1.0, 0.0, 1.0, 1.0, 1.0, b"other tool")
     pts = np.arange(15, dtype="<f4")
     (tmp_path / "x.hair").write_bytes(header + np.array([1, 2], "<u2").tobytes() + pts.tobytes())
-    back = hair.read_hair(tmp_path / "x.hair")
+    back = guides.read_hair(tmp_path / "x.hair")
     assert [len(s) for s in back.strands()] == [2, 3]
     (tmp_path / "y.hair").write_bytes(header + np.array([1, 2], "<u2").tobytes())
     with pytest.raises(TsvpovError, match="truncated"):
-        hair.read_hair(tmp_path / "y.hair")
+        guides.read_hair(tmp_path / "y.hair")
 
 
 @pytest.mark.slow

@@ -20,12 +20,13 @@ from tsvpov.geometry.lagrange import Curve, lebesgue_constant
 from tsvpov.model.comb import Comb, repeated_paths, tooth_gaps
 from tsvpov.model.particles import INITIAL_FORMS
 from tsvpov.model.rooting import HAIRLINES
-from tsvpov.model.shell import Shell
+from tsvpov.model.shell import outward_fraction, Shell
 from tsvpov.model.variation import Variation
 from tsvpov.shade.fibre import FibreConstants, melanin_color
 from tsvpov.shade.lights import Light
 from tsvpov.shade.shading import SHADING_MODES, TONES, ShadingConstants
 from tsvpov.shade.shadowmap import SHADOW_MODES
+from tsvpov.style.guides import filled, GUIDE_FORMATS, GuideCurves, GuideError, LAYOUTS, pairs, read_guides
 from tsvpov.util import tomlfile
 from tsvpov.util.budget import check, control_point_cost, Limits
 from tsvpov.util.constants import MAX_CELLS, MAX_HAIRS, MAX_SAMPLES_PER_PATCH, MAX_SEED
@@ -262,14 +263,15 @@ def _check_budget(source: str, key: str, hairs: int, resolution: Sequence[int], 
         )
 
 
-def _share(total: int, weights: ArrayLike) -> list[int]:
+def _share(total: int, weights: ArrayLike, least: int = 1) -> list[int]:
+    """``total`` shared in proportion to ``weights`` (largest remainders), ``least`` each at least."""
     weights = np.asarray(weights, dtype=np.float64)
     n = len(weights)
-    exact = (total - n) * weights / weights.sum()
+    exact = (total - least * n) * weights / weights.sum()
     base = np.floor(exact).astype(int)
-    rest = total - n - base.sum()
+    rest = total - least * n - base.sum()
     base[np.argsort(-(exact - base), kind="stable")[:rest]] += 1
-    return [int(b) + 1 for b in base]
+    return [int(b) + least for b in base]
 
 
 def load(path: str | os.PathLike[str], *, limits: Limits | None = None) -> Hairstyle:
@@ -332,13 +334,19 @@ def _read_hairstyle(top: Table, limits: Limits | None = None) -> Hairstyle:
     strands.done()
     variation = _read_variation(top.table("variation"))
 
-    patches = tuple(_read_patch(t, i, resolution, look) for i, t in enumerate(top.tables("patch", required=True)))
-    names = [p.name for p in patches]
-    for i, name in enumerate(names):
-        if name in names[:i]:
-            raise HairstyleError(top.source, f"patch[{i}].name", f"{name!r} is already the name of patch[{names.index(name)}]; names must differ.")
-    render = _read_render(top.table("render"), center)
     meters = top.number("meters_per_unit", DEFAULT_METERS_PER_UNIT, lo=0.0, lo_open=True, hi=1000.0)
+    guide_files: dict[Path, GuideCurves] = {}  # each guide file read once
+    made = [(i, p) for i, t in enumerate(top.tables("patch", required=True))
+            for p in _read_patches(t, i, resolution, look, center, meters, guide_files)]
+    patches = tuple(p for _, p in made)
+    names = [p.name for p in patches]
+    for k, name in enumerate(names):
+        if name in names[:k]:
+            i, j = made[k][0], made[names.index(name)][0]
+            raise HairstyleError(top.source, f"patch[{i}].name",
+                                 f"{name!r} is already the name of {'a patch made by ' if i == j else ''}patch[{j}]; "
+                                 "names must differ.")
+    render = _read_render(top.table("render"), center)
     top.done()
     return Hairstyle(top.source, seed, center, resolution, th, noise, look, patches, render, variation, meters)
 
@@ -425,11 +433,15 @@ def _read_head(r: Table) -> Path | str | None:
     return None if value == "none" else value
 
 
-def _read_patch(t: Table, index: int, resolution: Sequence[int], look: StrandLook) -> Patch:
+def _read_patches(t: Table, index: int, resolution: Sequence[int], look: StrandLook, center: Sequence[float],
+                  meters_per_unit: float, guide_files: dict[Path, GuideCurves]) -> list[Patch]:
+    """One ``[[patch]]`` table: the patch it draws, or the patches its guide curves make."""
     name = t.string("name", f"patch{index}", NAME_PATTERN,
                     "use a letter then up to 31 letters, digits or underscores")
     hairs = t.number("hairs", 1000, lo=1, hi=MAX_HAIRS, integer=True)
-    thickness = t.number("thickness", lo=0.0, lo_open=True)
+    guided = t.given("guides")
+    thickness = (t.number("thickness", lo=0.0, lo_open=True) if not guided or t.given("thickness")
+                 else None)  # a grid of guides may measure it
     flip = t.boolean("flip_normal", False)
     root = t.choice("root", "surface", ROOTS)
     root_grow = t.number("root_grow", 0.15, lo=0.01, hi=1.0)
@@ -449,18 +461,91 @@ def _read_patch(t: Table, index: int, resolution: Sequence[int], look: StrandLoo
     hairline = t.choice("hairline", "none", HAIRLINES)
     hairline_band = t.number("hairline_band", 0.1, lo=0.0, hi=0.5, lo_open=True)
     free_hairs = t.number("free_hairs", 0, lo=0, hi=MAX_HAIRS, integer=True)
-    curves = {k: t.points(k, 3) for k in ("u1", "u2", "v1", "v2")}
-    try:
-        surface = CoonsPatch.from_points(**curves)
-    except PatchError as e:
-        key = f"{t.path}." + e.key.replace("/", " and ") if e.key else t.path
-        raise HairstyleError(t.source, key, str(e)) from None
-    _check_budget(t.source, t.key("hairs"), hairs + free_hairs, resolution, look)
+    if guided:
+        shells = _guided_shells(t, name, thickness, flip, center, meters_per_unit, guide_files)
+    else:
+        for key in ("curves", "layout", "guide_points"):
+            if t.given(key):
+                t.fail(key, "chooses how guide curves make patches; it needs guides = \"FILE\", or drop it.")
+        curves = {k: t.points(k, 3) for k in ("u1", "u2", "v1", "v2")}
+        try:
+            surface = CoonsPatch.from_points(**curves)
+        except PatchError as e:
+            key = f"{t.path}." + e.key.replace("/", " and ") if e.key else t.path
+            raise HairstyleError(t.source, key, str(e)) from None
+        assert thickness is not None  # required without guides
+        shells = [(name, Shell(surface, thickness, flip), 1.0)]
+    if len(shells) > hairs:
+        t.fail("hairs", f"is {hairs}, fewer than the {len(shells)} patches its guides make; each needs a hair.")
+    weights = [w for _, _, w in shells]
+    counts, free = _share(hairs, weights), _share(free_hairs, weights, least=0)
+    for n, f in zip(counts, free):
+        _check_budget(t.source, t.key("hairs"), n + f, resolution, look)
     combs = tuple(_read_comb(c) for c in t.tables("comb"))
     t.done()
-    return Patch(name, Shell(surface, thickness, flip), hairs, combs, color, root, root_grow,
-                 tip_color=None if tip_color == color else tip_color, hug=hug, free_hairs=free_hairs, lie=lie,
-                 root_gap=root_gap, root_spread=root_spread, hairline=hairline, hairline_band=hairline_band)
+    return [Patch(made, shell, n, combs, color, root, root_grow,
+                  tip_color=None if tip_color == color else tip_color, hug=hug, free_hairs=f, lie=lie,
+                  root_gap=root_gap, root_spread=root_spread, hairline=hairline, hairline_band=hairline_band)
+            for (made, shell, _), n, f in zip(shells, counts, free)]
+
+
+def _guided_shells(t: Table, name: str, thickness: float | None, flip: bool, center: Sequence[float],
+                   meters_per_unit: float, guide_files: dict[Path, GuideCurves]) -> list[tuple[str, Shell, float]]:
+    """The shells a patch's guide curves make (``guides``, ``curves``, ``layout``,
+    ``guide_points``; :mod:`tsvpov.style.guides`) : list of (name, Shell, weight)."""
+    for key in ("u1", "u2", "v1", "v2"):
+        if t.given(key):
+            t.fail(key, "is drawn by the guides this patch names; give either the guides or the four curves.")
+    if flip:
+        t.fail("flip_normal", "is chosen from the guides: the shell grows away from the hairstyle's center. Drop it.")
+    path = t.file("guides", owner="hairstyle", noun="guide file", suffixes=GUIDE_FORMATS)
+    assert isinstance(path, Path)  # no special values
+    layout = t.choice("layout", tomlfile.MISSING, LAYOUTS)
+    points = t.number("guide_points", 11, lo=3, hi=64, integer=True)
+    if layout != "grid" and thickness is None:
+        t.fail("thickness", f'is required: give the shell\'s thickness T in world units (a {layout} of guides '
+                            'draws only its reference surface; layout = "grid" measures it).')
+    which = t.raw("curves", None, "")
+    if which is not None and not isinstance(which, str) and not (
+            isinstance(which, list) and which and all(isinstance(i, int) and not isinstance(i, bool) for i in which)):
+        t.fail("curves", f"must be a group of the guide file (a USD prim's name or path, an OBJ group) or a list of "
+                         f"curve numbers from 0, not {tomlfile.describe(which)}.")
+    try:
+        if path not in guide_files:
+            guide_files[path] = read_guides(path, meters_per_unit=meters_per_unit)
+        guides = guide_files[path]
+    except GuideError as e:
+        t.fail("guides", str(e))
+    try:
+        chosen = guides.select(which)
+        c = np.asarray(center, dtype=np.float64)
+        if layout == "grid":
+            boundaries = [filled(guides.resampled(chosen, max(64, 4 * points)), c, thickness, points)]
+        else:
+            boundaries = pairs(guides.resampled(chosen, points), c, closed=layout == "ring")
+    except GuideError as e:
+        t.fail("curves" if which is not None else "guides", f"{path.name}: {e}")
+    if len(boundaries) > 1 and len(f"{name}_{len(boundaries)}") > 32:
+        t.fail("name", f"{name!r} is too long for the {len(boundaries)} patches its guides make ({name}_1 …); "
+                       f"use at most {31 - len(str(len(boundaries)))} characters.")
+    out = []
+    for k, b in enumerate(boundaries, 1):
+        if layout == "grid":
+            what = f"the grid of {len(chosen)} guides"
+        else:
+            what = (f"the patch between {guides.describe(int(chosen[b.guides[0]]))} and "
+                    f"{guides.describe(int(chosen[b.guides[1]]))}")
+        try:
+            surface = CoonsPatch.from_points(b.u1, b.u2, b.v1, b.v2)
+        except PatchError as e:
+            t.fail("guides", f"{what} of {path.name} cannot be a patch: {e}")
+        T = thickness if thickness is not None else b.thickness
+        assert T is not None  # a grid measures it when it is not given
+        if outward_fraction(Shell(surface, T), center) < 0.5:  # s the other way: ds × dt out of the head
+            surface = CoonsPatch.from_points(b.u1[::-1], b.u2[::-1], b.v2, b.v1)
+        shell = Shell(surface, T)
+        out.append((name if len(boundaries) == 1 else f"{name}_{k}", shell, b.weight))
+    return out
 
 
 def _read_comb(c: Table) -> Comb:

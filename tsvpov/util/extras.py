@@ -2,7 +2,7 @@
 
 The model (``tsvpov build``) needs only NumPy and click. Rendering needs OpenImageIO (images),
 trimesh (head meshes) and Numba (the light maps' loops), videos need imageio-ffmpeg, Dask
-renders frames on a cluster, and USD export needs usd-core; each is a ``pip install 'tsvpov[...]'`` extra (``[all]`` has every
+renders frames on a cluster, and USD files (out, and guide curves in) need usd-core; each is a ``pip install 'tsvpov[...]'`` extra (``[all]`` has every
 one, and ``make setup`` installs that).
 """
 
@@ -19,7 +19,7 @@ EXTRAS = {
     "numba": ("render", "the light-aware shadow's compiled loops", "numba"),
     "imageio_ffmpeg": ("video", "MP4 video", "imageio-ffmpeg"),
     "distributed": ("dask", "rendering on Dask", "dask[distributed]"),
-    "pxr": ("usd", "USD export", "usd-core"),
+    "pxr": ("usd", "USD files", "usd-core"),
 }
 
 
