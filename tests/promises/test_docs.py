@@ -17,6 +17,7 @@ the file it names with ``-o`` (and ``--video``). Recipes that start POV-Ray are 
 """
 
 import re
+import shutil
 import shlex
 import subprocess
 from pathlib import Path
@@ -111,6 +112,7 @@ def workspace(tmp_path, monkeypatch):
         text = re.sub(r"(?m)^hairs = (\d+)", lambda m: f"hairs = {max(1, int(m.group(1)) // 50)}",
                       scene.read_text())
         (tmp_path / "scenes" / scene.name).write_text(text)
+    shutil.copytree(SCENES / "guides", tmp_path / "scenes" / "guides")  # the guide files scenes/guides.toml reads
     monkeypatch.chdir(tmp_path)
     return tmp_path
 

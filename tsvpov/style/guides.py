@@ -59,6 +59,8 @@ GRID_MEASURES = 20
 GRID_STATIONS = 8
 #: Points of a grid's root and tip curves.
 ACROSS = 5
+#: A grid's shell reaches as far as this percentile of its guides' lengths.
+REACH = 75.0
 
 # Cem Yuksel's .hair: a 128-byte little-endian header: "HAIR", strand count, point count,
 # flags, default segment count, default thickness, default transparency, default colour (3
@@ -522,13 +524,15 @@ def filled(F: NDArray[np.float64], centre: NDArray[np.float64], thickness: float
 
     The guides are ordered across the patch by the main way they differ from each other (the
     first principal component of the whole curves) and split by that order into stations, each
-    as many guides. A station's curve is the mean of its guides at the same distance along
-    them, as far as its longer ones reach (the 90th percentile of their lengths): hairs cut
-    shorter end inside the shell, as the hairstyle's ``[variation]`` cuts them. It runs through
-    the middle of the hair's depth. The side curves are the first and last stations' carried
-    on to the edges (half a station farther, linearly). The depth of the hair at a station and
-    a level is √12 times the spread of the guides there along the surface's normal (the depth
-    of hair spread evenly through a layer); the thickness, when not given, is its median. The
+    as many guides. A station's curve is the median of its guides at the same distance along
+    them, as far as its longer ones reach (the :data:`REACH` percentile of their lengths, on a
+    straight line across the stations): hairs cut
+    shorter end inside the shell, as the hairstyle's ``[variation]`` cuts them, and a flyaway
+    does not move it. It runs through the middle of the hair's depth. The side curves are the
+    first and last stations' carried on to the edges (half a station farther, linearly). The
+    depth of the hair at a station and a level is twice the distance between the quartiles of
+    the guides there along the surface's normal (hair spread evenly through a layer has them
+    half its depth apart); the thickness, when not given, is its median. The
     surface is moved in by half that local depth, against the normal that points away from
     ``centre``: where the guides lie on the skin (their roots), it stays on the skin. With
     fewer than :data:`GRID_MEASURES` guides the thickness is given and the surface moves in by
@@ -552,7 +556,12 @@ def filled(F: NDArray[np.float64], centre: NDArray[np.float64], thickness: float
     station = rank * stations // k
     # each guide at the same distances along as its station's longer guides reach
     lengths = np.linalg.norm(np.diff(F, axis=1), axis=2).sum(axis=1)
-    reach = np.array([np.percentile(lengths[station == b], 90.0) for b in range(stations)])
+    reach = np.array([np.percentile(lengths[station == b], REACH) for b in range(stations)])
+    # a straight line through them across the patch: a tip curve that wanders along the hair
+    # (from lock to lock) folds the surface where the patch is narrow
+    middle = np.arange(stations) + 0.5
+    longest = np.array([lengths[station == b].max() for b in range(stations)])
+    reach = np.minimum(np.polyval(np.polyfit(middle, reach, 1), middle), longest)
     frac = reach[station][:, None] * np.linspace(0.0, 1.0, P)[None, :] / lengths[:, None]  # (k, P)
     valid = frac <= 1.0 + 1e-9
     x = np.clip(frac, 0.0, 1.0) * (fine - 1)
@@ -560,18 +569,18 @@ def filled(F: NDArray[np.float64], centre: NDArray[np.float64], thickness: float
     w = (x - i0)[..., None]
     rows = np.arange(k)[:, None]
     Q = (1.0 - w) * F[rows, i0] + w * F[rows, i0 + 1]  # (k, P, 3)
-    member = (station[None, :] == np.arange(stations)[:, None])[:, :, None] & valid[None]  # (B, k, P)
-    count = member.sum(axis=1)  # (B, P): at least one, a station's longest guide
-    S = np.einsum("bkp,kpj->bpj", member, Q) / count[..., None]  # (B, P, 3) through the middle
+    Q[~valid] = np.nan  # past a guide's end
+    groups = [Q[station == b] for b in range(stations)]
+    # medians, not means: a flyaway or a stray guide does not move them
+    S = np.stack([np.nanmedian(q, axis=0) for q in groups])  # (B, P, 3) through the middle
     edge0 = S[0] + 0.5 * (S[0] - S[1])
     edge1 = S[-1] + 0.5 * (S[-1] - S[-2])
     S = np.concatenate([edge0[None], S, edge1[None]])
     normal = _normals(S, centre)
     if k >= GRID_MEASURES:  # the depth the guides show, station by station and level by level
-        depth = np.einsum("kpj,kpj->kp", Q - S[1:-1][station], normal[1:-1][station])
-        mean = np.einsum("bkp,kp->bp", member, depth) / count
-        spread = np.sqrt(np.maximum(np.einsum("bkp,kp->bp", member, depth ** 2) / count - mean ** 2, 0.0))
-        half = np.sqrt(3.0) * spread  # half the depth of hair spread evenly through it
+        # hair spread evenly through a layer of depth D has quartiles D/2 apart
+        depth = [np.einsum("kpj,pj->kp", q - S[b + 1], normal[b + 1]) for b, q in enumerate(groups)]
+        half = np.stack([np.subtract(*np.nanpercentile(d, [75.0, 25.0], axis=0)) for d in depth])  # (B, P)
         half = np.concatenate([half[:1], half, half[-1:]])
         measured = float(2.0 * np.median(half))
         if thickness is None:
@@ -583,9 +592,12 @@ def filled(F: NDArray[np.float64], centre: NDArray[np.float64], thickness: float
         assert thickness is not None  # required with few guides (above)
         half = np.full(S.shape[:2], 0.5 * thickness)
     S = S - half[..., None] * normal
-    # the root and tip curves through the stations' ends, smoothed to ACROSS points: a
-    # station's end wanders with its guides (their lengths differ), and a wavy tip curve
-    # folds the surface where it runs nearly along the hair
+    # the tips: a quadratic across the stations. Their ends wander from lock to lock along
+    # the hair, and a tip curve that wanders so folds the surface where the patch is narrow.
+    f = np.concatenate([[0.0], (np.arange(stations) + 0.5) / stations, [1.0]])
+    fit = np.polynomial.polynomial.polyfit(f[1:-1], S[1:-1, -1], 2)
+    S[:, -1] = np.polynomial.polynomial.polyval(f, fit).T
+    # the root and tip curves through the stations' ends, ACROSS points evenly along them
     u1, u2 = (_polyline_points(S[:, j], ACROSS) for j in (0, -1))
     weight = _length(S[:, 0]) * 0.5 * (_length(S[0]) + _length(S[-1]))
     return Boundary(u1, u2, S[0].copy(), S[-1].copy(), tuple(range(k)), weight, thickness)
