@@ -111,9 +111,7 @@ def test_new_on_a_head_made_here(run, tmp_path):
     assert style.render.head == (tmp_path / "head.obj").resolve()  # its own mesh, named beside it
     skull = skull_of(load_head(head))
     assert skull.radius == pytest.approx(0.85, rel=0.05) and skull.centre[1] == pytest.approx(1.5, abs=0.06)
-    # this taller skull's sides are covered less far down than the bundled head's (85% of
-    # its scalp, against 95%)
-    assert scalp_cover(run, out) >= 0.8
+    assert scalp_cover(run, out) >= 0.9
     # fewer sections: fewer patches, the same rules
     assert run("new", head, "-o", tmp_path / "six.toml", "--sections", "6", "-q").exit_code == 0
     style, _ = roots_on_the_scalp_and_nothing_inside(tmp_path / "six.toml")

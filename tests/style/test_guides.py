@@ -344,3 +344,17 @@ def test_a_bundled_haircut_read_back_as_guides_lies_where_it_was(tmp_path, name,
         some_a, some_b = a[rng.choice(len(a), 2000, replace=False)], b[rng.choice(len(b), 2000, replace=False)]
         assert np.percentile(near(some_b, a), 95) < ROUND_TRIP, patch
         assert np.percentile(near(some_a, b), 95) < ROUND_TRIP, patch
+
+
+@pytest.mark.parametrize("curves, layout, words", [
+    ([np.zeros((1, 3)), np.ones((4, 3))], "grid", "has 1 point; a guide needs at least two"),
+    ([np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])], "ring", "a ring needs at least 3 guides, and it has 1"),
+    ([np.array([[0.0, 1.0, 0.0], [np.nan, 0.0, 1.0]])] * 3, "ring", "not a finite number"),
+])
+def test_bad_guides_get_one_clear_error_and_nothing_is_written(run, tmp_path, curves, layout, words):
+    usd_curves(tmp_path / "g.usda", curves)
+    (tmp_path / "s.toml").write_text(GUIDED.replace('"ring"', f'"{layout}"').format(extra=""))
+    result = run("build", tmp_path / "s.toml", "-o", tmp_path / "out.usda")
+    assert result.exit_code == 2 and words in result.output, result.output
+    assert len(result.output.strip().splitlines()) == 1 and "Traceback" not in result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.usda", "s.toml"]

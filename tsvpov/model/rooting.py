@@ -196,7 +196,7 @@ def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal
         # sphere at the root curve to hold: the scalp under each is found again, along the
         # normal through its new root. A root moved far round the head finds none near it
         # along the root curve's normal: along the part of that normal across its strand,
-        # then; and one moved past where its strand leaves the head (no scalp within a
+        # then, or along the normal of the skin nearest it; and one moved past where its strand leaves the head (no scalp within a
         # quarter of the head's local radius either way) is moved back, halving its gap,
         # until it finds one
         normal = normal.copy()
@@ -213,6 +213,16 @@ def lie_on_scalp(points: NDArray[np.float64], scalp: NDArray[np.float64], normal
             ok = np.abs(found) <= SPREAD_REACH * radius[far]
             rows = np.flatnonzero(far)
             normal[rows[ok]], d[rows[ok]] = across[ok], found[ok]
+            far[rows[ok]] = False
+            if not far.any():
+                break
+            # or along the normal of the skin nearest it (a root spread down the far side of
+            # the head, where its strand runs along the root curve's normal)
+            rows = np.flatnonzero(far)
+            _, skin = _vertex_near(mesh, out[rows, 0])
+            found = ray_mesh(mesh, out[rows, 0], skin)
+            ok = np.abs(found) <= SPREAD_REACH * radius[rows]
+            normal[rows[ok]], d[rows[ok]] = skin[ok], found[ok]
             far[rows[ok]] = False
             if not far.any():
                 break
@@ -286,6 +296,10 @@ TURNED_SKIN = float(np.cos(np.radians(30.0)))
 #: Roots moved less than this share of the head's local radius are not looked at for that:
 #: over a sphere their normal turns by less than 0.4 rad (23°).
 TURNED_GAP = 0.4
+#: A root moves at most this share of its strand's length along it (``root_gap`` and
+#: ``root_spread``): a root spread from a parting down to the hairline at the side of the head
+#: may be most of the way along a short cut's strand.
+MOST_SLID = 0.75
 #: A spread root finds the scalp under it within this share of the head's local radius, or
 #: slides back towards its root curve (:func:`lie_on_scalp`).
 SPREAD_REACH = 0.25
@@ -302,9 +316,9 @@ def _vertex_near(mesh: Mesh, points: NDArray[np.float64]) -> tuple[NDArray[np.fl
 
 
 def _slid(points, gap):
-    """Each strand started ``gap`` (a float, or (n, 1)) further along itself (at most half
-    its length): a sample a share ``a`` of the way along it moved ``gap · (1 − a)``
-    further (the tip stays put)."""
+    """Each strand started ``gap`` (a float, or (n, 1)) further along itself (at most
+    :data:`MOST_SLID` of its length): a sample a share ``a`` of the way along it moved
+    ``gap · (1 − a)`` further (the tip stays put)."""
     n, K, _ = points.shape
     if K < 2:
         return points
@@ -312,7 +326,7 @@ def _slid(points, gap):
     arc = np.concatenate([np.zeros((n, 1)), np.cumsum(seg, axis=1)], axis=1)  # (n, K)
     total = arc[:, -1:]
     share = np.divide(arc, total, out=np.ones_like(arc), where=total > 0)
-    target = arc + np.minimum(gap, 0.5 * total) * (1.0 - share)
+    target = arc + np.minimum(gap, MOST_SLID * total) * (1.0 - share)
     # the segment each target falls in, and how far along it: one search over every strand's
     # arc lengths laid end to end, each strand lifted above the one before
     lift = (np.arange(n) * (float(total.max()) + float(np.max(gap)) + 1.0))[:, None]
