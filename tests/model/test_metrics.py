@@ -98,6 +98,9 @@ def test_stats_command_reads_hairstyles_and_npz(run, tmp_path):
     assert run("build", SCENES / "plate2.toml", "-o", npz, "-q").exit_code == 0
     from_npz = json.loads(run("stats", npz, "--json").output)
     from_toml = json.loads(run("stats", SCENES / "plate2.toml", "--json").output)
+    # the scalp cover: of the groom on its head; a .npz has none
+    assert from_npz.pop("scalp_cover") is None and 0.0 < from_toml.pop("scalp_cover") < 0.5
+    from_npz, from_toml = from_npz.pop("patches"), from_toml.pop("patches")
     # a .npz does not know its head; the hairstyle does, and none of Plate 2 is inside it
     assert [m.pop("inside_head") for m in from_npz] == [None]
     assert [m.pop("inside_head") for m in from_toml] == [0.0]
@@ -127,4 +130,4 @@ def test_stats_says_when_the_root_distance_cannot_be_measured(run, write_style, 
     text = run("stats", path)
     assert text.exit_code == 0 and "root to scalp     not measured" in text.output and "inf" not in text.output
     metrics = json.loads(run("stats", path, "--json").output, parse_constant=lambda c: pytest.fail(c))
-    assert [m["root_to_scalp"] for m in metrics] == [None]
+    assert [m["root_to_scalp"] for m in metrics["patches"]] == [None]

@@ -342,15 +342,16 @@ def stats(source, as_json, seed, hairs):
         if mesh is not None:
             result = [replace(m, inside_head=f, root_to_scalp=r) for m, f, r in
                       zip(result, inside_head(g, mesh), root_to_scalp(g, style.patches, mesh))]
-    if as_json:
-        click.echo(json.dumps([m.as_dict() for m in result], indent=1))
-        return
     cover = None
     if source.suffix.lower() != ".npz" and mesh is not None:
         try:
             cover = generate.scalp_cover(g.points[:, 0], mesh)
         except generate.NotAHead as e:
             cover = f"not measured: {e}"
+    if as_json:
+        click.echo(json.dumps({"patches": [m.as_dict() for m in result],
+                               "scalp_cover": cover if isinstance(cover, float) else None}, indent=1))
+        return
     for m in result:
         click.echo(f"{m.name}: {m.hairs} hairs")
         click.echo(f"  partings          {m.partings:.1f} per t layer, mean width {m.parting_width:.4f} in s")
