@@ -358,3 +358,16 @@ def test_bad_guides_get_one_clear_error_and_nothing_is_written(run, tmp_path, cu
     assert result.exit_code == 2 and words in result.output, result.output
     assert len(result.output.strip().splitlines()) == 1 and "Traceback" not in result.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["g.usda", "s.toml"]
+
+
+def test_an_animation_of_a_guided_hairstyle_changes_its_digest_with_the_guides(tmp_path):
+    # frames are re-rendered when what made them changes: the guide file a key reads too
+    from tsvpov.anim.keys import load_animation
+
+    style = guided(tmp_path)
+    (tmp_path / "anim.toml").write_text(f'fps = 12\n[[key]]\nframe = 1\nhairstyle = "{style.name}"\n'
+                                        f'[[key]]\nframe = 4\nhairstyle = "{style.name}"\n')
+    before = load_animation(tmp_path / "anim.toml").digest()
+    assert load_animation(tmp_path / "anim.toml").digest() == before
+    usd_curves(tmp_path / "g.usda", fan(6, length=1.4))
+    assert load_animation(tmp_path / "anim.toml").digest() != before

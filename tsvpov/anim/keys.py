@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tsvpov.anim.dynamics import MAX_FREE_POINTS, MAX_ITERATIONS, MAX_SUBSTEPS, Dynamics
+from tsvpov.model.hug import LiftedSurface
 from tsvpov.style.hairstyle import Hairstyle, load
 from tsvpov.util import tomlfile
 from tsvpov.util.budget import Cost, Limits, check
@@ -71,10 +72,18 @@ class Animation:
         return max([self.keys[-1].frame] + [p.frame for p in self.poses])
 
     def digest(self) -> str:
-        """A hash of everything in the animation's files."""
+        """A hash of everything in the animation's files, and of the patches' curves (which a
+        hairstyle may read from a guide file it names)."""
         h = hashlib.sha256(self.text.encode())
         for k in self.keys:
             h.update(k.text.encode())
+            for patch in k.hairstyle.patches:
+                surface = patch.shell.surface
+                while isinstance(surface, LiftedSurface):  # the Coons patch it was lifted from
+                    surface = surface.base
+                for curve in (surface.u1, surface.u2, surface.v1, surface.v2):
+                    h.update(np.ascontiguousarray(curve.points, dtype=np.float64).tobytes())
+                h.update(repr((patch.shell.thickness, patch.shell.flip)).encode())
         return h.hexdigest()
 
 

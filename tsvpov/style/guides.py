@@ -50,8 +50,9 @@ from tsvpov.util.extras import require
 
 GUIDE_FORMATS = (".usda", ".usdc", ".usd", ".obj", ".hair")
 LAYOUTS = ("row", "ring", "grid")
-#: The largest guide file read, and the most points all its curves may have.
-MAX_GUIDE_BYTES = 1 << 30
+#: The largest guide file read (a bundled haircut's strands as USD text are 140 MB), and the
+#: most points all its curves may have.
+MAX_GUIDE_BYTES = 256 << 20
 MAX_GUIDE_POINTS = 20_000_000
 #: A grid with fewer guides than this cannot measure its own depth: its thickness is given.
 GRID_MEASURES = 20
@@ -240,7 +241,7 @@ def read_guides(path: str | os.PathLike[str], *, meters_per_unit: float) -> Guid
     except OSError as e:
         raise GuideError(f"{path}: cannot read it ({e.strerror}).") from None
     if size > MAX_GUIDE_BYTES:
-        raise GuideError(f"{path} is {size / 2**30:.1f} GiB, more than the {MAX_GUIDE_BYTES >> 30} GiB a guide file "
+        raise GuideError(f"{path} is {size / 2**20:,.0f} MiB, more than the {MAX_GUIDE_BYTES >> 20} MiB a guide file "
                          "may be; keep the guides only (a few hundred curves describe a haircut).")
     if suffix == ".obj":
         curves = _read_obj(path)
