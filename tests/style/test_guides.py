@@ -371,3 +371,12 @@ def test_an_animation_of_a_guided_hairstyle_changes_its_digest_with_the_guides(t
     assert load_animation(tmp_path / "anim.toml").digest() == before
     usd_curves(tmp_path / "g.usda", fan(6, length=1.4))
     assert load_animation(tmp_path / "anim.toml").digest() != before
+
+
+def test_a_guide_file_too_large_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    from tsvpov.style import guides
+
+    (tmp_path / "g.obj").write_text("v 0 0 0\nv 0 1 0\nl 1 2\n" * 60_000)  # 1.3 MiB
+    monkeypatch.setattr(guides, "MAX_GUIDE_BYTES", 1 << 20)
+    with pytest.raises(GuideError, match="is 1.3 MiB, more than the 1 MiB a guide file may be"):
+        read_guides(tmp_path / "g.obj", meters_per_unit=0.1)

@@ -241,7 +241,7 @@ def read_guides(path: str | os.PathLike[str], *, meters_per_unit: float) -> Guid
     except OSError as e:
         raise GuideError(f"{path}: cannot read it ({e.strerror}).") from None
     if size > MAX_GUIDE_BYTES:
-        raise GuideError(f"{path} is {size / 2**20:,.0f} MiB, more than the {MAX_GUIDE_BYTES >> 20} MiB a guide file "
+        raise GuideError(f"{path} is {size / 2**20:,.1f} MiB, more than the {MAX_GUIDE_BYTES >> 20} MiB a guide file "
                          "may be; keep the guides only (a few hundred curves describe a haircut).")
     if suffix == ".obj":
         curves = _read_obj(path)
