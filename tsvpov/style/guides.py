@@ -110,7 +110,10 @@ class HairFile:
 
 def read_hair(path: str | os.PathLike[str]) -> HairFile:
     """Read a ``.hair`` file written by tsvpov or any other tool."""
-    data = Path(path).read_bytes()
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise GuideError(f"{path}: cannot read it ({e.strerror}).") from None
     if len(data) < HAIR_HEADER.size or data[:4] != b"HAIR":
         raise GuideError(f"{path}: not a HAIR file (no 'HAIR' header).")
     magic, n, n_points, flags, d_seg, d_thick, d_transp, r, g, b, info = HAIR_HEADER.unpack_from(data)
@@ -261,8 +264,9 @@ def _check(c: GuideCurves) -> None:
                          "file may have; export fewer curves, or fewer points a curve.")
     one = np.flatnonzero(c.counts < 2)
     if one.size:
-        raise GuideError(f"{c.path}: {c.describe(int(one[0]))} has {int(c.counts[one[0]])} point; a guide needs at "
-                         "least two, from its root to its tip.")
+        count = int(c.counts[one[0]])
+        raise GuideError(f"{c.path}: {c.describe(int(one[0]))} has {count} point{'' if count == 1 else 's'}; a guide "
+                         "needs at least two, from its root to its tip.")
     bad = ~np.isfinite(c.points).all(axis=1) | (np.abs(c.points) > MAX_COORDINATE).any(axis=1)
     if bad.any():
         curve = int(np.searchsorted(np.cumsum(c.counts), int(np.argmax(bad)), side="right"))
@@ -405,7 +409,7 @@ def _read_usd(path: Path, meters_per_unit: float) -> GuideCurves:
     from pxr import Sdf, Tf, Usd, UsdGeom
 
     try:
-        layer = Sdf.Layer.FindOrOpen(str(path))
+        layer = Sdf.Layer.OpenAsAnonymous(str(path))  # read afresh, not a layer USD holds from before
     except Tf.ErrorException as e:
         raise GuideError(f"{path}: USD cannot read it ({_usd_message(e)}).") from None
     if layer is None:
@@ -415,7 +419,7 @@ def _read_usd(path: Path, meters_per_unit: float) -> GuideCurves:
         raise GuideError(f"{path} brings in other files ({', '.join(shown(repr(o), 60) for o in others[:3])}); a "
                          "guide file must stand alone. Flatten it first: usdcat --flatten IN -o OUT.usda.")
     stage = Usd.Stage.Open(layer, load=Usd.Stage.LoadNone)
-    time = Usd.TimeCode.EarliestTime()
+    time = Usd.TimeCode.EarliestTime()  # an animated curve's first time sample
     cache = UsdGeom.XformCache(time)
     z_up = UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
     scale = float(UsdGeom.GetStageMetersPerUnit(stage)) / meters_per_unit

@@ -518,6 +518,9 @@ def _guided_shells(t: Table, name: str, thickness: float | None, flip: bool, cen
         t.fail("guides", str(e))
     try:
         chosen = guides.select(which)
+    except GuideError as e:
+        t.fail("curves", str(e))
+    try:
         c = np.asarray(center, dtype=np.float64)
         if layout == "grid":
             boundaries = [filled(guides.resampled(chosen, max(64, 4 * points)), c, thickness, points)]
