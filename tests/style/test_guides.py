@@ -380,3 +380,14 @@ def test_a_guide_file_too_large_is_refused_before_it_is_read(tmp_path, monkeypat
     monkeypatch.setattr(guides, "MAX_GUIDE_BYTES", 1 << 20)
     with pytest.raises(GuideError, match="is 1.3 MiB, more than the 1 MiB a guide file may be"):
         read_guides(tmp_path / "g.obj", meters_per_unit=0.1)
+
+
+def test_guides_that_cannot_make_a_patch_say_which_and_what_to_do(tmp_path):
+    # two guides of a row that cross each other: the patch between them folds
+    a = np.array([[0.0, 1.0, 0.0], [0.5, 0.0, 0.0], [1.0, -1.0, 0.0]])
+    b = np.array([[1.0, 1.0, 0.0], [0.5, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    usd_curves(tmp_path / "g.usda", [a, b])
+    (tmp_path / "s.toml").write_text(GUIDED.replace('"ring"', '"row"').format(extra=""))
+    with pytest.raises(HairstyleError, match="the patch between curve 0 of /Hair/guides and curve 1 of /Hair/guides "
+                                             "of g.usda cannot be a patch: .*move or drop one of these guides"):
+        load(tmp_path / "s.toml")

@@ -541,7 +541,11 @@ def _guided_shells(t: Table, name: str, thickness: float | None, flip: bool, cen
         try:
             surface = CoonsPatch.from_points(b.u1, b.u2, b.v1, b.v2)
         except PatchError as e:
-            t.fail("guides", f"{what} of {path.name} cannot be a patch: {e}")
+            # the patch error's own advice is about control points, which guides do not have
+            problem = str(e).split(". ", 1)[0]
+            advice = ("split the grid into narrower groups (curves = a list of numbers), or use fewer guide_points"
+                      if layout == "grid" else "move or drop one of these guides")
+            t.fail("guides", f"{what} of {path.name} cannot be a patch: {problem}. To mend it, {advice}.")
         T = thickness if thickness is not None else b.thickness
         assert T is not None  # a grid measures it when it is not given
         if outward_fraction(Shell(surface, T), center) < 0.5:  # s the other way: ds × dt out of the head
