@@ -14,7 +14,7 @@ from tsvpov.style.hairstyle import load, loads
 from tsvpov.util.errors import HairstyleError
 
 pxr = pytest.importorskip("pxr")
-from pxr import Gf, Sdf, Usd, UsdGeom, Vt  # noqa: E402
+from pxr import Gf, Usd, UsdGeom, Vt  # noqa: E402
 
 
 def usd_curves(path, curves, *, up="Y", meters=0.1, xform=None, prim="/Hair/guides"):
