@@ -50,8 +50,8 @@ from numpy.typing import NDArray
 from tsvpov.anim.interpolate import Interpolator
 from tsvpov.geometry.head import head_mesh, Mesh
 from tsvpov.model.build import build_from_particles, Groom
+from tsvpov.style.guides import usd_message
 from tsvpov.style.hairstyle import DEFAULT_HEAD_COLOR, DEFAULT_METERS_PER_UNIT
-from tsvpov.util.errors import shown
 from tsvpov.util.extras import require
 from tsvpov.util.files import atomic_path, OutputError
 
@@ -191,10 +191,8 @@ class UsdAnimation:
                     raise OutputError(f"cannot write {self.path}: USD did not export the stage.")
             except BaseException as e:
                 if not isinstance(e, OutputError) and type(e).__module__.startswith("pxr"):
-                    # USD's errors read "Error in 'function' at line … in file … : 'what'"
-                    what = (str(e).strip().splitlines() or [""])[-1].split(" : ", 1)[-1].strip("'")
-                    e = OutputError(f"cannot write {self.path}: {shown(what, 160)}; check the folder and "
-                                    "the free space.")
+                    e = OutputError(f"cannot write {self.path}: {usd_message(e)}; check the folder and the free "
+                                    "space.")
                 self._atomic.__exit__(type(e), e, e.__traceback__)
                 raise e from None
         return self._atomic.__exit__(kind, value, tb)

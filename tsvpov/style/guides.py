@@ -209,27 +209,35 @@ class GuideCurves:
         counts = self.counts[chosen]
         start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.intp)
         p = self.points[np.repeat(first[chosen] - start, counts) + np.arange(int(counts.sum()))]
-        step = np.zeros(len(p))
-        step[1:] = np.linalg.norm(np.diff(p, axis=0), axis=1)
-        step[start] = 0.0
-        along = np.cumsum(step)
-        along -= np.repeat(along[start], counts)
-        total = along[start + counts - 1]
-        short = np.flatnonzero(total <= 0.0)
+        out, length = _evenly(p, counts, points)
+        short = np.flatnonzero(length <= 0.0)
         if short.size:
             raise GuideError(f"{self.path}: {self.describe(int(chosen[short[0]]))} has no length (all its points "
                              "are one point); a guide runs from its root to its tip.")
-        k = len(chosen)
-        key = np.repeat(np.arange(k) * 2.0, counts) + along / np.repeat(total, counts)
-        target = (np.arange(k)[:, None] * 2.0 + np.linspace(0.0, 1.0, points)[None, :]).ravel()
-        at = np.searchsorted(key, target, side="right") - 1
-        lo = np.repeat(start, points)
-        hi = np.repeat(start + counts - 2, points)
-        at = np.clip(at, lo, hi)
-        span = key[at + 1] - key[at]
-        w = np.where(span > 0.0, (target - key[at]) / np.where(span > 0.0, span, 1.0), 0.0)
-        out = p[at] + np.clip(w, 0.0, 1.0)[:, None] * (p[at + 1] - p[at])
-        return out.reshape(k, points, 3)
+        return out
+
+
+def _evenly(p, counts, points):
+    """Polylines laid end to end in ``p`` (points, 3), ``counts`` points each, at ``points``
+    points evenly along each, their ends kept : ((k, points, 3), their lengths (k,)). One of
+    no length is its first point, repeated."""
+    k = len(counts)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.intp)
+    step = np.zeros(len(p))
+    step[1:] = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    step[start] = 0.0
+    along = np.cumsum(step)
+    along -= np.repeat(along[start], counts)
+    total = along[start + counts - 1]
+    # one search over every polyline's share of its length, each lifted 2 above the one before
+    key = np.repeat(np.arange(k) * 2.0, counts) + along / np.repeat(np.where(total > 0.0, total, 1.0), counts)
+    target = (np.arange(k)[:, None] * 2.0 + np.linspace(0.0, 1.0, points)[None, :]).ravel()
+    at = np.searchsorted(key, target, side="right") - 1
+    at = np.clip(at, np.repeat(start, points), np.repeat(start + counts - 2, points))
+    span = key[at + 1] - key[at]
+    w = np.where(span > 0.0, (target - key[at]) / np.where(span > 0.0, span, 1.0), 0.0)
+    out = p[at] + np.clip(w, 0.0, 1.0)[:, None] * (p[at + 1] - p[at])
+    return out.reshape(k, points, 3), total
 
 
 def read_guides(path: str | os.PathLike[str], *, meters_per_unit: float) -> GuideCurves:
@@ -411,7 +419,7 @@ def _read_usd(path: Path, meters_per_unit: float) -> GuideCurves:
     try:
         layer = Sdf.Layer.OpenAsAnonymous(str(path))  # read afresh, not a layer USD holds from before
     except Tf.ErrorException as e:
-        raise GuideError(f"{path}: USD cannot read it ({_usd_message(e)}).") from None
+        raise GuideError(f"{path}: USD cannot read it ({usd_message(e)}).") from None
     if layer is None:
         raise GuideError(f"{path}: USD cannot read it.")
     others = sorted(set(layer.GetCompositionAssetDependencies()))
@@ -454,7 +462,9 @@ def _read_usd(path: Path, meters_per_unit: float) -> GuideCurves:
                        np.concatenate(origin))
 
 
-def _usd_message(e):
+def usd_message(e: BaseException) -> str:
+    """What a USD error says, without its preamble: USD's errors read "Error in 'function'
+    at line … in file … : 'what'"."""
     what = (str(e).strip().splitlines() or [""])[-1].split(" : ", 1)[-1].strip("'")
     return shown(what, 160)
 
@@ -603,18 +613,9 @@ def filled(F: NDArray[np.float64], centre: NDArray[np.float64], thickness: float
     fit = np.polynomial.polynomial.polyfit(f[1:-1], S[1:-1, -1], 2)
     S[:, -1] = np.polynomial.polynomial.polyval(f, fit).T
     # the root and tip curves through the stations' ends, ACROSS points evenly along them
-    u1, u2 = (_polyline_points(S[:, j], ACROSS) for j in (0, -1))
+    u1, u2 = (_evenly(S[:, j], np.array([len(S)]), ACROSS)[0][0] for j in (0, -1))
     weight = _length(S[:, 0]) * 0.5 * (_length(S[0]) + _length(S[-1]))
     return Boundary(u1, u2, S[0].copy(), S[-1].copy(), tuple(range(k)), weight, thickness)
-
-
-def _polyline_points(p, n):
-    """``n`` points evenly along the polyline ``p`` (m, 3), its ends kept : (n, 3)."""
-    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    x = np.linspace(0.0, along[-1], n)
-    out = np.stack([np.interp(x, along, p[:, j]) for j in range(3)], axis=1)
-    out[0], out[-1] = p[0], p[-1]
-    return out
 
 
 def _normals(S, centre):
